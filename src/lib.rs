@@ -1,0 +1,30 @@
+//! # wsdensity
+//!
+//! Workspace densities of discretely actuated manipulators on SE(2), after Ebert-Uphoff &
+//! Chirikjian, *Discretely Actuated Manipulator Workspace Generation by Closed Form
+//! Convolution*: how many reachable end-effector frames lie in each unit volume of SE(2).
+//!
+//! ## Conventions
+//! - **SE(2)**: `g = (x, y, θ)`, product `g1·g2 = (t1 + R(θ1) t2, θ1 + θ2)`; angles reported in
+//!   `[−π, π)` ([`se2`]). A chain's end frame is `H1·H2·…·HB`, module 1 at the base.
+//! - **Density**: frames per unit volume `dx dy dθ` (length²·radian); its integral is the
+//!   number of configurations. Huge counts are carried as values times `e^log_factor`
+//!   ([`histogram::Histogram`]).
+//! - **Bins** are centred: `x_i = i·Δx`, a frame goes to `i = floor(x/Δx + 1/2)`, angle bin
+//!   `k = floor(θ/Δθ + 1/2) mod Nθ`, `Δθ = 2π/Nθ`. Arrays are `(nx, ny, Nθ)`, C order
+//!   ([`grid`]).
+//! - **Truss modules, links**: see [`manipulator`] and [`manipulator::truss`].
+//!
+//! ## Pipeline
+//! A [`spec::Spec`] (TOML) describes a [`manipulator::Chain`]; [`enumerate::enumerate`] bins
+//! every end frame exactly, [`sample::sample`] draws seeded Monte Carlo configurations,
+//! [`output`] writes `density.npy` / `density.json` and [`render`] the pictures.
+#![deny(missing_docs)]
+
+pub mod error;
+pub mod grid;
+pub mod histogram;
+pub mod manipulator;
+pub mod se2;
+
+pub use error::{Error, Result};

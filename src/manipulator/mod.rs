@@ -1,0 +1,321 @@
+//! Discretely actuated manipulators: modules with finitely many states, and chains of them.
+//!
+//! Every module kind reduces to a table of rigid transforms, one per state ([`Module::states`]);
+//! a [`Chain`] lists modules from the base outwards, and its end frame is `H1·H2·…·HB`.
+
+pub mod truss;
+
+use crate::error::{Error, Result};
+use crate::grid::Bounds;
+use crate::se2::{Frame, Pose};
+use std::sync::Arc;
+
+/// What a module is, for reports (its states are what matters for computation).
+#[derive(Debug, Clone, PartialEq)]
+pub enum ModuleKind {
+    /// A planar 3-leg variable-geometry truss of the given width.
+    Truss {
+        /// Base and top width.
+        width: f64,
+        /// Whether the diagonal runs BR–TL.
+        mirrored: bool,
+    },
+    /// A revolute link `H(φ) = (−l sin φ, l cos φ, φ)`.
+    Revolute {
+        /// Link length.
+        length: f64,
+    },
+    /// A prismatic link `H(d) = (0, d, 0)`.
+    Prismatic,
+    /// An explicit table of transforms.
+    Table,
+}
+
+impl ModuleKind {
+    /// The kind's name as written in spec files.
+    pub fn name(&self) -> &'static str {
+        match self {
+            ModuleKind::Truss { .. } => "truss",
+            ModuleKind::Revolute { .. } => "revolute",
+            ModuleKind::Prismatic => "prismatic",
+            ModuleKind::Table => "table",
+        }
+    }
+}
+
+/// A module: a name, a kind and its finite set of states (rigid transforms base → top).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Module {
+    /// The module's name.
+    pub name: String,
+    /// Its kind.
+    pub kind: ModuleKind,
+    /// One transform per state, never empty.
+    pub states: Vec<Pose>,
+}
+
+impl Module {
+    /// A module from its states.
+    ///
+    /// # Errors
+    /// [`Error::InvalidValue`] when `states` is empty or holds a non-finite value.
+    pub fn new(name: impl Into<String>, kind: ModuleKind, states: Vec<Pose>) -> Result<Module> {
+        let name = name.into();
+        if states.is_empty() {
+            return Err(Error::invalid(format!("module \"{name}\""), "states", "must hold at least one state"));
+        }
+        if let Some((i, p)) =
+            states.iter().enumerate().find(|(_, p)| !(p.x.is_finite() && p.y.is_finite() && p.theta.is_finite()))
+        {
+            return Err(Error::invalid(
+                format!("module \"{name}\""),
+                "states",
+                format!("state {i} is not finite: {p:?}"),
+            ));
+        }
+        Ok(Module { name, kind, states })
+    }
+
+    /// A revolute link of length `length` with the given joint angles.
+    pub fn revolute(name: impl Into<String>, length: f64, angles: &[f64]) -> Result<Module> {
+        let states = angles.iter().map(|&phi| Pose::new(-length * phi.sin(), length * phi.cos(), phi)).collect();
+        Module::new(name, ModuleKind::Revolute { length }, states)
+    }
+
+    /// A prismatic link with the given extensions.
+    pub fn prismatic(name: impl Into<String>, extensions: &[f64]) -> Result<Module> {
+        Module::new(name, ModuleKind::Prismatic, extensions.iter().map(|&d| Pose::new(0.0, d, 0.0)).collect())
+    }
+
+    /// A truss module of width `w` whose legs take the given lengths; state index runs
+    /// `q_left` slowest, `q_right`, `q_diag` fastest.
+    ///
+    /// # Errors
+    /// [`Error::InfeasibleTruss`] for the first state that cannot be assembled.
+    pub fn truss(
+        name: impl Into<String>,
+        width: f64,
+        left: &[f64],
+        right: &[f64],
+        diagonal: &[f64],
+        mirrored: bool,
+    ) -> Result<Module> {
+        let name = name.into();
+        let mut states = Vec::with_capacity(left.len() * right.len() * diagonal.len());
+        for &l in left {
+            for &r in right {
+                for &d in diagonal {
+                    states.push(truss::truss_pose(
+                        &name,
+                        width,
+                        truss::Legs { left: l, right: r, diagonal: d },
+                        mirrored,
+                    )?);
+                }
+            }
+        }
+        Module::new(name, ModuleKind::Truss { width, mirrored }, states)
+    }
+
+    /// Number of states.
+    pub fn len(&self) -> usize {
+        self.states.len()
+    }
+
+    /// Always false (a module has at least one state).
+    pub fn is_empty(&self) -> bool {
+        self.states.is_empty()
+    }
+}
+
+/// `K` equally spaced values `min + s·(max − min)/(K − 1)`, `s = 0..K−1` (`K = 1`: `min`).
+pub fn linspace(states: usize, min: f64, max: f64) -> Vec<f64> {
+    if states == 1 {
+        return vec![min];
+    }
+    (0..states).map(|s| min + s as f64 * (max - min) / (states - 1) as f64).collect()
+}
+
+/// The number of configurations of a chain: exact when it fits `u128`, always as a log.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Count {
+    /// The exact count, when it fits.
+    pub exact: Option<u128>,
+    /// Natural log of the count.
+    pub ln: f64,
+}
+
+impl Count {
+    /// `log10` of the count.
+    pub fn log10(&self) -> f64 {
+        self.ln / std::f64::consts::LN_10
+    }
+
+    /// The count as `f64` (infinite past 1.8e308).
+    pub fn as_f64(&self) -> f64 {
+        match self.exact {
+            Some(n) => n as f64,
+            None => self.ln.exp(),
+        }
+    }
+}
+
+impl std::fmt::Display for Count {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self.exact {
+            Some(n) if n < 1_000_000_000_000 => write!(f, "{n}"),
+            Some(n) => write!(f, "{n} (≈ 10^{:.2})", self.log10()),
+            None => write!(f, "≈ 10^{:.2}", self.log10()),
+        }
+    }
+}
+
+/// A serial chain of modules, base first.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Chain {
+    /// The modules, base first (a repeated module appears once per repetition).
+    pub modules: Vec<Arc<Module>>,
+}
+
+impl Chain {
+    /// A chain of the given modules, base first.
+    pub fn new(modules: Vec<Arc<Module>>) -> Chain {
+        Chain { modules }
+    }
+
+    /// `count` copies of one module.
+    pub fn repeat(module: Module, count: usize) -> Chain {
+        let m = Arc::new(module);
+        Chain { modules: vec![m; count] }
+    }
+
+    /// Number of modules.
+    pub fn len(&self) -> usize {
+        self.modules.len()
+    }
+
+    /// True for a chain with no modules (its only frame is the identity).
+    pub fn is_empty(&self) -> bool {
+        self.modules.is_empty()
+    }
+
+    /// The modules `range` as a chain of their own.
+    pub fn slice(&self, range: std::ops::Range<usize>) -> Chain {
+        Chain { modules: self.modules[range].to_vec() }
+    }
+
+    /// The number of configurations, the product of the modules' state counts.
+    pub fn configurations(&self) -> Count {
+        let mut exact = Some(1u128);
+        let mut ln = 0.0;
+        for m in &self.modules {
+            exact = exact.and_then(|e| e.checked_mul(m.len() as u128));
+            ln += (m.len() as f64).ln();
+        }
+        Count { exact, ln }
+    }
+
+    /// Every end frame, in state order (the last module's state fastest).
+    ///
+    /// Meant for small chains; the caller checks the count.
+    pub fn frames(&self) -> Vec<Frame> {
+        let mut level = vec![Frame::IDENTITY];
+        for m in &self.modules {
+            let states: Vec<Frame> = m.states.iter().map(Frame::from_pose).collect();
+            let mut next = Vec::with_capacity(level.len() * states.len());
+            for p in &level {
+                for s in &states {
+                    next.push(p.compose(s));
+                }
+            }
+            level = next;
+        }
+        level
+    }
+
+    /// A box holding the position of every end frame (exact up to rounding: the bounding box of
+    /// the convex hull of all end positions, computed from the distal end with
+    /// `hull_k = hull(∪_s t_s + R(θ_s) hull_{k+1})`, so it costs a few hundred operations a
+    /// module whatever the configuration count).
+    pub fn position_bounds(&self) -> Bounds {
+        let mut hull: Vec<[f64; 2]> = vec![[0.0, 0.0]];
+        for m in self.modules.iter().rev() {
+            let mut pts = Vec::with_capacity(hull.len() * m.len());
+            for s in &m.states {
+                let (sn, c) = s.theta.sin_cos();
+                for p in &hull {
+                    pts.push([s.x + c * p[0] - sn * p[1], s.y + sn * p[0] + c * p[1]]);
+                }
+            }
+            hull = convex_hull(pts);
+        }
+        Bounds::of_points(hull)
+    }
+}
+
+/// The convex hull of points (Andrew's monotone chain), counter-clockwise, without collinear
+/// points. Returns the input's unique points when there are fewer than three.
+pub fn convex_hull(mut pts: Vec<[f64; 2]>) -> Vec<[f64; 2]> {
+    pts.sort_by(|a, b| a[0].total_cmp(&b[0]).then(a[1].total_cmp(&b[1])));
+    pts.dedup();
+    if pts.len() < 3 {
+        return pts;
+    }
+    let cross = |o: [f64; 2], a: [f64; 2], b: [f64; 2]| (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0]);
+    let mut hull: Vec<[f64; 2]> = Vec::with_capacity(2 * pts.len());
+    for pass in 0..2 {
+        let start = hull.len();
+        let iter: Box<dyn Iterator<Item = &[f64; 2]>> =
+            if pass == 0 { Box::new(pts.iter()) } else { Box::new(pts.iter().rev()) };
+        for &p in iter {
+            while hull.len() >= start + 2 && cross(hull[hull.len() - 2], hull[hull.len() - 1], p) <= 0.0 {
+                hull.pop();
+            }
+            hull.push(p);
+        }
+        hull.pop();
+    }
+    hull
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn hull_of_square() {
+        let h = convex_hull(vec![[0.0, 0.0], [1.0, 0.0], [0.5, 0.5], [1.0, 1.0], [0.0, 1.0], [0.5, 0.0]]);
+        assert_eq!(h.len(), 4);
+    }
+
+    #[test]
+    fn bounds_contain_every_frame() {
+        let t = Module::truss(
+            "t",
+            0.2,
+            &linspace(3, 0.15, 0.25),
+            &linspace(3, 0.15, 0.25),
+            &linspace(3, 0.15, 0.25),
+            false,
+        )
+        .unwrap();
+        let r = Module::revolute("r", 0.1, &linspace(5, -1.0, 1.0)).unwrap();
+        let chain = Chain::new(vec![Arc::new(t.clone()), Arc::new(r), Arc::new(t)]);
+        let b = chain.position_bounds();
+        let frames = chain.frames();
+        assert_eq!(frames.len() as u128, chain.configurations().exact.unwrap());
+        let tight = Bounds::of_points(frames.iter().map(|f| [f.x, f.y]));
+        for (a, e) in [(b.x_min, tight.x_min), (b.x_max, tight.x_max), (b.y_min, tight.y_min), (b.y_max, tight.y_max)] {
+            assert!((a - e).abs() < 1e-12, "{b:?} vs {tight:?}");
+        }
+    }
+
+    #[test]
+    fn counts() {
+        let m = Module::prismatic("p", &[0.1, 0.2]).unwrap();
+        let c = Chain::repeat(m, 200).configurations();
+        assert!(c.exact.is_none());
+        assert!((c.log10() - 200.0 * 2f64.log10()).abs() < 1e-9);
+        assert!(Module::prismatic("p", &[]).is_err());
+    }
+}
