@@ -54,9 +54,10 @@ impl Spacing {
     }
 }
 
-/// Index of the centred bin holding coordinate `v` for spacing `d`: `floor(v/d + 1/2)`.
+/// Index of the centred bin holding coordinate `v` for spacing `d`: `floor(v·(1/d) + 1/2)`
+/// (the reciprocal form is what every kernel uses, so all methods agree to the last bin).
 pub fn bin_index(v: f64, d: f64) -> i64 {
-    (v / d + 0.5).floor() as i64
+    (v * (1.0 / d) + 0.5).floor() as i64
 }
 
 /// Index of the angle bin holding `theta` for `n` angles: `floor(θ/Δθ + 1/2) mod n`.

@@ -21,10 +21,14 @@
 //! [`output`] writes `density.npy` / `density.json` and [`render`] the pictures.
 #![deny(missing_docs)]
 
+pub mod binning;
+pub mod enumerate;
 pub mod error;
 pub mod grid;
 pub mod histogram;
 pub mod manipulator;
+pub mod progress;
 pub mod se2;
+pub mod spec;
 
 pub use error::{Error, Result};

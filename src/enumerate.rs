@@ -1,0 +1,279 @@
+//! Exact brute-force enumeration of every end frame into an SE(2) histogram.
+//!
+//! The chain is split into a *prefix* (base side) and a *leaf block* (the last modules, at most
+//! [`LEAF_BLOCK`] frames). Both are enumerated with prefix sharing (each level's frames computed
+//! once from the level before), then every leaf is one composition `prefix · leaf` and one
+//! increment: no frame is ever recomputed. Prefixes are spread over the cores with rayon; each
+//! worker bins into its own integer histogram and the histograms are summed at the end, so the
+//! counts are exact integers whatever the thread count.
+
+use crate::binning::Binner;
+use crate::error::{Error, Result};
+use crate::grid::{Grid, Spacing};
+use crate::histogram::Histogram;
+use crate::manipulator::Chain;
+use crate::progress::{Progress, tick};
+use crate::se2::Frame;
+use rayon::prelude::*;
+
+/// Default limit on the configuration count for exact enumeration: 2^34 ≈ 1.7·10^10 (about
+/// 30 s on two cores). Override with [`EnumerateOptions::max_configurations`].
+pub const DEFAULT_MAX_CONFIGURATIONS: f64 = 17_179_869_184.0;
+
+/// The leaf block holds the largest run of final modules whose frame count is at most this.
+pub const LEAF_BLOCK: usize = 1 << 13;
+
+/// Options of [`enumerate`].
+#[derive(Debug, Clone, Copy)]
+pub struct EnumerateOptions<'a> {
+    /// Refuse chains with more configurations than this.
+    pub max_configurations: f64,
+    /// Refuse grids whose arrays would exceed this many bytes.
+    pub memory_limit: u64,
+    /// Advanced by the number of frames binned.
+    pub progress: Option<&'a Progress>,
+}
+
+impl Default for EnumerateOptions<'_> {
+    fn default() -> Self {
+        EnumerateOptions {
+            max_configurations: DEFAULT_MAX_CONFIGURATIONS,
+            memory_limit: crate::grid::DEFAULT_MEMORY_LIMIT,
+            progress: None,
+        }
+    }
+}
+
+/// The grid with the given spacing that holds every end frame of `chain` (one bin of padding
+/// on each side absorbs rounding).
+pub fn chain_grid(chain: &Chain, spacing: Spacing) -> Grid {
+    Grid::covering(spacing, &chain.position_bounds(), 1)
+}
+
+/// Checks the configuration count against a limit.
+///
+/// # Errors
+/// [`Error::TooManyConfigurations`], suggesting the other methods.
+pub fn check_enumerable(chain: &Chain, limit: f64) -> Result<()> {
+    let n = chain.configurations();
+    if n.as_f64() > limit {
+        return Err(Error::TooManyConfigurations { configurations: n.to_string(), limit });
+    }
+    Ok(())
+}
+
+/// Splits a chain into (prefix, leaf block) with the leaf block as large as allowed.
+fn split_point(chain: &Chain) -> usize {
+    let mut size = 1usize;
+    let mut split = chain.len();
+    while split > 0 {
+        let s = size.saturating_mul(chain.modules[split - 1].len());
+        if s > LEAF_BLOCK && split < chain.len() {
+            break;
+        }
+        size = s;
+        split -= 1;
+    }
+    split
+}
+
+/// Leaf frames stored as arrays (x, y, θ) for the inner loop.
+struct Leaves {
+    x: Vec<f64>,
+    y: Vec<f64>,
+    t: Vec<f64>,
+}
+
+/// Exact histogram of every end frame of `chain` on [`chain_grid`]`(chain, spacing)`, with
+/// exact integer counts kept in [`Histogram::counts`].
+///
+/// # Errors
+/// [`Error::TooManyConfigurations`] past `opts.max_configurations`, [`Error::TooMuchMemory`]
+/// when the per-thread histograms would not fit in `opts.memory_limit`.
+pub fn enumerate(chain: &Chain, spacing: Spacing, opts: &EnumerateOptions) -> Result<Histogram> {
+    check_enumerable(chain, opts.max_configurations)?;
+    let grid = chain_grid(chain, spacing);
+    let threads = rayon::current_num_threads() as u64;
+    // Per-thread u32 or u64 counters plus the f64 result (8 bytes a bin each at most).
+    grid.check_memory(threads + 2, opts.memory_limit, "exact enumeration")?;
+    let counts = enumerate_counts(chain, &grid, opts.progress);
+    Ok(Histogram::from_counts(grid, counts))
+}
+
+/// Exact counts of every end frame of `chain` on `grid` (which must hold every frame; frames
+/// outside are clamped to the border bins).
+pub fn enumerate_counts(chain: &Chain, grid: &Grid, progress: Option<&Progress>) -> Vec<u64> {
+    let split = split_point(chain);
+    let prefixes = chain.slice(0..split).frames();
+    let leaf_frames = chain.slice(split..chain.len()).frames();
+    let leaves = Leaves {
+        x: leaf_frames.iter().map(|f| f.x).collect(),
+        y: leaf_frames.iter().map(|f| f.y).collect(),
+        t: leaf_frames.iter().map(|f| f.theta).collect(),
+    };
+    let binner = Binner::new(grid);
+    let total = prefixes.len() as u64 * leaf_frames.len() as u64;
+    if let Some(p) = progress {
+        p.start(total);
+    }
+    // u32 counters suffice while no worker can see 2^32 frames.
+    if total < u32::MAX as u64 {
+        bin_all::<u32>(&prefixes, &leaves, &binner, grid.len(), progress)
+    } else {
+        bin_all::<u64>(&prefixes, &leaves, &binner, grid.len(), progress)
+    }
+}
+
+/// An integer counter type for the per-thread histograms.
+trait Counter: Copy + Send + Sync + Default + Into<u64> {
+    fn inc(&mut self);
+}
+impl Counter for u32 {
+    #[inline(always)]
+    fn inc(&mut self) {
+        *self += 1;
+    }
+}
+impl Counter for u64 {
+    #[inline(always)]
+    fn inc(&mut self) {
+        *self += 1;
+    }
+}
+
+fn bin_all<C: Counter>(
+    prefixes: &[Frame],
+    leaves: &Leaves,
+    binner: &Binner,
+    bins: usize,
+    progress: Option<&Progress>,
+) -> Vec<u64> {
+    let n_leaf = leaves.x.len();
+    // Enough chunks to balance two or more cores, each at least ~1M frames.
+    let chunk = (1usize << 20).div_ceil(n_leaf).max(1);
+    prefixes
+        .par_chunks(chunk)
+        .fold(
+            || (vec![C::default(); bins], vec![0u32; n_leaf]),
+            |(mut hist, mut idx), chunk| {
+                for p in chunk {
+                    leaf_indices(p, leaves, binner, &mut idx);
+                    for &k in &idx {
+                        hist[k as usize].inc();
+                    }
+                }
+                tick(progress, (chunk.len() * n_leaf) as u64);
+                (hist, idx)
+            },
+        )
+        .map(|(h, _)| h.into_iter().map(Into::into).collect::<Vec<u64>>())
+        .reduce(
+            || vec![0u64; bins],
+            |mut a, b| {
+                a.iter_mut().zip(&b).for_each(|(x, y)| *x += y);
+                a
+            },
+        )
+}
+
+/// Bin indices of `p · leaf` for every leaf (a separate loop so it vectorises).
+#[inline(always)]
+fn leaf_indices(p: &Frame, leaves: &Leaves, binner: &Binner, idx: &mut [u32]) {
+    let (px, py, c, s, pt) = (p.x, p.y, p.c, p.s, p.theta);
+    for (((k, &u), &v), &t) in idx.iter_mut().zip(&leaves.x).zip(&leaves.y).zip(&leaves.t) {
+        let x = px + c * u - s * v;
+        let y = py + s * u + c * v;
+        *k = binner.index(x, y, pt + t) as u32;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::manipulator::{Module, linspace};
+    use std::sync::Arc;
+
+    fn paper_module(states: usize) -> Module {
+        let l = linspace(states, 0.15, 0.25);
+        Module::truss("vgt", 0.2, &l, &l, &l, false).unwrap()
+    }
+
+    /// Reference: bin every frame of `Chain::frames` with `Grid::locate`.
+    fn reference(chain: &Chain, grid: &Grid) -> Vec<u64> {
+        let mut c = vec![0u64; grid.len()];
+        for f in chain.frames() {
+            c[grid.locate(f.x, f.y, f.theta).expect("frame inside the grid")] += 1;
+        }
+        c
+    }
+
+    #[test]
+    fn matches_direct_binning_and_sums_to_count() {
+        let r = Module::revolute("r", 0.13, &linspace(7, -1.2, 1.2)).unwrap();
+        let chain = Chain::new(vec![Arc::new(paper_module(3)), Arc::new(r), Arc::new(paper_module(4)), Arc::new(paper_module(2))]);
+        let spacing = Spacing { dx: 0.03, dy: 0.04, angles: 36 };
+        let h = enumerate(&chain, spacing, &EnumerateOptions::default()).unwrap();
+        let counts = h.counts.as_ref().unwrap();
+        assert_eq!(counts.sum() as u128, chain.configurations().exact.unwrap());
+        let r = reference(&chain, &h.grid);
+        let differing: u64 = counts.iter().zip(&r).map(|(a, b)| a.abs_diff(*b)).sum();
+        // Identical up to frames within rounding of a bin edge (none expected here).
+        assert!(differing <= 2, "{differing} frames binned differently");
+        // The padding bins are empty: the exact bounds hold every frame.
+        let g = h.grid;
+        for i in 0..g.nx {
+            for j in 0..g.ny {
+                if i == 0 || j == 0 || i == g.nx - 1 || j == g.ny - 1 {
+                    assert!(counts.slice(ndarray::s![i, j, ..]).iter().all(|&c| c == 0));
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn revolute_chain_closed_form() {
+        // Two revolute links with angles {−π/2, 0, π/2}: the end positions are the nine sums
+        // of two unit vectors, the angles the sums of the joint angles; bins of width 1 centred
+        // on integers hold them exactly.
+        let h = std::f64::consts::FRAC_PI_2;
+        let m = Module::revolute("r", 1.0, &[-h, 0.0, h]).unwrap();
+        let chain = Chain::repeat(m, 2);
+        let hist = enumerate(&chain, Spacing { dx: 1.0, dy: 1.0, angles: 4 }, &EnumerateOptions::default()).unwrap();
+        let g = hist.grid;
+        let counts = hist.counts.unwrap();
+        let at = |x: i64, y: i64, k: usize| counts[[(x - g.i0) as usize, (y - g.j0) as usize, k]];
+        // φ1 = 0: (0,1,0)·(H(φ2)) = (−sin φ2, 1 + cos φ2, φ2).
+        assert_eq!(at(0, 2, 0), 1); // (0,0)
+        assert_eq!(at(1, 1, 3), 1); // φ = (0, −π/2) → (1, 1, −π/2) → k = 3
+        assert_eq!(at(-1, 1, 1), 1); // (0, π/2)
+        // φ1 = π/2: (−1, 0, π/2)·(−sin φ2, cos φ2, φ2) = (−1 − cos φ2, −sin φ2, π/2 + φ2).
+        assert_eq!(at(-2, 0, 1), 1); // (π/2, 0)
+        assert_eq!(at(-1, 1, 0), 1); // (π/2, −π/2) → (−1, 1, 0)
+        assert_eq!(at(-1, -1, 2), 1); // (π/2, π/2) → (−1, −1, π) → k = 2
+        // φ1 = −π/2: (1, 0, −π/2)·(...) = (1 + cos φ2, sin φ2, −π/2 + φ2).
+        assert_eq!(at(2, 0, 3), 1);
+        assert_eq!(at(1, -1, 2), 1); // (−π/2, −π/2) → (1, −1, −π) → k = 2
+        assert_eq!(at(1, 1, 0), 1);
+        assert_eq!(counts.sum(), 9);
+    }
+
+    #[test]
+    fn refuses_too_many() {
+        let chain = Chain::repeat(paper_module(4), 8);
+        let e = enumerate(&chain, Spacing::default(), &EnumerateOptions::default()).unwrap_err().to_string();
+        assert!(e.contains("sample") && e.contains("281474976710656"), "{e}");
+    }
+
+    #[test]
+    fn paper_half_exact() {
+        let chain = Chain::repeat(paper_module(4), 4);
+        let h = enumerate(&chain, Spacing::default(), &EnumerateOptions::default()).unwrap();
+        let counts = h.counts.as_ref().unwrap();
+        assert_eq!(counts.sum(), 16_777_216);
+        assert!((h.mass() - 16_777_216.0).abs() < 1e-6);
+        // The xy bounds hold every frame: borders empty.
+        let g = h.grid;
+        let xy = counts.sum_axis(ndarray::Axis(2));
+        assert_eq!(xy.row(0).sum() + xy.row(g.nx - 1).sum() + xy.column(0).sum() + xy.column(g.ny - 1).sum(), 0);
+    }
+}

@@ -1,0 +1,444 @@
+//! Spec files: a manipulator described in TOML (a public interface; every key documented).
+//!
+//! ```toml
+//! name = "paper-section-4"       # required: names the outputs
+//! [grid]                          # optional; defaults dx = dy = 0.05, angles = 50
+//! dx = 0.05                       # bin width in x (length units, > 0)
+//! dy = 0.05                       # bin width in y (length units, > 0)
+//! angles = 50                     # angle bins over the full turn (≥ 1)
+//!
+//! [[module]]                      # one table per module definition
+//! name = "vgt"                    # required, unique
+//! kind = "truss"                  # truss | revolute | prismatic | table
+//! width = 0.2                     # truss: base and top width (> 0)
+//! legs = { states = 4, min = 0.15, max = 0.25 }   # truss: all three legs alike, or
+//! # left = {..}, right = {..}, diagonal = {..}    # one setting per leg (all three required)
+//! # mirrored = false              # truss: diagonal |TL − BR| instead of |TR − BL|
+//!
+//! [[module]]
+//! name = "elbow"
+//! kind = "revolute"
+//! length = 0.15                   # revolute: link length (≥ 0)
+//! angles = [-0.3, 0.0, 0.3]       # revolute: joint angles in radians, or {states, min, max}
+//!
+//! [[module]]
+//! name = "slide"
+//! kind = "prismatic"
+//! extensions = [0.05, 0.1]        # prismatic: extensions (≥ 0), or {states, min, max}
+//!
+//! [[module]]
+//! name = "custom"
+//! kind = "table"
+//! states = [[0.0, 0.1, 0.0]]      # table: (x, y, theta) rows, or
+//! # file = "states.csv"           # a CSV file (x,y,theta per line, relative to the spec;
+//!                                 # blank lines and lines starting with # are skipped)
+//!
+//! [[chain]]                       # the chain, base first; optional: without it every
+//! module = "vgt"                  # module is used once, in the order defined
+//! count = 8                       # repetitions (≥ 1, default 1)
+//! ```
+//!
+//! A value range `{ states = K, min = a, max = b }` means the K values `a + s·(b − a)/(K − 1)`.
+
+use crate::error::{Error, Result};
+use crate::grid::Spacing;
+use crate::manipulator::{Chain, Module, linspace};
+use crate::se2::Pose;
+use serde::Deserialize;
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+/// The spec of the paper's Section 4 manipulator, built into the binary.
+pub const PAPER_SECTION_4: &str = include_str!("../examples/paper-section-4.toml");
+
+/// A parsed, validated spec.
+#[derive(Debug, Clone)]
+pub struct Spec {
+    /// The spec's name.
+    pub name: String,
+    /// The bin spacing.
+    pub spacing: Spacing,
+    /// The module definitions, in order.
+    pub modules: Vec<Arc<Module>>,
+    /// The chain, base first.
+    pub chain: Chain,
+    /// Where the spec came from (a path, or `<built-in ...>`).
+    pub source: String,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawSpec {
+    name: String,
+    grid: Option<RawGrid>,
+    #[serde(default)]
+    module: Vec<RawModule>,
+    #[serde(default)]
+    chain: Vec<RawChain>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawGrid {
+    dx: Option<f64>,
+    dy: Option<f64>,
+    angles: Option<i64>,
+}
+
+#[derive(Deserialize, Clone, Copy)]
+#[serde(deny_unknown_fields)]
+struct RawRange {
+    states: i64,
+    min: f64,
+    max: f64,
+}
+
+#[derive(Deserialize, Clone)]
+#[serde(untagged)]
+enum RawValues {
+    List(Vec<f64>),
+    Range(RawRange),
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawModule {
+    name: String,
+    kind: String,
+    width: Option<f64>,
+    legs: Option<RawRange>,
+    left: Option<RawRange>,
+    right: Option<RawRange>,
+    diagonal: Option<RawRange>,
+    mirrored: Option<bool>,
+    length: Option<f64>,
+    angles: Option<RawValues>,
+    extensions: Option<RawValues>,
+    states: Option<Vec<Vec<f64>>>,
+    file: Option<PathBuf>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawChain {
+    module: String,
+    count: Option<i64>,
+}
+
+fn finite(ctx: &str, field: &str, v: f64) -> Result<f64> {
+    if v.is_finite() { Ok(v) } else { Err(Error::invalid(ctx, field, format!("must be finite, got {v}"))) }
+}
+
+fn positive(ctx: &str, field: &str, v: f64) -> Result<f64> {
+    finite(ctx, field, v)?;
+    if v > 0.0 { Ok(v) } else { Err(Error::invalid(ctx, field, format!("must be positive, got {v}"))) }
+}
+
+fn range_values(ctx: &str, field: &str, r: RawRange, nonneg: bool) -> Result<Vec<f64>> {
+    if r.states < 1 {
+        return Err(Error::invalid(ctx, format!("{field}.states"), format!("must be at least 1, got {}", r.states)));
+    }
+    finite(ctx, &format!("{field}.min"), r.min)?;
+    finite(ctx, &format!("{field}.max"), r.max)?;
+    if r.min > r.max {
+        return Err(Error::invalid(ctx, field, format!("has min = {} > max = {}", r.min, r.max)));
+    }
+    if nonneg && r.min < 0.0 {
+        return Err(Error::invalid(ctx, format!("{field}.min"), format!("is a length and must not be negative, got {}", r.min)));
+    }
+    if r.states > 1_000_000 {
+        return Err(Error::invalid(ctx, format!("{field}.states"), format!("{} states is more than the limit of 1000000", r.states)));
+    }
+    Ok(linspace(r.states as usize, r.min, r.max))
+}
+
+fn values(ctx: &str, field: &str, v: RawValues, nonneg: bool) -> Result<Vec<f64>> {
+    match v {
+        RawValues::Range(r) => range_values(ctx, field, r, nonneg),
+        RawValues::List(list) => {
+            if list.is_empty() {
+                return Err(Error::invalid(ctx, field, "must hold at least one value (zero states)"));
+            }
+            for (i, &x) in list.iter().enumerate() {
+                finite(ctx, &format!("{field}[{i}]"), x)?;
+                if nonneg && x < 0.0 {
+                    return Err(Error::invalid(ctx, format!("{field}[{i}]"), format!("is a length and must not be negative, got {x}")));
+                }
+            }
+            Ok(list)
+        }
+    }
+}
+
+/// Keys each kind accepts (besides `name` and `kind`).
+fn allowed_keys(kind: &str) -> Option<&'static [&'static str]> {
+    Some(match kind {
+        "truss" => &["width", "legs", "left", "right", "diagonal", "mirrored"],
+        "revolute" => &["length", "angles"],
+        "prismatic" => &["extensions"],
+        "table" => &["states", "file"],
+        _ => return None,
+    })
+}
+
+impl RawModule {
+    fn present_keys(&self) -> Vec<&'static str> {
+        let mut k = Vec::new();
+        let mut add = |b: bool, name| {
+            if b {
+                k.push(name)
+            }
+        };
+        add(self.width.is_some(), "width");
+        add(self.legs.is_some(), "legs");
+        add(self.left.is_some(), "left");
+        add(self.right.is_some(), "right");
+        add(self.diagonal.is_some(), "diagonal");
+        add(self.mirrored.is_some(), "mirrored");
+        add(self.length.is_some(), "length");
+        add(self.angles.is_some(), "angles");
+        add(self.extensions.is_some(), "extensions");
+        add(self.states.is_some(), "states");
+        add(self.file.is_some(), "file");
+        k
+    }
+
+    fn build(self, file_ctx: &str, base_dir: &Path) -> Result<Module> {
+        let ctx = format!("{file_ctx}: module \"{}\"", self.name);
+        let Some(allowed) = allowed_keys(&self.kind) else {
+            return Err(Error::invalid(
+                &ctx,
+                "kind",
+                format!("unknown kind \"{}\" (expected truss, revolute, prismatic or table)", self.kind),
+            ));
+        };
+        if let Some(bad) = self.present_keys().into_iter().find(|k| !allowed.contains(k)) {
+            return Err(Error::invalid(&ctx, bad, format!("is not a key of kind \"{}\" (its keys: {})", self.kind, allowed.join(", "))));
+        }
+        let missing = |field: &str| Error::invalid(&ctx, field, format!("is required for kind \"{}\"", self.kind));
+        match self.kind.as_str() {
+            "truss" => {
+                let width = positive(&ctx, "width", self.width.ok_or_else(|| missing("width"))?)?;
+                let (l, r, d) = match (self.legs, self.left, self.right, self.diagonal) {
+                    (Some(all), None, None, None) => {
+                        let v = range_values(&ctx, "legs", all, true)?;
+                        (v.clone(), v.clone(), v)
+                    }
+                    (None, Some(l), Some(r), Some(d)) => (
+                        range_values(&ctx, "left", l, true)?,
+                        range_values(&ctx, "right", r, true)?,
+                        range_values(&ctx, "diagonal", d, true)?,
+                    ),
+                    (Some(_), ..) => {
+                        return Err(Error::invalid(&ctx, "legs", "cannot be combined with left/right/diagonal"));
+                    }
+                    _ => {
+                        return Err(Error::invalid(
+                            &ctx,
+                            "legs",
+                            "is required for kind \"truss\" (or all three of left, right, diagonal)",
+                        ));
+                    }
+                };
+                Module::truss(self.name.clone(), width, &l, &r, &d, self.mirrored.unwrap_or(false)).map_err(|e| match e {
+                    Error::InfeasibleTruss { module, left, right, diagonal, width, reason } => Error::InfeasibleTruss {
+                        module: format!("{file_ctx}: {module}"),
+                        left,
+                        right,
+                        diagonal,
+                        width,
+                        reason,
+                    },
+                    e => e,
+                })
+            }
+            "revolute" => {
+                let length = finite(&ctx, "length", self.length.ok_or_else(|| missing("length"))?)?;
+                if length < 0.0 {
+                    return Err(Error::invalid(&ctx, "length", format!("must not be negative, got {length}")));
+                }
+                let angles = values(&ctx, "angles", self.angles.ok_or_else(|| missing("angles"))?, false)?;
+                Module::revolute(self.name, length, &angles)
+            }
+            "prismatic" => {
+                let ext = values(&ctx, "extensions", self.extensions.ok_or_else(|| missing("extensions"))?, true)?;
+                Module::prismatic(self.name, &ext)
+            }
+            _ => {
+                let states = match (self.states, self.file) {
+                    (Some(rows), None) => table_rows(&ctx, rows)?,
+                    (None, Some(file)) => read_states_csv(&base_dir.join(file))?,
+                    (Some(_), Some(_)) => return Err(Error::invalid(&ctx, "states", "cannot be combined with file")),
+                    (None, None) => return Err(Error::invalid(&ctx, "states", "is required for kind \"table\" (or file)")),
+                };
+                Module::new(self.name, crate::manipulator::ModuleKind::Table, states)
+            }
+        }
+    }
+}
+
+fn table_rows(ctx: &str, rows: Vec<Vec<f64>>) -> Result<Vec<Pose>> {
+    if rows.is_empty() {
+        return Err(Error::invalid(ctx, "states", "must hold at least one state (zero states)"));
+    }
+    rows.iter()
+        .enumerate()
+        .map(|(i, r)| {
+            if r.len() != 3 {
+                return Err(Error::invalid(ctx, format!("states[{i}]"), format!("must be [x, y, theta], got {} values", r.len())));
+            }
+            for (name, v) in ["x", "y", "theta"].iter().zip(r) {
+                finite(ctx, &format!("states[{i}].{name}"), *v)?;
+            }
+            Ok(Pose::new(r[0], r[1], r[2]))
+        })
+        .collect()
+}
+
+/// Reads a CSV table of states: `x,y,theta` per line; blank lines and lines starting with `#`
+/// are skipped, and so is a first line that does not parse as numbers (a header).
+///
+/// # Errors
+/// The path and line number of the first bad line.
+pub fn read_states_csv(path: &Path) -> Result<Vec<Pose>> {
+    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    let mut out = Vec::new();
+    for (n, line) in text.lines().enumerate() {
+        let line = line.trim();
+        if line.is_empty() || line.starts_with('#') {
+            continue;
+        }
+        let fields: Vec<&str> = line.split(',').map(str::trim).collect();
+        let parsed: Option<Vec<f64>> = fields.iter().map(|f| f.parse().ok()).collect();
+        let bad = |reason: String| Error::Parse { path: path.to_path_buf(), message: format!("line {}: {reason}", n + 1) };
+        match parsed {
+            None if out.is_empty() && n == 0 => continue, // header
+            None => return Err(bad(format!("expected three numbers x,y,theta, got \"{line}\""))),
+            Some(v) if v.len() != 3 => return Err(bad(format!("expected 3 fields x,y,theta, got {}", v.len()))),
+            Some(v) if v.iter().any(|x| !x.is_finite()) => return Err(bad(format!("values must be finite, got \"{line}\""))),
+            Some(v) => out.push(Pose::new(v[0], v[1], v[2])),
+        }
+    }
+    if out.is_empty() {
+        return Err(Error::Parse { path: path.to_path_buf(), message: "holds no states (zero states)".into() });
+    }
+    Ok(out)
+}
+
+impl Spec {
+    /// Reads and validates a spec file.
+    pub fn from_file(path: &Path) -> Result<Spec> {
+        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        let base = path.parent().unwrap_or(Path::new("."));
+        Spec::parse(&text, &path.display().to_string(), base)
+    }
+
+    /// The paper's Section 4 manipulator (8 truss modules, 4^24 configurations).
+    pub fn paper() -> Spec {
+        Spec::parse(PAPER_SECTION_4, "<built-in paper-section-4>", Path::new(".")).expect("the built-in spec is valid")
+    }
+
+    /// Parses a spec from text; `source` names it in messages, `base_dir` resolves `file` keys.
+    pub fn parse(text: &str, source: &str, base_dir: &Path) -> Result<Spec> {
+        let raw: RawSpec = toml::from_str(text)
+            .map_err(|e| Error::Parse { path: PathBuf::from(source), message: e.to_string().trim_end().to_string() })?;
+        let spacing = match raw.grid {
+            None => Spacing::default(),
+            Some(g) => {
+                let d = Spacing::default();
+                let angles = g.angles.unwrap_or(d.angles as i64);
+                if !(1..=100_000).contains(&angles) {
+                    return Err(Error::invalid(format!("{source}: [grid]"), "angles", format!("must be in 1..=100000, got {angles}")));
+                }
+                Spacing { dx: g.dx.unwrap_or(d.dx), dy: g.dy.unwrap_or(d.dy), angles: angles as usize }
+            }
+        };
+        spacing.validate(&format!("{source}: [grid]"))?;
+        let mut modules = Vec::new();
+        let mut by_name: HashMap<String, Arc<Module>> = HashMap::new();
+        for m in raw.module {
+            if by_name.contains_key(&m.name) {
+                return Err(Error::invalid(format!("{source}: module \"{}\"", m.name), "name", "is defined twice"));
+            }
+            let built = Arc::new(m.build(source, base_dir)?);
+            by_name.insert(built.name.clone(), built.clone());
+            modules.push(built);
+        }
+        if modules.is_empty() {
+            return Err(Error::Parse { path: PathBuf::from(source), message: "defines no [[module]]".into() });
+        }
+        let chain = if raw.chain.is_empty() {
+            Chain::new(modules.clone())
+        } else {
+            let mut list = Vec::new();
+            for (idx, c) in raw.chain.iter().enumerate() {
+                let m = by_name.get(&c.module).ok_or_else(|| Error::UnknownModule {
+                    context: source.to_string(),
+                    index: idx + 1,
+                    module: c.module.clone(),
+                    defined: modules.iter().map(|m| m.name.as_str()).collect::<Vec<_>>().join(", "),
+                })?;
+                let count = c.count.unwrap_or(1);
+                if !(1..=1_000_000).contains(&count) {
+                    return Err(Error::invalid(
+                        format!("{source}: chain entry {}", idx + 1),
+                        "count",
+                        format!("must be in 1..=1000000, got {count}"),
+                    ));
+                }
+                list.extend(std::iter::repeat_n(m.clone(), count as usize));
+            }
+            Chain::new(list)
+        };
+        Ok(Spec { name: raw.name, spacing, modules, chain, source: source.to_string() })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn parse(text: &str) -> Result<Spec> {
+        Spec::parse(text, "t.toml", Path::new("."))
+    }
+
+    #[test]
+    fn paper_spec() {
+        let s = Spec::paper();
+        assert_eq!(s.chain.len(), 8);
+        assert_eq!(s.chain.configurations().exact, Some(1u128 << 48));
+        assert_eq!(s.modules[0].len(), 64);
+    }
+
+    #[test]
+    fn errors_name_the_problem() {
+        let base = "name = \"x\"\n[[module]]\nname = \"m\"\nkind = \"revolute\"\n";
+        let cases = [
+            (format!("{base}length = 0.1\nangles = [0.0]\ncolour = 1\n"), "colour"),
+            (format!("{base}angles = [0.0]\n"), "length"),
+            (format!("{base}length = -0.1\nangles = [0.0]\n"), "negative"),
+            (format!("{base}length = nan\nangles = [0.0]\n"), "finite"),
+            (format!("{base}length = 0.1\nangles = []\n"), "zero states"),
+            (format!("{base}length = 0.1\nangles = {{ states = 3, min = 1.0, max = 0.0 }}\n"), "min = 1 > max = 0"),
+            (format!("{base}length = 0.1\nangles = {{ states = 0, min = 0.0, max = 1.0 }}\n"), "states"),
+            (format!("{base}length = \"long\"\nangles = [0.0]\n"), "length"),
+            (format!("{base}length = 0.1\nangles = [0.0]\n[[chain]]\nmodule = \"q\"\n"), "unknown module \"q\""),
+            (format!("{base}length = 0.1\nwidth = 0.2\nangles = [0.0]\n"), "width"),
+        ];
+        for (text, needle) in cases {
+            let e = parse(&text).unwrap_err().to_string();
+            assert!(e.contains(needle), "expected {needle:?} in {e:?}");
+        }
+        // Unknown keys report the line.
+        let e = parse(&format!("{base}length = 0.1\nangles = [0.0]\ncolour = 1\n")).unwrap_err().to_string();
+        assert!(e.contains("line 7"), "{e}");
+    }
+
+    #[test]
+    fn infeasible_truss_in_spec() {
+        let t = "name = \"x\"\n[[module]]\nname = \"bad\"\nkind = \"truss\"\nwidth = 0.2\nlegs = { states = 2, min = 0.01, max = 0.02 }\n";
+        let e = parse(t).unwrap_err().to_string();
+        assert!(e.contains("bad") && e.contains("0.01"), "{e}");
+    }
+}
