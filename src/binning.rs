@@ -2,8 +2,8 @@
 //!
 //! `i = floor(x·(1/Δx) + 1/2) − i0`, with the reciprocal precomputed (this is the rule of
 //! [`crate::grid::bin_index`], which uses the same arithmetic). Angles: the caller supplies
-//! θ in `[−2π, 2π)` (a sum of two wrapped angles); `k = floor(θ/Δθ + 1/2) mod Nθ` is found
-//! by truncating `θ/Δθ + 1/2 + 2Nθ` (positive) and a small lookup table for the `mod`.
+//! θ in `[−16π, 16π)` (a sum of up to sixteen wrapped angles); `k = floor(θ/Δθ + 1/2) mod Nθ`
+//! is found by truncating the positive `θ/Δθ + 1/2 + 8Nθ` and a small lookup table for the `mod`.
 
 use crate::grid::Grid;
 
@@ -32,15 +32,15 @@ impl Binner {
             inv_dt: nt as f64 / (2.0 * std::f64::consts::PI),
             off_x: 0.5 - grid.i0 as f64,
             off_y: 0.5 - grid.j0 as f64,
-            off_t: 0.5 + 2.0 * nt as f64,
+            off_t: 0.5 + 8.0 * nt as f64,
             nx: grid.nx,
             ny: grid.ny,
             nt,
-            wrap: (0..5 * nt + 2).map(|k| (k % nt) as u32).collect(),
+            wrap: (0..16 * nt + 2).map(|k| (k % nt) as u32).collect(),
         }
     }
 
-    /// The flat index of `(x, y, θ)`, θ in `[−2π, 2π)`, for a position known to lie inside
+    /// The flat index of `(x, y, θ)`, θ in `[−16π, 16π)`, for a position known to lie inside
     /// the grid (positions outside are clamped to the border bins, never out of bounds).
     #[inline(always)]
     pub fn index(&self, x: f64, y: f64, theta: f64) -> usize {

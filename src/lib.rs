@@ -28,6 +28,7 @@ pub mod grid;
 pub mod histogram;
 pub mod manipulator;
 pub mod progress;
+pub mod sample;
 pub mod se2;
 pub mod spec;
 

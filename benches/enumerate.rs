@@ -1,0 +1,52 @@
+//! Benchmark of exact enumeration and Monte Carlo sampling (plain harness: prints a table and
+//! writes it to `BENCHMARKS-enumerate.md`). Run: `cargo bench --bench enumerate`.
+
+use std::time::Instant;
+use wsdensity::enumerate::{EnumerateOptions, enumerate};
+use wsdensity::sample::{SampleOptions, sample};
+use wsdensity::spec::Spec;
+
+fn best_of<T>(reps: usize, mut f: impl FnMut() -> T) -> f64 {
+    let mut best = f64::INFINITY;
+    for _ in 0..reps {
+        let t = Instant::now();
+        std::hint::black_box(f());
+        best = best.min(t.elapsed().as_secs_f64());
+    }
+    best
+}
+
+fn main() {
+    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/examples/");
+    let half = Spec::from_file(format!("{dir}paper-section-4-half.toml").as_ref()).unwrap();
+    let fig1 = Spec::from_file(format!("{dir}fig1-binary.toml").as_ref()).unwrap();
+    let paper = Spec::paper();
+    let cores = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
+    let mut rows = Vec::new();
+    for threads in [1, cores] {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        pool.install(|| {
+            for (spec, reps) in [(&half, 5), (&fig1, 2)] {
+                let n = spec.chain.configurations().as_f64();
+                let t = best_of(reps, || enumerate(&spec.chain, spec.spacing, &EnumerateOptions::default()).unwrap());
+                rows.push(format!("| enumerate {} | {threads} | {n:.3e} frames | {:.1} ms | {:.3e} frames/s |", spec.name, t * 1e3, n / t));
+            }
+            let samples = 400_000_000u64;
+            let opts = SampleOptions { samples, seed: 1, ..SampleOptions::default() };
+            let t = best_of(2, || sample(&paper.chain, paper.spacing, &opts).unwrap());
+            rows.push(format!(
+                "| sample {} (seed 1) | {threads} | {samples:.3e} samples | {:.1} ms | {:.3e} samples/s |",
+                paper.name,
+                t * 1e3,
+                samples as f64 / t
+            ));
+        });
+    }
+    let table = format!(
+        "# Enumeration and sampling benchmark\n\nMachine: {cores} cores. Command: `cargo bench --bench enumerate` (best of 2–5 runs).\n\n\
+         | task | threads | size | time | rate |\n|---|---|---|---|---|\n{}\n",
+        rows.join("\n")
+    );
+    println!("{table}");
+    std::fs::write(concat!(env!("CARGO_MANIFEST_DIR"), "/BENCHMARKS-enumerate.md"), table).unwrap();
+}

@@ -1,0 +1,225 @@
+//! Monte Carlo sampling of uniformly random configurations into an SE(2) histogram.
+//!
+//! The chain is cut into *pieces* of consecutive modules, each with at most [`PIECE_MAX`]
+//! frames, and every piece's frames are tabulated once (a half-chain table generalised so
+//! each table stays in cache). A sample draws one frame from each table, uniformly and
+//! independently — which is exactly a uniform configuration of the whole chain — and composes
+//! them: for two pieces a sample costs one composition. Indices are drawn by Lemire's
+//! multiply-shift from 64 random bits (bias below `n/2^64`).
+//!
+//! Reproducible: samples are drawn in fixed blocks of [`BLOCK`], block `b` from a
+//! xoshiro256++ generator seeded with `seed` and `b`, so the result depends on the seed and the
+//! sample count only, not on the number of threads.
+//!
+//! The density is scaled to the true configuration count: a bin's value is
+//! `count · (configurations / samples) / bin volume`.
+
+use crate::binning::Binner;
+use crate::enumerate::chain_grid;
+use crate::error::{Error, Result};
+use crate::grid::Spacing;
+use crate::histogram::Histogram;
+use crate::manipulator::Chain;
+use crate::progress::{Progress, tick};
+use crate::se2::Frame;
+use ndarray::{Array3, Axis};
+use rand::{Rng, SeedableRng};
+use rand_xoshiro::Xoshiro256PlusPlus;
+use rayon::prelude::*;
+use std::f64::consts::{PI, TAU};
+
+/// Largest frame table of one piece (2^15 frames, 1.3 MB: fits a core's L2 cache).
+pub const PIECE_MAX: usize = 1 << 15;
+
+/// Samples drawn from one generator.
+pub const BLOCK: u64 = 1 << 20;
+
+/// Options of [`sample`].
+#[derive(Debug, Clone, Copy)]
+pub struct SampleOptions<'a> {
+    /// Number of random configurations.
+    pub samples: u64,
+    /// Seed of the generator.
+    pub seed: u64,
+    /// Refuse grids whose arrays would exceed this many bytes.
+    pub memory_limit: u64,
+    /// Advanced by the number of samples drawn.
+    pub progress: Option<&'a Progress>,
+}
+
+impl Default for SampleOptions<'_> {
+    fn default() -> Self {
+        SampleOptions { samples: 10_000_000, seed: 0, memory_limit: crate::grid::DEFAULT_MEMORY_LIMIT, progress: None }
+    }
+}
+
+/// A Monte Carlo estimate and its expected error.
+#[derive(Debug, Clone)]
+pub struct Sampled {
+    /// The density estimate (scaled to the configuration count).
+    pub histogram: Histogram,
+    /// Samples drawn.
+    pub samples: u64,
+    /// Expected relative L1 error (3-D) from sampling noise: `Σ_b sqrt(2 n_b / π) / N`, the
+    /// mean absolute deviation of Poisson counts `n_b` summed over bins, over `N` samples.
+    pub noise_l1: f64,
+    /// The same for the xy-marginal (counts summed over θ first).
+    pub noise_l1_xy: f64,
+}
+
+/// Expected relative L1 error of counts from sampling noise (see [`Sampled::noise_l1`]).
+pub fn expected_noise_l1<'a>(counts: impl IntoIterator<Item = &'a u64>, samples: u64) -> f64 {
+    let s: f64 = counts.into_iter().map(|&n| (2.0 * n as f64 / PI).sqrt()).sum();
+    s / samples as f64
+}
+
+/// Cuts a chain into pieces of at most [`PIECE_MAX`] frames each (a single module with more
+/// states forms a piece alone).
+fn pieces(chain: &Chain) -> Vec<Vec<Frame>> {
+    let mut out = Vec::new();
+    let mut start = 0;
+    while start < chain.len() {
+        let mut end = start + 1;
+        let mut size = chain.modules[start].len();
+        while end < chain.len() && size.saturating_mul(chain.modules[end].len()) <= PIECE_MAX {
+            size *= chain.modules[end].len();
+            end += 1;
+        }
+        out.push(chain.slice(start..end).frames());
+        start = end;
+    }
+    out
+}
+
+#[inline(always)]
+fn pick<'t>(rng: &mut Xoshiro256PlusPlus, table: &'t [Frame]) -> &'t Frame {
+    let r = rng.next_u64();
+    &table[((r as u128 * table.len() as u128) >> 64) as usize]
+}
+
+/// Draws `opts.samples` uniformly random configurations of `chain` and bins their end frames
+/// on [`chain_grid`]`(chain, spacing)`.
+///
+/// # Errors
+/// [`Error::InvalidValue`] for zero samples, [`Error::TooMuchMemory`] past the memory limit.
+pub fn sample(chain: &Chain, spacing: Spacing, opts: &SampleOptions) -> Result<Sampled> {
+    if opts.samples == 0 {
+        return Err(Error::invalid("sample", "samples", "must be at least 1, got 0"));
+    }
+    let grid = chain_grid(chain, spacing);
+    let threads = rayon::current_num_threads() as u64;
+    grid.check_memory(threads + 2, opts.memory_limit, "Monte Carlo sampling")?;
+    let tables = pieces(chain);
+    let binner = Binner::new(&grid);
+    let blocks = opts.samples.div_ceil(BLOCK);
+    if let Some(p) = opts.progress {
+        p.start(opts.samples);
+    }
+    let bins = grid.len();
+    let counts: Vec<u64> = (0..blocks)
+        .into_par_iter()
+        .fold(
+            || vec![0u64; bins],
+            |mut hist, b| {
+                let n = BLOCK.min(opts.samples - b * BLOCK);
+                let seed = opts.seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ b.wrapping_mul(0xD1B5_4A32_D192_ED03);
+                let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
+                sample_block(&mut rng, &tables, &binner, n, &mut hist);
+                tick(opts.progress, n);
+                hist
+            },
+        )
+        .reduce(
+            || vec![0u64; bins],
+            |mut a, b| {
+                a.iter_mut().zip(&b).for_each(|(x, y)| *x += y);
+                a
+            },
+        );
+    let counts = Array3::from_shape_vec(grid.shape(), counts).expect("grid shape");
+    let noise_l1 = expected_noise_l1(counts.iter(), opts.samples);
+    let noise_l1_xy = expected_noise_l1(counts.sum_axis(Axis(2)).iter(), opts.samples);
+    let ln_scale = chain.configurations().ln - (opts.samples as f64).ln() - grid.bin_volume().ln();
+    let mut histogram = Histogram { grid, values: counts.mapv(|c| c as f64), log_factor: ln_scale, counts: None };
+    histogram.absorb_factor();
+    Ok(Sampled { histogram, samples: opts.samples, noise_l1, noise_l1_xy })
+}
+
+fn sample_block(rng: &mut Xoshiro256PlusPlus, tables: &[Vec<Frame>], binner: &Binner, n: u64, hist: &mut [u64]) {
+    match tables {
+        [] => hist[binner.index(0.0, 0.0, 0.0)] += n,
+        [a] => {
+            for _ in 0..n {
+                let f = pick(rng, a);
+                hist[binner.index(f.x, f.y, f.theta)] += 1;
+            }
+        }
+        [a, b] => {
+            for _ in 0..n {
+                let (p, q) = (pick(rng, a), pick(rng, b));
+                hist[binner.index(p.x + p.c * q.x - p.s * q.y, p.y + p.s * q.x + p.c * q.y, p.theta + q.theta)] += 1;
+            }
+        }
+        [first, rest @ ..] => {
+            for _ in 0..n {
+                let f = *pick(rng, first);
+                let (mut x, mut y, mut c, mut s, mut t) = (f.x, f.y, f.c, f.s, f.theta);
+                for table in rest {
+                    let q = pick(rng, table);
+                    x += c * q.x - s * q.y;
+                    y += s * q.x + c * q.y;
+                    (c, s) = (c * q.c - s * q.s, s * q.c + c * q.s);
+                    t += q.theta;
+                    if t >= PI {
+                        t -= TAU;
+                    } else if t < -PI {
+                        t += TAU;
+                    }
+                }
+                hist[binner.index(x, y, t)] += 1;
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::enumerate::{EnumerateOptions, enumerate};
+    use crate::manipulator::{Module, linspace};
+    use std::sync::Arc;
+
+    fn truss(states: usize) -> Arc<Module> {
+        let l = linspace(states, 0.15, 0.25);
+        Arc::new(Module::truss("vgt", 0.2, &l, &l, &l, false).unwrap())
+    }
+
+    #[test]
+    fn agrees_with_enumeration_within_reported_noise() {
+        // Six pieces' worth of modules exercises the general loop; a 3-module chain the 2-piece one.
+        let r = Arc::new(Module::revolute("r", 0.1, &linspace(40, -0.8, 0.8)).unwrap());
+        for chain in [Chain::new(vec![truss(4), truss(3), truss(4)]), Chain::new(vec![truss(2), r.clone(), truss(2), r.clone(), truss(2), r])] {
+            let spacing = Spacing { dx: 0.05, dy: 0.05, angles: 30 };
+            let exact = enumerate(&chain, spacing, &EnumerateOptions::default()).unwrap();
+            let mc = sample(&chain, spacing, &SampleOptions { samples: 4_000_000, seed: 7, ..Default::default() }).unwrap();
+            assert!((mc.histogram.mass() / exact.mass() - 1.0).abs() < 1e-12);
+            let l1 = mc.histogram.relative_l1(&exact);
+            let l1_xy = mc.histogram.relative_l1_xy(&exact);
+            // The reported noise is the expected L1 error: the actual one lies close to it.
+            assert!(l1 < 1.3 * mc.noise_l1 && l1 > 0.7 * mc.noise_l1, "l1 {l1} vs noise {}", mc.noise_l1);
+            assert!(l1_xy < 1.3 * mc.noise_l1_xy && l1_xy > 0.5 * mc.noise_l1_xy, "{l1_xy} vs {}", mc.noise_l1_xy);
+        }
+    }
+
+    #[test]
+    fn reproducible_and_seed_dependent() {
+        let chain = Chain::new(vec![truss(3), truss(3)]);
+        let o = SampleOptions { samples: 3 * BLOCK + 5, seed: 3, ..Default::default() };
+        let a = sample(&chain, Spacing::default(), &o).unwrap();
+        let b = sample(&chain, Spacing::default(), &o).unwrap();
+        assert_eq!(a.histogram.values, b.histogram.values);
+        let c = sample(&chain, Spacing::default(), &SampleOptions { seed: 4, ..o }).unwrap();
+        assert_ne!(a.histogram.values, c.histogram.values);
+        assert!(sample(&chain, Spacing::default(), &SampleOptions { samples: 0, ..o }).is_err());
+    }
+}
