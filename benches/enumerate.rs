@@ -23,13 +23,23 @@ fn main() {
     let paper = Spec::paper();
     let cores = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
     let mut rows = Vec::new();
-    for threads in [1, cores] {
+    for threads in
+        [1, cores].into_iter().filter(|&t| std::env::var("BENCH_THREADS").map_or(true, |v| v == t.to_string()))
+    {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
         pool.install(|| {
             for (spec, reps) in [(&half, 5), (&fig1, 2)] {
                 let n = spec.chain.configurations().as_f64();
                 let t = best_of(reps, || enumerate(&spec.chain, spec.spacing, &EnumerateOptions::default()).unwrap());
-                rows.push(format!("| enumerate {} | {threads} | {n:.3e} frames | {:.1} ms | {:.3e} frames/s |", spec.name, t * 1e3, n / t));
+                rows.push(format!(
+                    "| enumerate {} | {threads} | {n:.3e} frames | {:.1} ms | {:.3e} frames/s |",
+                    spec.name,
+                    t * 1e3,
+                    n / t
+                ));
+            }
+            if std::env::var("BENCH_SKIP_SAMPLE").is_ok() {
+                return;
             }
             let samples = 400_000_000u64;
             let opts = SampleOptions { samples, seed: 1, ..SampleOptions::default() };

@@ -2,8 +2,8 @@
 //!
 //! `i = floor(x·(1/Δx) + 1/2) − i0`, with the reciprocal precomputed (this is the rule of
 //! [`crate::grid::bin_index`], which uses the same arithmetic). Angles: the caller supplies
-//! θ in `[−16π, 16π)` (a sum of up to sixteen wrapped angles); `k = floor(θ/Δθ + 1/2) mod Nθ`
-//! is found by truncating the positive `θ/Δθ + 1/2 + 8Nθ` and a small lookup table for the `mod`.
+//! θ in `[−2π, 2π)` (a sum of two wrapped angles); `k = floor(θ/Δθ + 1/2) mod Nθ` is found by
+//! truncating the positive `θ/Δθ + 1/2 + 8Nθ` and folding once.
 
 use crate::grid::Grid;
 
@@ -16,16 +16,20 @@ pub struct Binner {
     off_x: f64,
     off_y: f64,
     off_t: f64,
-    nx: usize,
-    ny: usize,
-    nt: usize,
-    wrap: Vec<u32>,
+    max_i: i32,
+    max_j: i32,
+    ny: i32,
+    nt: i32,
 }
 
 impl Binner {
     /// The binner of a grid.
+    ///
+    /// # Panics
+    /// When the grid has more than 2^31 bins (callers check memory long before).
     pub fn new(grid: &Grid) -> Binner {
         let nt = grid.spacing.angles;
+        assert!(grid.len() < i32::MAX as usize, "expected fewer than 2^31 bins, got {}", grid.len());
         Binner {
             inv_dx: 1.0 / grid.spacing.dx,
             inv_dy: 1.0 / grid.spacing.dy,
@@ -33,20 +37,55 @@ impl Binner {
             off_x: 0.5 - grid.i0 as f64,
             off_y: 0.5 - grid.j0 as f64,
             off_t: 0.5 + 8.0 * nt as f64,
-            nx: grid.nx,
-            ny: grid.ny,
-            nt,
-            wrap: (0..16 * nt + 2).map(|k| (k % nt) as u32).collect(),
+            max_i: grid.nx as i32 - 1,
+            max_j: grid.ny as i32 - 1,
+            ny: grid.ny as i32,
+            nt: nt as i32,
         }
     }
 
-    /// The flat index of `(x, y, θ)`, θ in `[−16π, 16π)`, for a position known to lie inside
-    /// the grid (positions outside are clamped to the border bins, never out of bounds).
+    /// The flat index of `(x, y, θ)` with θ in `[−2π, 2π)` (a sum of two wrapped angles), for
+    /// a position known to lie inside the grid. Positions outside are clamped to the border
+    /// bins and angles outside the range to the first or last angle bin: the result is never
+    /// out of bounds. Written without branches or tables so that loops over it vectorise.
     #[inline(always)]
     pub fn index(&self, x: f64, y: f64, theta: f64) -> usize {
-        let i = ((x * self.inv_dx + self.off_x) as usize).min(self.nx - 1);
-        let j = ((y * self.inv_dy + self.off_y) as usize).min(self.ny - 1);
-        let t = ((theta * self.inv_dt + self.off_t) as usize).min(self.wrap.len() - 1);
-        (i * self.ny + j) * self.nt + self.wrap[t] as usize
+        // The offsets make every in-grid value positive, so truncation is the floor. Clamping
+        // in floating point first (NaN becomes 0 through `max`) makes the unchecked conversion
+        // sound and lets the compiler use vector conversions.
+        let fi = (x * self.inv_dx + self.off_x).max(0.0).min(self.max_i as f64);
+        let fj = (y * self.inv_dy + self.off_y).max(0.0).min(self.max_j as f64);
+        let ft = (theta * self.inv_dt + self.off_t).max(0.0).min(16.0 * self.nt as f64);
+        // SAFETY: each value is finite and within [0, i32::MAX] after the clamps above.
+        let (i, j, raw) =
+            unsafe { (fi.to_int_unchecked::<i32>(), fj.to_int_unchecked::<i32>(), ft.to_int_unchecked::<i32>()) };
+        let mut k = raw - 8 * self.nt;
+        k += if k < 0 { self.nt } else { 0 };
+        k -= if k >= self.nt { self.nt } else { 0 };
+        let k = k.clamp(0, self.nt - 1);
+        ((i * self.ny + j) * self.nt + k) as usize
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::grid::Spacing;
+
+    #[test]
+    fn agrees_with_grid_locate() {
+        let g = Grid { spacing: Spacing { dx: 0.05, dy: 0.07, angles: 50 }, i0: -30, nx: 61, j0: -5, ny: 40 };
+        let b = Binner::new(&g);
+        let mut state = 12345u64;
+        let mut next = || {
+            state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for _ in 0..100_000 {
+            let x = -1.45 + 2.9 * next();
+            let y = -0.3 + 2.6 * next();
+            let t = -2.0 * std::f64::consts::PI + 4.0 * std::f64::consts::PI * next();
+            assert_eq!(Some(b.index(x, y, t)), g.locate(x, y, t), "{x} {y} {t}");
+        }
     }
 }

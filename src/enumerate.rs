@@ -77,6 +77,18 @@ fn split_point(chain: &Chain) -> usize {
     split
 }
 
+/// Reorders frames by a fixed pseudo-random permutation. Neighbouring states land in the same
+/// bin; spreading them apart keeps consecutive increments from waiting on each other's stores.
+fn scatter_order(frames: &mut [Frame]) {
+    let mut state = 0x2545_F491_4F6C_DD1Du64;
+    for i in (1..frames.len()).rev() {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        frames.swap(i, (state % (i as u64 + 1)) as usize);
+    }
+}
+
 /// Leaf frames stored as arrays (x, y, θ) for the inner loop.
 struct Leaves {
     x: Vec<f64>,
@@ -105,7 +117,8 @@ pub fn enumerate(chain: &Chain, spacing: Spacing, opts: &EnumerateOptions) -> Re
 pub fn enumerate_counts(chain: &Chain, grid: &Grid, progress: Option<&Progress>) -> Vec<u64> {
     let split = split_point(chain);
     let prefixes = chain.slice(0..split).frames();
-    let leaf_frames = chain.slice(split..chain.len()).frames();
+    let mut leaf_frames = chain.slice(split..chain.len()).frames();
+    scatter_order(&mut leaf_frames);
     let leaves = Leaves {
         x: leaf_frames.iter().map(|f| f.x).collect(),
         y: leaf_frames.iter().map(|f| f.y).collect(),
@@ -157,7 +170,7 @@ fn bin_all<C: Counter>(
             || (vec![C::default(); bins], vec![0u32; n_leaf]),
             |(mut hist, mut idx), chunk| {
                 for p in chunk {
-                    leaf_indices(p, leaves, binner, &mut idx);
+                    leaf_indices_dispatch(p, leaves, binner, &mut idx);
                     for &k in &idx {
                         hist[k as usize].inc();
                     }
@@ -174,6 +187,23 @@ fn bin_all<C: Counter>(
                 a
             },
         )
+}
+
+/// [`leaf_indices`] compiled for AVX2 where the processor has it (same arithmetic, no FMA
+/// contraction, so both paths give identical bins).
+fn leaf_indices_dispatch(p: &Frame, leaves: &Leaves, binner: &Binner, idx: &mut [u32]) {
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx2") {
+        // SAFETY: AVX2 was just detected on this processor.
+        return unsafe { leaf_indices_avx2(p, leaves, binner, idx) };
+    }
+    leaf_indices(p, leaves, binner, idx)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn leaf_indices_avx2(p: &Frame, leaves: &Leaves, binner: &Binner, idx: &mut [u32]) {
+    leaf_indices(p, leaves, binner, idx)
 }
 
 /// Bin indices of `p · leaf` for every leaf (a separate loop so it vectorises).
@@ -210,7 +240,12 @@ mod tests {
     #[test]
     fn matches_direct_binning_and_sums_to_count() {
         let r = Module::revolute("r", 0.13, &linspace(7, -1.2, 1.2)).unwrap();
-        let chain = Chain::new(vec![Arc::new(paper_module(3)), Arc::new(r), Arc::new(paper_module(4)), Arc::new(paper_module(2))]);
+        let chain = Chain::new(vec![
+            Arc::new(paper_module(3)),
+            Arc::new(r),
+            Arc::new(paper_module(4)),
+            Arc::new(paper_module(2)),
+        ]);
         let spacing = Spacing { dx: 0.03, dy: 0.04, angles: 36 };
         let h = enumerate(&chain, spacing, &EnumerateOptions::default()).unwrap();
         let counts = h.counts.as_ref().unwrap();

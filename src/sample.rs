@@ -170,6 +170,7 @@ fn sample_block(rng: &mut Xoshiro256PlusPlus, tables: &[Vec<Frame>], binner: &Bi
                     y += s * q.x + c * q.y;
                     (c, s) = (c * q.c - s * q.s, s * q.c + c * q.s);
                     t += q.theta;
+                    // Keep the angle sum in [−π, π) for the binner.
                     if t >= PI {
                         t -= TAU;
                     } else if t < -PI {
@@ -198,10 +199,14 @@ mod tests {
     fn agrees_with_enumeration_within_reported_noise() {
         // Six pieces' worth of modules exercises the general loop; a 3-module chain the 2-piece one.
         let r = Arc::new(Module::revolute("r", 0.1, &linspace(40, -0.8, 0.8)).unwrap());
-        for chain in [Chain::new(vec![truss(4), truss(3), truss(4)]), Chain::new(vec![truss(2), r.clone(), truss(2), r.clone(), truss(2), r])] {
+        for chain in [
+            Chain::new(vec![truss(4), truss(3), truss(4)]),
+            Chain::new(vec![truss(2), r.clone(), truss(2), r.clone(), truss(2), r]),
+        ] {
             let spacing = Spacing { dx: 0.05, dy: 0.05, angles: 30 };
             let exact = enumerate(&chain, spacing, &EnumerateOptions::default()).unwrap();
-            let mc = sample(&chain, spacing, &SampleOptions { samples: 4_000_000, seed: 7, ..Default::default() }).unwrap();
+            let mc =
+                sample(&chain, spacing, &SampleOptions { samples: 4_000_000, seed: 7, ..Default::default() }).unwrap();
             assert!((mc.histogram.mass() / exact.mass() - 1.0).abs() < 1e-12);
             let l1 = mc.histogram.relative_l1(&exact);
             let l1_xy = mc.histogram.relative_l1_xy(&exact);

@@ -145,10 +145,18 @@ fn range_values(ctx: &str, field: &str, r: RawRange, nonneg: bool) -> Result<Vec
         return Err(Error::invalid(ctx, field, format!("has min = {} > max = {}", r.min, r.max)));
     }
     if nonneg && r.min < 0.0 {
-        return Err(Error::invalid(ctx, format!("{field}.min"), format!("is a length and must not be negative, got {}", r.min)));
+        return Err(Error::invalid(
+            ctx,
+            format!("{field}.min"),
+            format!("is a length and must not be negative, got {}", r.min),
+        ));
     }
     if r.states > 1_000_000 {
-        return Err(Error::invalid(ctx, format!("{field}.states"), format!("{} states is more than the limit of 1000000", r.states)));
+        return Err(Error::invalid(
+            ctx,
+            format!("{field}.states"),
+            format!("{} states is more than the limit of 1000000", r.states),
+        ));
     }
     Ok(linspace(r.states as usize, r.min, r.max))
 }
@@ -163,7 +171,11 @@ fn values(ctx: &str, field: &str, v: RawValues, nonneg: bool) -> Result<Vec<f64>
             for (i, &x) in list.iter().enumerate() {
                 finite(ctx, &format!("{field}[{i}]"), x)?;
                 if nonneg && x < 0.0 {
-                    return Err(Error::invalid(ctx, format!("{field}[{i}]"), format!("is a length and must not be negative, got {x}")));
+                    return Err(Error::invalid(
+                        ctx,
+                        format!("{field}[{i}]"),
+                        format!("is a length and must not be negative, got {x}"),
+                    ));
                 }
             }
             Ok(list)
@@ -214,7 +226,11 @@ impl RawModule {
             ));
         };
         if let Some(bad) = self.present_keys().into_iter().find(|k| !allowed.contains(k)) {
-            return Err(Error::invalid(&ctx, bad, format!("is not a key of kind \"{}\" (its keys: {})", self.kind, allowed.join(", "))));
+            return Err(Error::invalid(
+                &ctx,
+                bad,
+                format!("is not a key of kind \"{}\" (its keys: {})", self.kind, allowed.join(", ")),
+            ));
         }
         let missing = |field: &str| Error::invalid(&ctx, field, format!("is required for kind \"{}\"", self.kind));
         match self.kind.as_str() {
@@ -241,7 +257,8 @@ impl RawModule {
                         ));
                     }
                 };
-                Module::truss(self.name.clone(), width, &l, &r, &d, self.mirrored.unwrap_or(false)).map_err(|e| match e {
+                Module::truss(self.name.clone(), width, &l, &r, &d, self.mirrored.unwrap_or(false)).map_err(|e| match e
+                {
                     Error::InfeasibleTruss { module, left, right, diagonal, width, reason } => Error::InfeasibleTruss {
                         module: format!("{file_ctx}: {module}"),
                         left,
@@ -270,7 +287,9 @@ impl RawModule {
                     (Some(rows), None) => table_rows(&ctx, rows)?,
                     (None, Some(file)) => read_states_csv(&base_dir.join(file))?,
                     (Some(_), Some(_)) => return Err(Error::invalid(&ctx, "states", "cannot be combined with file")),
-                    (None, None) => return Err(Error::invalid(&ctx, "states", "is required for kind \"table\" (or file)")),
+                    (None, None) => {
+                        return Err(Error::invalid(&ctx, "states", "is required for kind \"table\" (or file)"));
+                    }
                 };
                 Module::new(self.name, crate::manipulator::ModuleKind::Table, states)
             }
@@ -286,7 +305,11 @@ fn table_rows(ctx: &str, rows: Vec<Vec<f64>>) -> Result<Vec<Pose>> {
         .enumerate()
         .map(|(i, r)| {
             if r.len() != 3 {
-                return Err(Error::invalid(ctx, format!("states[{i}]"), format!("must be [x, y, theta], got {} values", r.len())));
+                return Err(Error::invalid(
+                    ctx,
+                    format!("states[{i}]"),
+                    format!("must be [x, y, theta], got {} values", r.len()),
+                ));
             }
             for (name, v) in ["x", "y", "theta"].iter().zip(r) {
                 finite(ctx, &format!("states[{i}].{name}"), *v)?;
@@ -311,12 +334,15 @@ pub fn read_states_csv(path: &Path) -> Result<Vec<Pose>> {
         }
         let fields: Vec<&str> = line.split(',').map(str::trim).collect();
         let parsed: Option<Vec<f64>> = fields.iter().map(|f| f.parse().ok()).collect();
-        let bad = |reason: String| Error::Parse { path: path.to_path_buf(), message: format!("line {}: {reason}", n + 1) };
+        let bad =
+            |reason: String| Error::Parse { path: path.to_path_buf(), message: format!("line {}: {reason}", n + 1) };
         match parsed {
             None if out.is_empty() && n == 0 => continue, // header
             None => return Err(bad(format!("expected three numbers x,y,theta, got \"{line}\""))),
             Some(v) if v.len() != 3 => return Err(bad(format!("expected 3 fields x,y,theta, got {}", v.len()))),
-            Some(v) if v.iter().any(|x| !x.is_finite()) => return Err(bad(format!("values must be finite, got \"{line}\""))),
+            Some(v) if v.iter().any(|x| !x.is_finite()) => {
+                return Err(bad(format!("values must be finite, got \"{line}\"")));
+            }
             Some(v) => out.push(Pose::new(v[0], v[1], v[2])),
         }
     }
@@ -349,7 +375,11 @@ impl Spec {
                 let d = Spacing::default();
                 let angles = g.angles.unwrap_or(d.angles as i64);
                 if !(1..=100_000).contains(&angles) {
-                    return Err(Error::invalid(format!("{source}: [grid]"), "angles", format!("must be in 1..=100000, got {angles}")));
+                    return Err(Error::invalid(
+                        format!("{source}: [grid]"),
+                        "angles",
+                        format!("must be in 1..=100000, got {angles}"),
+                    ));
                 }
                 Spacing { dx: g.dx.unwrap_or(d.dx), dy: g.dy.unwrap_or(d.dy), angles: angles as usize }
             }
