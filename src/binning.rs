@@ -2,8 +2,8 @@
 //!
 //! `i = floor(x·(1/Δx) + 1/2) − i0`, with the reciprocal precomputed (this is the rule of
 //! [`crate::grid::bin_index`], which uses the same arithmetic). Angles: the caller supplies
-//! θ in `[−2π, 2π)` (a sum of two wrapped angles); `k = floor(θ/Δθ + 1/2) mod Nθ` is found by
-//! truncating the positive `θ/Δθ + 1/2 + 8Nθ` and folding once.
+//! θ in `[−16π, 16π)` (a sum of up to sixteen wrapped angles); `k = floor(θ/Δθ + 1/2) mod Nθ`
+//! is found by truncating the positive `θ/Δθ + 1/2 + 8Nθ` and reducing it modulo `Nθ`.
 
 use crate::grid::Grid;
 
@@ -20,6 +20,7 @@ pub struct Binner {
     max_j: i32,
     ny: i32,
     nt: i32,
+    inv_nt: f64,
 }
 
 impl Binner {
@@ -41,10 +42,11 @@ impl Binner {
             max_j: grid.ny as i32 - 1,
             ny: grid.ny as i32,
             nt: nt as i32,
+            inv_nt: 1.0 / nt as f64,
         }
     }
 
-    /// The flat index of `(x, y, θ)` with θ in `[−2π, 2π)` (a sum of two wrapped angles), for
+    /// The flat index of `(x, y, θ)` with θ in `[−16π, 16π)` (a sum of up to 16 wrapped angles), for
     /// a position known to lie inside the grid. Positions outside are clamped to the border
     /// bins and angles outside the range to the first or last angle bin: the result is never
     /// out of bounds. Written without branches or tables so that loops over it vectorise.
@@ -59,7 +61,9 @@ impl Binner {
         // SAFETY: each value is finite and within [0, i32::MAX] after the clamps above.
         let (i, j, raw) =
             unsafe { (fi.to_int_unchecked::<i32>(), fj.to_int_unchecked::<i32>(), ft.to_int_unchecked::<i32>()) };
-        let mut k = raw - 8 * self.nt;
+        // raw mod Nθ: the quotient by a float reciprocal can be one off, which the folds fix.
+        let q = (raw as f64 * self.inv_nt) as i32;
+        let mut k = raw - q * self.nt;
         k += if k < 0 { self.nt } else { 0 };
         k -= if k >= self.nt { self.nt } else { 0 };
         let k = k.clamp(0, self.nt - 1);
@@ -84,7 +88,7 @@ mod tests {
         for _ in 0..100_000 {
             let x = -1.45 + 2.9 * next();
             let y = -0.3 + 2.6 * next();
-            let t = -2.0 * std::f64::consts::PI + 4.0 * std::f64::consts::PI * next();
+            let t = -16.0 * std::f64::consts::PI + 32.0 * std::f64::consts::PI * next();
             assert_eq!(Some(b.index(x, y, t)), g.locate(x, y, t), "{x} {y} {t}");
         }
     }

@@ -8,13 +8,13 @@
 //! counts are exact integers whatever the thread count.
 
 use crate::binning::Binner;
+use crate::counter::{Counter, parallel_counts};
 use crate::error::{Error, Result};
 use crate::grid::{Grid, Spacing};
 use crate::histogram::Histogram;
 use crate::manipulator::Chain;
 use crate::progress::{Progress, tick};
 use crate::se2::Frame;
-use rayon::prelude::*;
 
 /// Default limit on the configuration count for exact enumeration: 2^34 ≈ 1.7·10^10 (about
 /// 30 s on two cores). Override with [`EnumerateOptions::max_configurations`].
@@ -137,23 +137,6 @@ pub fn enumerate_counts(chain: &Chain, grid: &Grid, progress: Option<&Progress>)
     }
 }
 
-/// An integer counter type for the per-thread histograms.
-trait Counter: Copy + Send + Sync + Default + Into<u64> {
-    fn inc(&mut self);
-}
-impl Counter for u32 {
-    #[inline(always)]
-    fn inc(&mut self) {
-        *self += 1;
-    }
-}
-impl Counter for u64 {
-    #[inline(always)]
-    fn inc(&mut self) {
-        *self += 1;
-    }
-}
-
 fn bin_all<C: Counter>(
     prefixes: &[Frame],
     leaves: &Leaves,
@@ -164,29 +147,19 @@ fn bin_all<C: Counter>(
     let n_leaf = leaves.x.len();
     // Enough chunks to balance two or more cores, each at least ~1M frames.
     let chunk = (1usize << 20).div_ceil(n_leaf).max(1);
-    prefixes
-        .par_chunks(chunk)
-        .fold(
-            || (vec![C::default(); bins], vec![0u32; n_leaf]),
-            |(mut hist, mut idx), chunk| {
-                for p in chunk {
-                    leaf_indices_dispatch(p, leaves, binner, &mut idx);
-                    for &k in &idx {
-                        hist[k as usize].inc();
-                    }
-                }
-                tick(progress, (chunk.len() * n_leaf) as u64);
-                (hist, idx)
-            },
-        )
-        .map(|(h, _)| h.into_iter().map(Into::into).collect::<Vec<u64>>())
-        .reduce(
-            || vec![0u64; bins],
-            |mut a, b| {
-                a.iter_mut().zip(&b).for_each(|(x, y)| *x += y);
-                a
-            },
-        )
+    let tasks = prefixes.len().div_ceil(chunk) as u64;
+    parallel_counts::<C, _>(tasks, bins, |task, hist: &mut [C]| {
+        let start = task as usize * chunk;
+        let part = &prefixes[start..(start + chunk).min(prefixes.len())];
+        let mut idx = vec![0u32; n_leaf];
+        for p in part {
+            leaf_indices_dispatch(p, leaves, binner, &mut idx);
+            for &k in &idx {
+                hist[k as usize].add(1);
+            }
+        }
+        tick(progress, (part.len() * n_leaf) as u64);
+    })
 }
 
 /// [`leaf_indices`] compiled for AVX2 where the processor has it (same arithmetic, no FMA

@@ -22,6 +22,7 @@
 #![deny(missing_docs)]
 
 pub mod binning;
+pub mod counter;
 pub mod enumerate;
 pub mod error;
 pub mod grid;

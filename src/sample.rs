@@ -15,6 +15,7 @@
 //! `count · (configurations / samples) / bin volume`.
 
 use crate::binning::Binner;
+use crate::counter::Counter;
 use crate::enumerate::chain_grid;
 use crate::error::{Error, Result};
 use crate::grid::Spacing;
@@ -25,7 +26,6 @@ use crate::se2::Frame;
 use ndarray::{Array3, Axis};
 use rand::{Rng, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
-use rayon::prelude::*;
 use std::f64::consts::{PI, TAU};
 
 /// Largest frame table of one piece (2^15 frames, 1.3 MB: fits a core's L2 cache).
@@ -91,11 +91,16 @@ fn pieces(chain: &Chain) -> Vec<Vec<Frame>> {
     out
 }
 
+/// A uniform index below `n` from 32 random bits by multiply-shift: exact when `n` is a power
+/// of two, otherwise each index's probability is off by less than `n/2^32` relative
+/// (below 10^-5 for the largest piece), far under any sampling noise.
 #[inline(always)]
-fn pick<'t>(rng: &mut Xoshiro256PlusPlus, table: &'t [Frame]) -> &'t Frame {
-    let r = rng.next_u64();
-    &table[((r as u128 * table.len() as u128) >> 64) as usize]
+fn index32(r: u32, n: usize) -> usize {
+    ((r as u64 * n as u64) >> 32) as usize
 }
+
+/// Samples are processed in batches of this many: draw all indices, compose, bin, count.
+const BATCH: usize = 512;
 
 /// Draws `opts.samples` uniformly random configurations of `chain` and bins their end frames
 /// on [`chain_grid`]`(chain, spacing)`.
@@ -111,31 +116,14 @@ pub fn sample(chain: &Chain, spacing: Spacing, opts: &SampleOptions) -> Result<S
     grid.check_memory(threads + 2, opts.memory_limit, "Monte Carlo sampling")?;
     let tables = pieces(chain);
     let binner = Binner::new(&grid);
-    let blocks = opts.samples.div_ceil(BLOCK);
     if let Some(p) = opts.progress {
         p.start(opts.samples);
     }
-    let bins = grid.len();
-    let counts: Vec<u64> = (0..blocks)
-        .into_par_iter()
-        .fold(
-            || vec![0u64; bins],
-            |mut hist, b| {
-                let n = BLOCK.min(opts.samples - b * BLOCK);
-                let seed = opts.seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ b.wrapping_mul(0xD1B5_4A32_D192_ED03);
-                let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
-                sample_block(&mut rng, &tables, &binner, n, &mut hist);
-                tick(opts.progress, n);
-                hist
-            },
-        )
-        .reduce(
-            || vec![0u64; bins],
-            |mut a, b| {
-                a.iter_mut().zip(&b).for_each(|(x, y)| *x += y);
-                a
-            },
-        );
+    let counts = if opts.samples < u32::MAX as u64 {
+        sample_counts::<u32>(&tables, &binner, grid.len(), opts)
+    } else {
+        sample_counts::<u64>(&tables, &binner, grid.len(), opts)
+    };
     let counts = Array3::from_shape_vec(grid.shape(), counts).expect("grid shape");
     let noise_l1 = expected_noise_l1(counts.iter(), opts.samples);
     let noise_l1_xy = expected_noise_l1(counts.sum_axis(Axis(2)).iter(), opts.samples);
@@ -145,42 +133,122 @@ pub fn sample(chain: &Chain, spacing: Spacing, opts: &SampleOptions) -> Result<S
     Ok(Sampled { histogram, samples: opts.samples, noise_l1, noise_l1_xy })
 }
 
-fn sample_block(rng: &mut Xoshiro256PlusPlus, tables: &[Vec<Frame>], binner: &Binner, n: u64, hist: &mut [u64]) {
-    match tables {
-        [] => hist[binner.index(0.0, 0.0, 0.0)] += n,
-        [a] => {
-            for _ in 0..n {
-                let f = pick(rng, a);
-                hist[binner.index(f.x, f.y, f.theta)] += 1;
-            }
-        }
-        [a, b] => {
-            for _ in 0..n {
-                let (p, q) = (pick(rng, a), pick(rng, b));
-                hist[binner.index(p.x + p.c * q.x - p.s * q.y, p.y + p.s * q.x + p.c * q.y, p.theta + q.theta)] += 1;
-            }
-        }
-        [first, rest @ ..] => {
-            for _ in 0..n {
-                let f = *pick(rng, first);
-                let (mut x, mut y, mut c, mut s, mut t) = (f.x, f.y, f.c, f.s, f.theta);
-                for table in rest {
-                    let q = pick(rng, table);
-                    x += c * q.x - s * q.y;
-                    y += s * q.x + c * q.y;
-                    (c, s) = (c * q.c - s * q.s, s * q.c + c * q.s);
-                    t += q.theta;
-                    // Keep the angle sum in [−π, π) for the binner.
-                    if t >= PI {
-                        t -= TAU;
-                    } else if t < -PI {
-                        t += TAU;
+fn sample_counts<C: Counter>(tables: &[Vec<Frame>], binner: &Binner, bins: usize, opts: &SampleOptions) -> Vec<u64> {
+    crate::counter::parallel_counts::<C, _>(opts.samples.div_ceil(BLOCK), bins, |b, hist| {
+        let n = BLOCK.min(opts.samples - b * BLOCK);
+        let seed = opts.seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ b.wrapping_mul(0xD1B5_4A32_D192_ED03);
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
+        sample_block(&mut rng, tables, binner, n, hist);
+        tick(opts.progress, n);
+    })
+}
+
+/// Positions and angles of a batch of partial frames (structure of arrays, for vector code).
+struct Batch {
+    x: [f64; BATCH],
+    y: [f64; BATCH],
+    t: [f64; BATCH],
+}
+
+fn sample_block<C: Counter>(
+    rng: &mut Xoshiro256PlusPlus,
+    tables: &[Vec<Frame>],
+    binner: &Binner,
+    n: u64,
+    hist: &mut [C],
+) {
+    let Some((last, rest)) = tables.split_last() else {
+        hist[binner.index(0.0, 0.0, 0.0)].add(n);
+        return;
+    };
+    let mut idx = vec![[0usize; BATCH]; tables.len()];
+    let mut acc = Box::new(Batch { x: [0.0; BATCH], y: [0.0; BATCH], t: [0.0; BATCH] });
+    let mut bins = [0usize; BATCH];
+    let mut left = n as usize;
+    while left > 0 {
+        let m = left.min(BATCH);
+        left -= m;
+        // Two indices from each 64-bit draw.
+        let mut pending: Option<u32> = None;
+        for (p, table) in tables.iter().enumerate() {
+            for slot in &mut idx[p][..m] {
+                let r = match pending.take() {
+                    Some(r) => r,
+                    None => {
+                        let r = rng.next_u64();
+                        pending = Some((r >> 32) as u32);
+                        r as u32
                     }
-                }
-                hist[binner.index(x, y, t)] += 1;
+                };
+                *slot = index32(r, table.len());
             }
+        }
+        // Compose from the distal end: the position of `a · b` needs only a's rotation, which
+        // the table holds, so no rotation is ever multiplied.
+        for s in 0..m {
+            let f = &last[idx[tables.len() - 1][s]];
+            (acc.x[s], acc.y[s], acc.t[s]) = (f.x, f.y, f.theta);
+        }
+        for (p, table) in rest.iter().enumerate().rev() {
+            compose_dispatch(&mut acc, m, table, &idx[p][..m]);
+        }
+        bin_dispatch(&acc, m, binner, &mut bins[..m]);
+        for &b in &bins[..m] {
+            hist[b].add(1);
         }
     }
+}
+
+/// `acc[s] ← table[idx[s]] · acc[s]`, the angle kept in `[−π, π)`.
+#[inline(always)]
+fn compose_into(acc: &mut Batch, m: usize, table: &[Frame], idx: &[usize]) {
+    for s in 0..m {
+        let q = &table[idx[s]];
+        let (u, v) = (acc.x[s], acc.y[s]);
+        acc.x[s] = q.x + q.c * u - q.s * v;
+        acc.y[s] = q.y + q.s * u + q.c * v;
+        let mut t = acc.t[s] + q.theta;
+        t -= if t >= PI { TAU } else { 0.0 };
+        t += if t < -PI { TAU } else { 0.0 };
+        acc.t[s] = t;
+    }
+}
+
+#[inline(always)]
+fn bin_into(acc: &Batch, m: usize, binner: &Binner, bins: &mut [usize]) {
+    for s in 0..m {
+        bins[s] = binner.index(acc.x[s], acc.y[s], acc.t[s]);
+    }
+}
+
+fn compose_dispatch(acc: &mut Batch, m: usize, table: &[Frame], idx: &[usize]) {
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx2") {
+        // SAFETY: AVX2 was just detected on this processor.
+        return unsafe { compose_avx2(acc, m, table, idx) };
+    }
+    compose_into(acc, m, table, idx)
+}
+
+fn bin_dispatch(acc: &Batch, m: usize, binner: &Binner, bins: &mut [usize]) {
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx2") {
+        // SAFETY: AVX2 was just detected on this processor.
+        return unsafe { bin_avx2(acc, m, binner, bins) };
+    }
+    bin_into(acc, m, binner, bins)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn compose_avx2(acc: &mut Batch, m: usize, table: &[Frame], idx: &[usize]) {
+    compose_into(acc, m, table, idx)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn bin_avx2(acc: &Batch, m: usize, binner: &Binner, bins: &mut [usize]) {
+    bin_into(acc, m, binner, bins)
 }
 
 #[cfg(test)]
