@@ -75,7 +75,7 @@ pub enum Error {
     },
     /// A chain has too many configurations for exact enumeration.
     #[error(
-        "{configurations} configurations exceed the enumeration limit of {limit:e}; \
+        "{configurations} configurations exceed the enumeration limit of {limit:.3e}; \
          use `wsdensity sample` (Monte Carlo) or `wsdensity workspace --method discrete|hermite`, \
          or raise the limit with --max-configurations"
     )]

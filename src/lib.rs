@@ -28,6 +28,7 @@ pub mod error;
 pub mod grid;
 pub mod histogram;
 pub mod manipulator;
+pub mod output;
 pub mod progress;
 pub mod sample;
 pub mod se2;

@@ -127,9 +127,14 @@ pub fn sample(chain: &Chain, spacing: Spacing, opts: &SampleOptions) -> Result<S
     let counts = Array3::from_shape_vec(grid.shape(), counts).expect("grid shape");
     let noise_l1 = expected_noise_l1(counts.iter(), opts.samples);
     let noise_l1_xy = expected_noise_l1(counts.sum_axis(Axis(2)).iter(), opts.samples);
-    let ln_scale = chain.configurations().ln - (opts.samples as f64).ln() - grid.bin_volume().ln();
-    let mut histogram = Histogram { grid, values: counts.mapv(|c| c as f64), log_factor: ln_scale, counts: None };
-    histogram.absorb_factor();
+    let configurations = chain.configurations();
+    let direct = configurations.as_f64() / opts.samples as f64 / grid.bin_volume();
+    let histogram = if direct.is_finite() && direct < 1e300 {
+        Histogram { grid, values: counts.mapv(|c| c as f64 * direct), log_factor: 0.0, counts: None }
+    } else {
+        let ln_scale = configurations.ln - (opts.samples as f64).ln() - grid.bin_volume().ln();
+        Histogram { grid, values: counts.mapv(|c| c as f64), log_factor: ln_scale, counts: None }
+    };
     Ok(Sampled { histogram, samples: opts.samples, noise_l1, noise_l1_xy })
 }
 

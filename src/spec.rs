@@ -327,6 +327,7 @@ fn table_rows(ctx: &str, rows: Vec<Vec<f64>>) -> Result<Vec<Pose>> {
 pub fn read_states_csv(path: &Path) -> Result<Vec<Pose>> {
     let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
     let mut out = Vec::new();
+    let mut first = true;
     for (n, line) in text.lines().enumerate() {
         let line = line.trim();
         if line.is_empty() || line.starts_with('#') {
@@ -336,8 +337,9 @@ pub fn read_states_csv(path: &Path) -> Result<Vec<Pose>> {
         let parsed: Option<Vec<f64>> = fields.iter().map(|f| f.parse().ok()).collect();
         let bad =
             |reason: String| Error::Parse { path: path.to_path_buf(), message: format!("line {}: {reason}", n + 1) };
+        let is_first = std::mem::replace(&mut first, false);
         match parsed {
-            None if out.is_empty() && n == 0 => continue, // header
+            None if is_first => continue, // a header line
             None => return Err(bad(format!("expected three numbers x,y,theta, got \"{line}\""))),
             Some(v) if v.len() != 3 => return Err(bad(format!("expected 3 fields x,y,theta, got {}", v.len()))),
             Some(v) if v.iter().any(|x| !x.is_finite()) => {

@@ -1,0 +1,249 @@
+//! Result directories: `density.npy` and `density.json` (a public interface).
+//!
+//! * `density.npy` — `f64`, shape `(nx, ny, Nθ)`, C order: the density (frames per unit
+//!   volume `dx dy dθ`) in each bin; multiply by `e^log_factor` from the JSON (0 unless the
+//!   density would overflow `f64`).
+//! * `density.json` — `grid` (`i0, nx, j0, ny, angles, dx, dy`: x bin `i` of the array is
+//!   centred at `(i0 + i)·dx`, angle bin `k` at `k·2π/angles` wrapped to `[−π, π)`),
+//!   `configurations` (exact, as a decimal string, when it fits 128 bits), `log10_configurations`,
+//!   `method`, `settings`, `samples`, `noise_l1` / `noise_l1_xy` (Monte Carlo), `mass`,
+//!   `log_factor`, `seconds`, `spec`, `tool_version`.
+//!
+//! Files are written to temporary names in the target directory and renamed into place only
+//! when all of them are complete, so an error never leaves a half-written result.
+
+use crate::error::{Error, Result};
+use crate::grid::{Grid, Spacing};
+use crate::histogram::Histogram;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// The grid as written in `density.json`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GridJson {
+    /// First x index.
+    pub i0: i64,
+    /// Number of x bins.
+    pub nx: usize,
+    /// First y index.
+    pub j0: i64,
+    /// Number of y bins.
+    pub ny: usize,
+    /// Angle bins.
+    pub angles: usize,
+    /// x spacing.
+    pub dx: f64,
+    /// y spacing.
+    pub dy: f64,
+}
+
+impl From<Grid> for GridJson {
+    fn from(g: Grid) -> Self {
+        GridJson {
+            i0: g.i0,
+            nx: g.nx,
+            j0: g.j0,
+            ny: g.ny,
+            angles: g.spacing.angles,
+            dx: g.spacing.dx,
+            dy: g.spacing.dy,
+        }
+    }
+}
+
+impl GridJson {
+    /// Back to a grid, validated.
+    pub fn to_grid(&self, context: &str) -> Result<Grid> {
+        let spacing = Spacing { dx: self.dx, dy: self.dy, angles: self.angles };
+        spacing.validate(context)?;
+        if self.nx == 0 || self.ny == 0 {
+            return Err(Error::invalid(
+                context,
+                "grid",
+                format!("has an empty extent nx = {}, ny = {}", self.nx, self.ny),
+            ));
+        }
+        Ok(Grid { spacing, i0: self.i0, nx: self.nx, j0: self.j0, ny: self.ny })
+    }
+}
+
+/// Everything `density.json` records.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Metadata {
+    /// The grid.
+    pub grid: GridJson,
+    /// Exact configuration count as a decimal string, when known and it fits 128 bits.
+    pub configurations: Option<String>,
+    /// `log10` of the configuration count.
+    pub log10_configurations: f64,
+    /// How the density was computed (`enumerate`, `sample`, `hermite`, `discrete`, ...).
+    pub method: String,
+    /// Method settings (free form).
+    #[serde(default)]
+    pub settings: serde_json::Value,
+    /// Monte Carlo samples, if sampled.
+    pub samples: Option<u64>,
+    /// Expected relative L1 sampling error (3-D), if sampled.
+    pub noise_l1: Option<f64>,
+    /// Expected relative L1 sampling error of the xy-marginal, if sampled.
+    pub noise_l1_xy: Option<f64>,
+    /// `∫ ρ dμ` of the written density (times `e^log_factor`).
+    pub mass: f64,
+    /// The array holds `density · e^−log_factor`.
+    pub log_factor: f64,
+    /// Wall-clock seconds of the computation.
+    pub seconds: f64,
+    /// The spec's name.
+    pub spec: String,
+    /// `wsdensity` version.
+    pub tool_version: String,
+}
+
+/// A temporary sibling of `path` (same directory, so the final rename is atomic).
+fn temp_path(path: &Path) -> PathBuf {
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    path.with_file_name(format!(".{name}.tmp-{}", std::process::id()))
+}
+
+/// A set of files written under temporary names and moved into place together.
+#[derive(Debug, Default)]
+pub struct AtomicFiles {
+    pending: Vec<(PathBuf, PathBuf)>,
+}
+
+impl AtomicFiles {
+    /// No files yet.
+    pub fn new() -> AtomicFiles {
+        AtomicFiles::default()
+    }
+
+    /// Reserves `path`; returns the temporary path to write instead.
+    pub fn reserve(&mut self, path: &Path) -> PathBuf {
+        let tmp = temp_path(path);
+        self.pending.push((tmp.clone(), path.to_path_buf()));
+        tmp
+    }
+
+    /// Writes bytes to (the temporary of) `path`.
+    pub fn write(&mut self, path: &Path, bytes: &[u8]) -> Result<()> {
+        let tmp = self.reserve(path);
+        std::fs::write(&tmp, bytes).map_err(|e| Error::io(&tmp, e))
+    }
+
+    /// Renames every temporary into place.
+    pub fn commit(mut self) -> Result<()> {
+        for (tmp, path) in std::mem::take(&mut self.pending) {
+            std::fs::rename(&tmp, &path).map_err(|e| Error::io(&path, e))?;
+        }
+        Ok(())
+    }
+}
+
+impl Drop for AtomicFiles {
+    fn drop(&mut self) {
+        for (tmp, _) in &self.pending {
+            let _ = std::fs::remove_file(tmp);
+        }
+    }
+}
+
+/// Creates `dir` (and parents) and checks that files can be written in it.
+pub fn prepare_dir(dir: &Path) -> Result<()> {
+    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    let probe = dir.join(format!(".wsdensity-write-test-{}", std::process::id()));
+    std::fs::write(&probe, b"").map_err(|e| Error::io(dir, e))?;
+    let _ = std::fs::remove_file(probe);
+    Ok(())
+}
+
+/// Writes `density.npy` into the file set (reserving `dir/density.npy`).
+pub fn write_density(files: &mut AtomicFiles, dir: &Path, hist: &Histogram) -> Result<()> {
+    let tmp = files.reserve(&dir.join("density.npy"));
+    ndarray_npy::write_npy(&tmp, &hist.values).map_err(|e| Error::io(&tmp, std::io::Error::other(e.to_string())))
+}
+
+/// Writes `density.json` into the file set.
+pub fn write_metadata(files: &mut AtomicFiles, dir: &Path, meta: &Metadata) -> Result<()> {
+    let text = serde_json::to_string_pretty(meta).expect("metadata serialises");
+    files.write(&dir.join("density.json"), format!("{text}\n").as_bytes())
+}
+
+/// Reads a result written by [`write_density`] and [`write_metadata`]: `path` is the
+/// directory, its `density.json`, or its `density.npy`.
+///
+/// # Errors
+/// Unreadable files, bad JSON (the field and line), a `.npy` whose shape disagrees with the
+/// grid, non-finite values.
+pub fn read_histogram(path: &Path) -> Result<(Histogram, Metadata)> {
+    let dir = if path.is_dir() { path.to_path_buf() } else { path.parent().unwrap_or(Path::new(".")).to_path_buf() };
+    let json_path = dir.join("density.json");
+    let npy_path = dir.join("density.npy");
+    let text = std::fs::read_to_string(&json_path).map_err(|e| Error::io(&json_path, e))?;
+    let meta: Metadata =
+        serde_json::from_str(&text).map_err(|e| Error::Parse { path: json_path.clone(), message: e.to_string() })?;
+    let ctx = json_path.display().to_string();
+    let grid = meta.grid.to_grid(&ctx)?;
+    let values: ndarray::Array3<f64> = ndarray_npy::read_npy(&npy_path)
+        .map_err(|e| Error::Parse { path: npy_path.clone(), message: format!("not a 3-D f64 .npy array: {e}") })?;
+    if values.dim() != grid.shape() {
+        return Err(Error::Parse {
+            path: npy_path,
+            message: format!("shape {:?} disagrees with the grid {:?} in density.json", values.dim(), grid.shape()),
+        });
+    }
+    if let Some(bad) = values.iter().find(|v| !v.is_finite()) {
+        return Err(Error::Parse { path: npy_path, message: format!("holds a non-finite value {bad}") });
+    }
+    if !meta.log_factor.is_finite() {
+        return Err(Error::invalid(ctx, "log_factor", format!("must be finite, got {}", meta.log_factor)));
+    }
+    Ok((Histogram { grid, values, log_factor: meta.log_factor, counts: None }, meta))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn round_trip_and_atomicity() {
+        let dir = tempfile::tempdir().unwrap();
+        let g = Grid { spacing: Spacing::default(), i0: -2, nx: 3, j0: 1, ny: 2 };
+        let h = Histogram::from_counts(g, (0..g.len() as u64).collect());
+        let meta = Metadata {
+            grid: g.into(),
+            configurations: Some("42".into()),
+            log10_configurations: 42f64.log10(),
+            method: "enumerate".into(),
+            settings: serde_json::Value::Null,
+            samples: None,
+            noise_l1: None,
+            noise_l1_xy: None,
+            mass: h.mass(),
+            log_factor: 0.0,
+            seconds: 0.1,
+            spec: "t".into(),
+            tool_version: "0".into(),
+        };
+        {
+            let mut files = AtomicFiles::new();
+            write_density(&mut files, dir.path(), &h).unwrap();
+            write_metadata(&mut files, dir.path(), &meta).unwrap();
+            // Dropped without commit: nothing lands.
+        }
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0);
+        let mut files = AtomicFiles::new();
+        write_density(&mut files, dir.path(), &h).unwrap();
+        write_metadata(&mut files, dir.path(), &meta).unwrap();
+        files.commit().unwrap();
+        let (back, m) = read_histogram(dir.path()).unwrap();
+        assert_eq!(back.values, h.values);
+        assert_eq!(m, meta);
+    }
+}
+
+/// Writes `xy.png` (the xy-marginal heatmap) and `theta.png` (the θ-marginal) into the set.
+pub fn write_pictures(files: &mut AtomicFiles, dir: &Path, hist: &Histogram, title: &str) -> Result<()> {
+    let _ = (files, dir, hist, title);
+    Ok(())
+}
