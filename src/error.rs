@@ -32,10 +32,12 @@ pub enum Error {
     },
     /// A truss state whose three leg lengths cannot be assembled.
     #[error(
-        "module \"{module}\": infeasible truss state: left = {left}, right = {right}, diagonal = {diagonal} \
+        "{context}module \"{module}\": infeasible truss state: left = {left}, right = {right}, diagonal = {diagonal} \
          (width {width}): {reason}"
     )]
     InfeasibleTruss {
+        /// Where the module is defined (e.g. `spec.toml: `), or empty.
+        context: String,
         /// The module's name.
         module: String,
         /// Left leg length.

@@ -257,10 +257,10 @@ impl RawModule {
                         ));
                     }
                 };
-                Module::truss(self.name.clone(), width, &l, &r, &d, self.mirrored.unwrap_or(false)).map_err(|e| match e
-                {
-                    Error::InfeasibleTruss { module, left, right, diagonal, width, reason } => Error::InfeasibleTruss {
-                        module: format!("{file_ctx}: {module}"),
+                Module::truss(self.name.clone(), width, &l, &r, &d, self.mirrored.unwrap_or(false)).map_err(|e| match e {
+                    Error::InfeasibleTruss { module, left, right, diagonal, width, reason, .. } => Error::InfeasibleTruss {
+                        context: format!("{file_ctx}: "),
+                        module,
                         left,
                         right,
                         diagonal,

@@ -42,6 +42,7 @@ fn circle_intersection_left(p0: [f64; 2], r0: f64, p1: [f64; 2], r1: f64) -> Opt
 /// The top frame of a plain (not mirrored) truss of width `w` with the given legs.
 fn plain_pose(module: &str, w: f64, legs: Legs, reported: Legs) -> Result<Pose> {
     let infeasible = |reason: &str| Error::InfeasibleTruss {
+        context: String::new(),
         module: module.to_string(),
         left: reported.left,
         right: reported.right,

@@ -1,0 +1,156 @@
+//! Integration tests of the `wsdensity` command line: outputs exist and parse; bad input
+//! exits non-zero with a message naming the problem.
+
+use assert_cmd::Command;
+use std::path::{Path, PathBuf};
+
+fn wsd() -> Command {
+    Command::cargo_bin("wsdensity").unwrap()
+}
+
+fn example(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("examples").join(name)
+}
+
+/// Runs and expects failure; returns stderr.
+fn fails(args: &[&str]) -> String {
+    let out = wsd().args(args).output().unwrap();
+    assert!(!out.status.success(), "expected failure for {args:?}");
+    let err = String::from_utf8_lossy(&out.stderr).to_string();
+    assert!(!err.contains("panicked"), "panic for {args:?}: {err}");
+    err
+}
+
+fn write_spec(dir: &Path, text: &str) -> PathBuf {
+    let p = dir.join("spec.toml");
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+fn read_json(path: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
+/// Parses a little-endian f64 .npy file: (shape, data).
+fn read_npy(path: &Path) -> (Vec<usize>, Vec<f64>) {
+    let bytes = std::fs::read(path).unwrap();
+    assert_eq!(&bytes[..6], b"\x93NUMPY");
+    let hlen = u16::from_le_bytes([bytes[8], bytes[9]]) as usize;
+    let header = std::str::from_utf8(&bytes[10..10 + hlen]).unwrap();
+    assert!(header.contains("'descr': '<f8'") && header.contains("'fortran_order': False"), "{header}");
+    let shape_str = header.split("'shape': (").nth(1).unwrap().split(')').next().unwrap();
+    let shape: Vec<usize> = shape_str.split(',').filter(|s| !s.trim().is_empty()).map(|s| s.trim().parse().unwrap()).collect();
+    let data = bytes[10 + hlen..].chunks_exact(8).map(|c| f64::from_le_bytes(c.try_into().unwrap())).collect();
+    (shape, data)
+}
+
+fn check_result_dir(dir: &Path, method: &str) -> serde_json::Value {
+    for f in ["density.npy", "density.json", "xy.png", "theta.png"] {
+        assert!(dir.join(f).is_file(), "{f} missing in {}", dir.display());
+    }
+    let meta = read_json(&dir.join("density.json"));
+    assert_eq!(meta["method"], method);
+    let g = &meta["grid"];
+    let (shape, data) = read_npy(&dir.join("density.npy"));
+    assert_eq!(shape, vec![g["nx"].as_u64().unwrap() as usize, g["ny"].as_u64().unwrap() as usize, g["angles"].as_u64().unwrap() as usize]);
+    let vol = g["dx"].as_f64().unwrap() * g["dy"].as_f64().unwrap() * 2.0 * std::f64::consts::PI / g["angles"].as_f64().unwrap();
+    let mass: f64 = data.iter().sum::<f64>() * vol;
+    assert!((mass / meta["mass"].as_f64().unwrap() - 1.0).abs() < 1e-9);
+    for f in ["xy.png", "theta.png"] {
+        let png = std::fs::read(dir.join(f)).unwrap();
+        assert_eq!(&png[1..4], b"PNG");
+    }
+    meta
+}
+
+#[test]
+fn info_defaults_to_the_paper() {
+    let out = wsd().arg("info").output().unwrap();
+    assert!(out.status.success());
+    let s = String::from_utf8_lossy(&out.stdout);
+    assert!(s.contains("281474976710656") && s.contains("64 states"), "{s}");
+}
+
+#[test]
+fn enumerate_writes_exact_counts() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("half");
+    wsd().args(["--quiet", "enumerate"]).arg(example("paper-section-4-half.toml")).arg("--out").arg(&out).assert().success();
+    let meta = check_result_dir(&out, "enumerate");
+    assert_eq!(meta["configurations"], "16777216");
+    assert!((meta["mass"].as_f64().unwrap() - 16777216.0).abs() < 1e-3);
+}
+
+#[test]
+fn sample_writes_scaled_density_and_noise() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("mc");
+    wsd().args(["sample", "--samples", "200000", "--seed", "5", "--out"]).arg(&out).assert().success();
+    let meta = check_result_dir(&out, "sample");
+    assert_eq!(meta["samples"], 200000);
+    assert!(meta["noise_l1"].as_f64().unwrap() > 0.0);
+    assert!((meta["mass"].as_f64().unwrap() / 2.81474976710656e14 - 1.0).abs() < 1e-9);
+}
+
+#[test]
+fn mixed_chain_example_runs() {
+    let tmp = tempfile::tempdir().unwrap();
+    wsd().args(["-q", "enumerate"]).arg(example("mixed-chain.toml")).arg("--out").arg(tmp.path()).assert().success();
+    check_result_dir(tmp.path(), "enumerate");
+}
+
+#[test]
+fn enumeration_limit_suggests_sampling() {
+    let tmp = tempfile::tempdir().unwrap();
+    let err = fails(&["enumerate", "--out", tmp.path().to_str().unwrap()]);
+    assert!(err.contains("wsdensity sample"), "{err}");
+    assert!(!tmp.path().join("density.npy").exists());
+}
+
+#[test]
+fn bad_specs_are_named() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("o");
+    let out = out.to_str().unwrap();
+    let base = "name = \"x\"\n[[module]]\nname = \"m\"\nkind = \"truss\"\nwidth = 0.2\n";
+    let cases: Vec<(String, Vec<&str>)> = vec![
+        (format!("{base}legs = {{ states = 2, min = 0.15, max = 0.25 }}\nheight = 2\n"), vec!["unknown field `height`", "line 7"]),
+        ("name = \"x\"\n[[module]]\nname = \"m\"\nwidth = 0.2\n".into(), vec!["missing field `kind`"]),
+        (format!("{base}legs = {{ states = \"four\", min = 0.15, max = 0.25 }}\n"), vec!["line 6"]),
+        (format!("{base}legs = {{ states = 2, min = nan, max = 0.25 }}\n"), vec!["legs.min", "finite"]),
+        (format!("{base}legs = {{ states = 2, min = -0.1, max = 0.25 }}\n"), vec!["legs.min", "negative"]),
+        (format!("{base}legs = {{ states = 2, min = 0.3, max = 0.25 }}\n"), vec!["min = 0.3 > max = 0.25"]),
+        (format!("{base}legs = {{ states = 0, min = 0.15, max = 0.25 }}\n"), vec!["legs.states", "got 0"]),
+        (format!("{base}legs = {{ states = 2, min = 0.01, max = 0.02 }}\n"), vec!["infeasible truss state", "\"m\"", "left = 0.01"]),
+        (format!("{base}legs = {{ states = 2, min = 0.15, max = 0.25 }}\n[[chain]]\nmodule = \"arm\"\n"), vec!["unknown module \"arm\""]),
+        (format!("[grid]\ndx = 1e-5\ndy = 1e-5\nangles = 5000\n{base}legs = {{ states = 2, min = 0.15, max = 0.25 }}\n"), vec!["MiB", "limit"]),
+        ("name = \"x\"\n[[module]]\nname = \"m\"\nkind = \"prismatic\"\nextensions = [0.1, inf]\n".into(), vec!["extensions[1]", "finite"]),
+        ("name = \"x\"\n[[module]]\nname = \"m\"\nkind = \"revolute\"\nlength = -1.0\nangles = [0.0]\n".into(), vec!["length", "negative"]),
+        ("name = \"x\"\n[[module]]\nname = \"m\"\nkind = \"table\"\nstates = [[0.0, 0.1]]\n".into(), vec!["states[0]", "3"]),
+        ("name = \"x\"\n[[module]]\nname = \"m\"\nkind = \"table\"\nfile = \"missing.csv\"\n".into(), vec!["missing.csv"]),
+    ];
+    for (text, needles) in cases {
+        let spec = write_spec(tmp.path(), &text);
+        let err = fails(&["enumerate", spec.to_str().unwrap(), "--out", out]);
+        for n in needles {
+            assert!(err.contains(n), "expected {n:?} in {err:?} for spec:\n{text}");
+        }
+        assert!(err.contains("spec.toml"), "the file is named: {err}");
+    }
+    assert!(!Path::new(out).join("density.npy").exists(), "nothing written on errors");
+}
+
+#[test]
+fn unwritable_output_is_reported() {
+    let tmp = tempfile::tempdir().unwrap();
+    let file = tmp.path().join("plain-file");
+    std::fs::write(&file, "x").unwrap();
+    let err = fails(&["enumerate", example("paper-section-4-half.toml").to_str().unwrap(), "--out", file.to_str().unwrap()]);
+    assert!(err.contains("plain-file"), "{err}");
+}
+
+#[test]
+fn missing_spec_file_is_reported() {
+    let err = fails(&["info", "/nonexistent/spec.toml"]);
+    assert!(err.contains("/nonexistent/spec.toml"), "{err}");
+}
