@@ -25,6 +25,7 @@ pub mod error;
 pub mod grid;
 pub mod histogram;
 pub mod manipulator;
+pub mod render;
 pub mod se2;
 
 pub use error::{Error, Result};
