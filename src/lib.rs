@@ -30,6 +30,7 @@ pub mod histogram;
 pub mod manipulator;
 pub mod output;
 pub mod progress;
+pub mod render;
 pub mod sample;
 pub mod se2;
 pub mod spec;

@@ -244,6 +244,23 @@ mod tests {
 
 /// Writes `xy.png` (the xy-marginal heatmap) and `theta.png` (the θ-marginal) into the set.
 pub fn write_pictures(files: &mut AtomicFiles, dir: &Path, hist: &Histogram, title: &str) -> Result<()> {
-    let _ = (files, dir, hist, title);
+    let xy = dir.join("xy.png");
+    let tmp = files.reserve(&xy);
+    crate::render::xy_heatmap(
+        &tmp,
+        &hist.xy_marginal(),
+        &hist.grid,
+        hist.log_factor,
+        &format!("{title}: xy-marginal"),
+    )?;
+    let th = dir.join("theta.png");
+    let tmp = files.reserve(&th);
+    crate::render::theta_plot(
+        &tmp,
+        &hist.theta_marginal(),
+        &hist.grid,
+        hist.log_factor,
+        &format!("{title}: θ-marginal"),
+    )?;
     Ok(())
 }

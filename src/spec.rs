@@ -257,16 +257,19 @@ impl RawModule {
                         ));
                     }
                 };
-                Module::truss(self.name.clone(), width, &l, &r, &d, self.mirrored.unwrap_or(false)).map_err(|e| match e {
-                    Error::InfeasibleTruss { module, left, right, diagonal, width, reason, .. } => Error::InfeasibleTruss {
-                        context: format!("{file_ctx}: "),
-                        module,
-                        left,
-                        right,
-                        diagonal,
-                        width,
-                        reason,
-                    },
+                Module::truss(self.name.clone(), width, &l, &r, &d, self.mirrored.unwrap_or(false)).map_err(|e| match e
+                {
+                    Error::InfeasibleTruss { module, left, right, diagonal, width, reason, .. } => {
+                        Error::InfeasibleTruss {
+                            context: format!("{file_ctx}: "),
+                            module,
+                            left,
+                            right,
+                            diagonal,
+                            width,
+                            reason,
+                        }
+                    }
                     e => e,
                 })
             }
@@ -285,7 +288,8 @@ impl RawModule {
             _ => {
                 let states = match (self.states, self.file) {
                     (Some(rows), None) => table_rows(&ctx, rows)?,
-                    (None, Some(file)) => read_states_csv(&base_dir.join(file))?,
+                    (None, Some(file)) => read_states_csv(&base_dir.join(file))
+                        .map_err(|e| Error::invalid(&ctx, "file", e.to_string()))?,
                     (Some(_), Some(_)) => return Err(Error::invalid(&ctx, "states", "cannot be combined with file")),
                     (None, None) => {
                         return Err(Error::invalid(&ctx, "states", "is required for kind \"table\" (or file)"));

@@ -39,7 +39,8 @@ fn read_npy(path: &Path) -> (Vec<usize>, Vec<f64>) {
     let header = std::str::from_utf8(&bytes[10..10 + hlen]).unwrap();
     assert!(header.contains("'descr': '<f8'") && header.contains("'fortran_order': False"), "{header}");
     let shape_str = header.split("'shape': (").nth(1).unwrap().split(')').next().unwrap();
-    let shape: Vec<usize> = shape_str.split(',').filter(|s| !s.trim().is_empty()).map(|s| s.trim().parse().unwrap()).collect();
+    let shape: Vec<usize> =
+        shape_str.split(',').filter(|s| !s.trim().is_empty()).map(|s| s.trim().parse().unwrap()).collect();
     let data = bytes[10 + hlen..].chunks_exact(8).map(|c| f64::from_le_bytes(c.try_into().unwrap())).collect();
     (shape, data)
 }
@@ -52,8 +53,16 @@ fn check_result_dir(dir: &Path, method: &str) -> serde_json::Value {
     assert_eq!(meta["method"], method);
     let g = &meta["grid"];
     let (shape, data) = read_npy(&dir.join("density.npy"));
-    assert_eq!(shape, vec![g["nx"].as_u64().unwrap() as usize, g["ny"].as_u64().unwrap() as usize, g["angles"].as_u64().unwrap() as usize]);
-    let vol = g["dx"].as_f64().unwrap() * g["dy"].as_f64().unwrap() * 2.0 * std::f64::consts::PI / g["angles"].as_f64().unwrap();
+    assert_eq!(
+        shape,
+        vec![
+            g["nx"].as_u64().unwrap() as usize,
+            g["ny"].as_u64().unwrap() as usize,
+            g["angles"].as_u64().unwrap() as usize
+        ]
+    );
+    let vol = g["dx"].as_f64().unwrap() * g["dy"].as_f64().unwrap() * 2.0 * std::f64::consts::PI
+        / g["angles"].as_f64().unwrap();
     let mass: f64 = data.iter().sum::<f64>() * vol;
     assert!((mass / meta["mass"].as_f64().unwrap() - 1.0).abs() < 1e-9);
     for f in ["xy.png", "theta.png"] {
@@ -75,7 +84,13 @@ fn info_defaults_to_the_paper() {
 fn enumerate_writes_exact_counts() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("half");
-    wsd().args(["--quiet", "enumerate"]).arg(example("paper-section-4-half.toml")).arg("--out").arg(&out).assert().success();
+    wsd()
+        .args(["--quiet", "enumerate"])
+        .arg(example("paper-section-4-half.toml"))
+        .arg("--out")
+        .arg(&out)
+        .assert()
+        .success();
     let meta = check_result_dir(&out, "enumerate");
     assert_eq!(meta["configurations"], "16777216");
     assert!((meta["mass"].as_f64().unwrap() - 16777216.0).abs() < 1e-3);
@@ -114,20 +129,47 @@ fn bad_specs_are_named() {
     let out = out.to_str().unwrap();
     let base = "name = \"x\"\n[[module]]\nname = \"m\"\nkind = \"truss\"\nwidth = 0.2\n";
     let cases: Vec<(String, Vec<&str>)> = vec![
-        (format!("{base}legs = {{ states = 2, min = 0.15, max = 0.25 }}\nheight = 2\n"), vec!["unknown field `height`", "line 7"]),
+        (
+            format!("{base}legs = {{ states = 2, min = 0.15, max = 0.25 }}\nheight = 2\n"),
+            vec!["unknown field `height`", "line 7"],
+        ),
         ("name = \"x\"\n[[module]]\nname = \"m\"\nwidth = 0.2\n".into(), vec!["missing field `kind`"]),
         (format!("{base}legs = {{ states = \"four\", min = 0.15, max = 0.25 }}\n"), vec!["line 6"]),
         (format!("{base}legs = {{ states = 2, min = nan, max = 0.25 }}\n"), vec!["legs.min", "finite"]),
         (format!("{base}legs = {{ states = 2, min = -0.1, max = 0.25 }}\n"), vec!["legs.min", "negative"]),
         (format!("{base}legs = {{ states = 2, min = 0.3, max = 0.25 }}\n"), vec!["min = 0.3 > max = 0.25"]),
         (format!("{base}legs = {{ states = 0, min = 0.15, max = 0.25 }}\n"), vec!["legs.states", "got 0"]),
-        (format!("{base}legs = {{ states = 2, min = 0.01, max = 0.02 }}\n"), vec!["infeasible truss state", "\"m\"", "left = 0.01"]),
-        (format!("{base}legs = {{ states = 2, min = 0.15, max = 0.25 }}\n[[chain]]\nmodule = \"arm\"\n"), vec!["unknown module \"arm\""]),
-        (format!("[grid]\ndx = 1e-5\ndy = 1e-5\nangles = 5000\n{base}legs = {{ states = 2, min = 0.15, max = 0.25 }}\n"), vec!["MiB", "limit"]),
-        ("name = \"x\"\n[[module]]\nname = \"m\"\nkind = \"prismatic\"\nextensions = [0.1, inf]\n".into(), vec!["extensions[1]", "finite"]),
-        ("name = \"x\"\n[[module]]\nname = \"m\"\nkind = \"revolute\"\nlength = -1.0\nangles = [0.0]\n".into(), vec!["length", "negative"]),
-        ("name = \"x\"\n[[module]]\nname = \"m\"\nkind = \"table\"\nstates = [[0.0, 0.1]]\n".into(), vec!["states[0]", "3"]),
-        ("name = \"x\"\n[[module]]\nname = \"m\"\nkind = \"table\"\nfile = \"missing.csv\"\n".into(), vec!["missing.csv"]),
+        (
+            format!("{base}legs = {{ states = 2, min = 0.01, max = 0.02 }}\n"),
+            vec!["infeasible truss state", "\"m\"", "left = 0.01"],
+        ),
+        (
+            format!("{base}legs = {{ states = 2, min = 0.15, max = 0.25 }}\n[[chain]]\nmodule = \"arm\"\n"),
+            vec!["unknown module \"arm\""],
+        ),
+        (
+            format!(
+                "name = \"x\"\n[grid]\ndx = 1e-5\ndy = 1e-5\nangles = 5000\n{}legs = {{ states = 2, min = 0.15, max = 0.25 }}\n",
+                &base[11..]
+            ),
+            vec!["MiB", "limit", "--memory-limit"],
+        ),
+        (
+            "name = \"x\"\n[[module]]\nname = \"m\"\nkind = \"prismatic\"\nextensions = [0.1, inf]\n".into(),
+            vec!["extensions[1]", "finite"],
+        ),
+        (
+            "name = \"x\"\n[[module]]\nname = \"m\"\nkind = \"revolute\"\nlength = -1.0\nangles = [0.0]\n".into(),
+            vec!["length", "negative"],
+        ),
+        (
+            "name = \"x\"\n[[module]]\nname = \"m\"\nkind = \"table\"\nstates = [[0.0, 0.1]]\n".into(),
+            vec!["states[0]", "got 2 values"],
+        ),
+        (
+            "name = \"x\"\n[[module]]\nname = \"m\"\nkind = \"table\"\nfile = \"missing.csv\"\n".into(),
+            vec!["missing.csv"],
+        ),
     ];
     for (text, needles) in cases {
         let spec = write_spec(tmp.path(), &text);
@@ -145,7 +187,8 @@ fn unwritable_output_is_reported() {
     let tmp = tempfile::tempdir().unwrap();
     let file = tmp.path().join("plain-file");
     std::fs::write(&file, "x").unwrap();
-    let err = fails(&["enumerate", example("paper-section-4-half.toml").to_str().unwrap(), "--out", file.to_str().unwrap()]);
+    let err =
+        fails(&["enumerate", example("paper-section-4-half.toml").to_str().unwrap(), "--out", file.to_str().unwrap()]);
     assert!(err.contains("plain-file"), "{err}");
 }
 

@@ -130,14 +130,16 @@ pub fn enumerate(rep: &Reporter, a: &EnumerateArgs) -> anyhow::Result<()> {
     let count = spec.chain.configurations();
     rep.say(format!("enumerating {} configurations of {}", count, spec.name));
     let start = Instant::now();
-    let hist = rep.with_progress("enumerating", |p| {
-        let opts = EnumerateOptions {
-            max_configurations: a.max_configurations,
-            memory_limit: a.limits.memory_limit << 20,
-            progress: Some(p),
-        };
-        wsdensity::enumerate::enumerate(&spec.chain, spec.spacing, &opts)
-    })?;
+    let hist = rep
+        .with_progress("enumerating", |p| {
+            let opts = EnumerateOptions {
+                max_configurations: a.max_configurations,
+                memory_limit: a.limits.memory_limit << 20,
+                progress: Some(p),
+            };
+            wsdensity::enumerate::enumerate(&spec.chain, spec.spacing, &opts)
+        })
+        .with_context(|| format!("{}: cannot enumerate", spec.source))?;
     let seconds = start.elapsed().as_secs_f64();
     rep.say(format!(
         "{:.3} s ({:.3e} frames/s); grid {} × {} × {}; mass {:.6e}",
@@ -167,15 +169,17 @@ pub fn sample(rep: &Reporter, a: &SampleArgs) -> anyhow::Result<()> {
         a.seed
     ));
     let start = Instant::now();
-    let s = rep.with_progress("sampling", |p| {
-        let opts = SampleOptions {
-            samples: a.samples,
-            seed: a.seed,
-            memory_limit: a.limits.memory_limit << 20,
-            progress: Some(p),
-        };
-        wsdensity::sample::sample(&spec.chain, spec.spacing, &opts)
-    })?;
+    let s = rep
+        .with_progress("sampling", |p| {
+            let opts = SampleOptions {
+                samples: a.samples,
+                seed: a.seed,
+                memory_limit: a.limits.memory_limit << 20,
+                progress: Some(p),
+            };
+            wsdensity::sample::sample(&spec.chain, spec.spacing, &opts)
+        })
+        .with_context(|| format!("{}: cannot sample", spec.source))?;
     let seconds = start.elapsed().as_secs_f64();
     rep.say(format!(
         "{:.3} s ({:.3e} samples/s); expected relative L1 noise: {:.3}% (3-D), {:.3}% (xy-marginal)",
