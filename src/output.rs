@@ -201,6 +201,29 @@ pub fn read_histogram(path: &Path) -> Result<(Histogram, Metadata)> {
     Ok((Histogram { grid, values, log_factor: meta.log_factor, counts: None }, meta))
 }
 
+/// Writes `xy.png` (the xy-marginal heatmap) and `theta.png` (the θ-marginal) into the set.
+pub fn write_pictures(files: &mut AtomicFiles, dir: &Path, hist: &Histogram, title: &str) -> Result<()> {
+    let xy = dir.join("xy.png");
+    let tmp = files.reserve(&xy);
+    crate::render::xy_heatmap(
+        &tmp,
+        &hist.xy_marginal(),
+        &hist.grid,
+        hist.log_factor,
+        &format!("{title}: xy-marginal"),
+    )?;
+    let th = dir.join("theta.png");
+    let tmp = files.reserve(&th);
+    crate::render::theta_plot(
+        &tmp,
+        &hist.theta_marginal(),
+        &hist.grid,
+        hist.log_factor,
+        &format!("{title}: θ-marginal"),
+    )?;
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -240,27 +263,4 @@ mod tests {
         assert_eq!(back.values, h.values);
         assert_eq!(m, meta);
     }
-}
-
-/// Writes `xy.png` (the xy-marginal heatmap) and `theta.png` (the θ-marginal) into the set.
-pub fn write_pictures(files: &mut AtomicFiles, dir: &Path, hist: &Histogram, title: &str) -> Result<()> {
-    let xy = dir.join("xy.png");
-    let tmp = files.reserve(&xy);
-    crate::render::xy_heatmap(
-        &tmp,
-        &hist.xy_marginal(),
-        &hist.grid,
-        hist.log_factor,
-        &format!("{title}: xy-marginal"),
-    )?;
-    let th = dir.join("theta.png");
-    let tmp = files.reserve(&th);
-    crate::render::theta_plot(
-        &tmp,
-        &hist.theta_marginal(),
-        &hist.grid,
-        hist.log_factor,
-        &format!("{title}: θ-marginal"),
-    )?;
-    Ok(())
 }

@@ -221,8 +221,8 @@ fn compose_into(acc: &mut Batch, m: usize, table: &[Frame], idx: &[usize]) {
 
 #[inline(always)]
 fn bin_into(acc: &Batch, m: usize, binner: &Binner, bins: &mut [usize]) {
-    for s in 0..m {
-        bins[s] = binner.index(acc.x[s], acc.y[s], acc.t[s]);
+    for (s, b) in bins[..m].iter_mut().enumerate() {
+        *b = binner.index(acc.x[s], acc.y[s], acc.t[s]);
     }
 }
 

@@ -31,7 +31,8 @@ fn circle_intersection_left(p0: [f64; 2], r0: f64, p1: [f64; 2], r1: f64) -> Opt
     }
     let a = (r0 * r0 - r1 * r1 + d * d) / (2.0 * d);
     let h2 = r0 * r0 - a * a;
-    if !(h2 > 0.0) {
+    // NaN (from non-finite input) fails this test too.
+    if h2.is_nan() || h2 <= 0.0 {
         return None;
     }
     let h = h2.sqrt();
