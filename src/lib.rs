@@ -33,6 +33,7 @@ pub mod progress;
 pub mod render;
 pub mod sample;
 pub mod se2;
+pub mod segment;
 pub mod spec;
 
 pub use error::{Error, Result};
