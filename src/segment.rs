@@ -80,6 +80,6 @@ mod tests {
         let chain = Chain::new(vec![a.clone(), a.clone(), a.clone(), a, b]);
         let runs = segment_runs(&chain, 2);
         assert_eq!(runs.iter().map(|r| r.count).collect::<Vec<_>>(), vec![2, 1]);
-        assert_eq!(runs[1].segment.modules[1].name, "b");
+        assert_eq!(runs[1].segment.modules[0].name, "b");
     }
 }
