@@ -21,6 +21,7 @@
 //! [`output`] writes `density.npy` / `density.json` and [`render`] the pictures.
 #![deny(missing_docs)]
 
+pub mod convolution;
 pub mod error;
 pub mod grid;
 pub mod histogram;

@@ -1,0 +1,311 @@
+//! The FFT path: per angle pair a 2-D convolution in x and y, summed in the frequency domain.
+//!
+//! For each non-empty angle bin `k` of ρ1 (angle `α_k`) and `l` of ρ2, ρ2's slice `l` is rotated
+//! by `α_k` and splatted onto a local grid `S_{k,l}`; the output slice `n = (k + l) mod Nθ`
+//! receives `ρ1_k ⊛ S_{k,l}`. All products for one `n` are summed as spectra and inverse
+//! transformed once: `Nθ` forward transforms of ρ1, `Nθ²` of the splats, `Nθ` inverse ones.
+
+use super::splat::Rotation;
+use super::{Options, RoundOff, direct::nonzero_points, output_grid, reach};
+use crate::error::{Error, Result};
+use crate::histogram::Histogram;
+use ndarray::Array3;
+use rayon::prelude::*;
+use realfft::num_complex::Complex;
+use realfft::{ComplexToReal, RealFftPlanner, RealToComplex};
+use rustfft::{Fft, FftPlanner};
+use std::sync::Arc;
+
+type C64 = Complex<f64>;
+
+/// FFT plans and sizes for linear 2-D convolutions whose result is `nx × ny`.
+///
+/// Spectra are stored transposed, `(Py/2 + 1) × Px` (the complex x-transforms run over
+/// contiguous rows). Build once per output size and reuse for every slice.
+pub struct ConvolutionPlan {
+    px: usize,
+    py: usize,
+    hy: usize,
+    r2c: Arc<dyn RealToComplex<f64>>,
+    c2r: Arc<dyn ComplexToReal<f64>>,
+    fwd: Arc<dyn Fft<f64>>,
+    inv: Arc<dyn Fft<f64>>,
+}
+
+/// Scratch buffers for one thread using a [`ConvolutionPlan`].
+pub struct Scratch {
+    row: Vec<f64>,
+    rowc: Vec<C64>,
+    rscratch: Vec<C64>,
+    cscratch: Vec<C64>,
+}
+
+/// The least `m ≥ n` whose prime factors are 2, 3 and 5.
+fn smooth_size(n: usize) -> usize {
+    let mut m = n.max(1);
+    loop {
+        let mut r = m;
+        for p in [2, 3, 5] {
+            while r % p == 0 {
+                r /= p;
+            }
+        }
+        if r == 1 {
+            return m;
+        }
+        m += 1;
+    }
+}
+
+impl ConvolutionPlan {
+    /// Plans for results of `nx × ny` (FFT sizes: the next 5-smooth numbers).
+    pub fn new(nx: usize, ny: usize) -> ConvolutionPlan {
+        let px = smooth_size(nx);
+        let py = smooth_size(ny);
+        let mut rp = RealFftPlanner::<f64>::new();
+        let mut cp = FftPlanner::<f64>::new();
+        ConvolutionPlan {
+            px,
+            py,
+            hy: py / 2 + 1,
+            r2c: rp.plan_fft_forward(py),
+            c2r: rp.plan_fft_inverse(py),
+            fwd: cp.plan_fft_forward(px),
+            inv: cp.plan_fft_inverse(px),
+        }
+    }
+
+    /// The FFT size `(Px, Py)`.
+    pub fn fft_size(&self) -> (usize, usize) {
+        (self.px, self.py)
+    }
+
+    /// Length of one spectrum, `(Py/2 + 1)·Px` complex values.
+    pub fn spectrum_len(&self) -> usize {
+        self.hy * self.px
+    }
+
+    /// Fresh scratch buffers for one thread.
+    pub fn scratch(&self) -> Scratch {
+        let cs = self.fwd.get_inplace_scratch_len().max(self.inv.get_inplace_scratch_len());
+        let rs = self.r2c.get_scratch_len().max(self.c2r.get_scratch_len());
+        Scratch {
+            row: vec![0.0; self.py],
+            rowc: vec![C64::default(); self.hy],
+            rscratch: vec![C64::default(); rs],
+            cscratch: vec![C64::default(); cs],
+        }
+    }
+
+    /// The spectrum of a `rows × cols` C-order real array (zero-padded to `Px × Py`).
+    ///
+    /// # Panics
+    /// When `rows > Px`, `cols > Py` or the slices have the wrong lengths.
+    pub fn forward(&self, data: &[f64], rows: usize, cols: usize, spec: &mut [C64], sc: &mut Scratch) {
+        assert!(rows <= self.px && cols <= self.py, "expected at most {}×{}, got {rows}×{cols}", self.px, self.py);
+        assert_eq!(data.len(), rows * cols, "expected {} values, got {}", rows * cols, data.len());
+        assert_eq!(spec.len(), self.spectrum_len(), "expected a spectrum of {}", self.spectrum_len());
+        spec.fill(C64::default());
+        for x in 0..rows {
+            let src = &data[x * cols..(x + 1) * cols];
+            if src.iter().all(|v| *v == 0.0) {
+                continue;
+            }
+            sc.row[..cols].copy_from_slice(src);
+            sc.row[cols..].fill(0.0);
+            self.r2c.process_with_scratch(&mut sc.row, &mut sc.rowc, &mut sc.rscratch).expect("lengths match the plan");
+            for (ky, v) in sc.rowc.iter().enumerate() {
+                spec[ky * self.px + x] = *v;
+            }
+        }
+        self.fwd.process_with_scratch(spec, &mut sc.cscratch);
+    }
+
+    /// The first `rows × cols` values (C order) of the real array whose spectrum is `spec`
+    /// (destroyed), including the `1/(Px·Py)` normalisation.
+    ///
+    /// # Panics
+    /// When the sizes do not fit the plan.
+    pub fn inverse(&self, spec: &mut [C64], out: &mut [f64], rows: usize, cols: usize, sc: &mut Scratch) {
+        assert!(rows <= self.px && cols <= self.py, "expected at most {}×{}, got {rows}×{cols}", self.px, self.py);
+        assert_eq!(out.len(), rows * cols, "expected {} output values, got {}", rows * cols, out.len());
+        self.inv.process_with_scratch(spec, &mut sc.cscratch);
+        let scale = 1.0 / (self.px * self.py) as f64;
+        for x in 0..rows {
+            for ky in 0..self.hy {
+                sc.rowc[ky] = spec[ky * self.px + x];
+            }
+            // The spectrum of a real signal has real DC (and Nyquist) terms; drop the round-off.
+            sc.rowc[0].im = 0.0;
+            if self.py % 2 == 0 {
+                sc.rowc[self.hy - 1].im = 0.0;
+            }
+            self.c2r.process_with_scratch(&mut sc.rowc, &mut sc.row, &mut sc.rscratch).expect("lengths match the plan");
+            for (o, v) in out[x * cols..(x + 1) * cols].iter_mut().zip(&sc.row[..cols]) {
+                *o = v * scale;
+            }
+        }
+    }
+}
+
+/// `a * b` by FFT (see the module docs of [`crate::convolution`]).
+///
+/// # Errors
+/// [`Error::Mismatch`] for different spacings, [`Error::TooMuchMemory`] when the output and
+/// the work arrays would exceed `opts.memory_limit`.
+pub fn convolve(a: &Histogram, b: &Histogram, opts: &Options) -> Result<Histogram> {
+    convolve_with_report(a, b, opts).map(|(h, _)| h)
+}
+
+/// [`convolve`], also reporting what the round-off clamp removed.
+///
+/// # Errors
+/// As [`convolve`].
+pub fn convolve_with_report(a: &Histogram, b: &Histogram, opts: &Options) -> Result<(Histogram, RoundOff)> {
+    let (mut h, tau) = convolve_raw(a, b, opts)?;
+    let report = clamp_round_off(&mut h, &tau);
+    Ok((h, report))
+}
+
+/// Memory (bytes) the FFT path needs for `a * b` with `threads` workers.
+pub(crate) fn memory_needed(out: &crate::grid::Grid, threads: usize) -> u64 {
+    let px = smooth_size(out.nx) as u64;
+    let hy = (smooth_size(out.ny) / 2 + 1) as u64;
+    let spectra = (threads as u64 + 1) * out.n_theta() as u64 * px * hy * 16;
+    spectra + 2 * out.bytes_f64()
+}
+
+/// The unclamped FFT result and the round-off bound `τ_n` of each output angle.
+pub(crate) fn convolve_raw(a: &Histogram, b: &Histogram, opts: &Options) -> Result<(Histogram, Vec<f64>)> {
+    let grid = output_grid(&a.grid, &b.grid, opts.kernel)?;
+    let (ox, oy) = reach(&b.grid, opts.kernel);
+    let (sx, sy) = (2 * ox as usize + 1, 2 * oy as usize + 1);
+    let n = grid.n_theta();
+    let sp = grid.spacing;
+    let vol = grid.bin_volume();
+    let (nx1, ny1) = (a.grid.nx, a.grid.ny);
+
+    // ρ1's non-empty angle slices, contiguous, with their L2 norms.
+    let a_slices: Vec<(usize, Vec<f64>, f64)> = (0..n)
+        .filter_map(|k| {
+            let v: Vec<f64> = a.values.slice(ndarray::s![.., .., k]).iter().copied().collect();
+            let norm = v.iter().map(|x| x * x).sum::<f64>().sqrt();
+            (norm > 0.0).then_some((k, v, norm))
+        })
+        .collect();
+    // ρ2's non-zero bins grouped by angle.
+    let mut b_slices: Vec<Vec<(f64, f64, f64)>> = vec![Vec::new(); n];
+    for (x, y, l, v) in nonzero_points(b) {
+        b_slices[l].push((x, y, v));
+    }
+    let b_active: Vec<usize> = (0..n).filter(|l| !b_slices[*l].is_empty()).collect();
+
+    let pool = if opts.threads == 0 { rayon::current_num_threads() } else { opts.threads };
+    let threads = pool.clamp(1, a_slices.len().max(1));
+    let need = memory_needed(&grid, threads);
+    if need > opts.memory_limit {
+        return Err(Error::TooMuchMemory {
+            what: format!(
+                "a discrete convolution onto a {}×{}×{} grid ({threads} FFT workers)",
+                grid.nx,
+                grid.ny,
+                grid.n_theta()
+            ),
+            needed_mib: need as f64 / 1048576.0,
+            limit_mib: opts.memory_limit as f64 / 1048576.0,
+            hint: "; use a coarser grid or a smaller refinement, or raise the memory limit".into(),
+        });
+    }
+
+    let plan = ConvolutionPlan::new(grid.nx, grid.ny);
+    let len = plan.spectrum_len();
+    let kernel = opts.kernel;
+    let work = |t: usize| {
+        let mut acc = vec![C64::default(); n * len];
+        let mut tau = vec![0.0; n];
+        let mut sc = plan.scratch();
+        let mut spec_a = vec![C64::default(); len];
+        let mut spec_s = vec![C64::default(); len];
+        let mut splat = vec![0.0; sx * sy];
+        for (k, slice, norm_a) in a_slices.iter().skip(t).step_by(threads) {
+            plan.forward(slice, nx1, ny1, &mut spec_a, &mut sc);
+            let rot = Rotation::new(*k, n, sp.dx, sp.dy);
+            for &l in &b_active {
+                splat.fill(0.0);
+                for &(ux, uy, v) in &b_slices[l] {
+                    let st = kernel.stencil(&rot, ux, uy);
+                    for p in 0..st.size {
+                        let row = ((st.i + p as i64 + ox) as usize) * sy;
+                        for q in 0..st.size {
+                            splat[row + (st.j + q as i64 + oy) as usize] += v * st.w[p][q];
+                        }
+                    }
+                }
+                let norm_s = splat.iter().map(|x| x * x).sum::<f64>().sqrt();
+                plan.forward(&splat, sx, sy, &mut spec_s, &mut sc);
+                let m = (k + l) % n;
+                for ((o, x), y) in acc[m * len..(m + 1) * len].iter_mut().zip(&spec_a).zip(&spec_s) {
+                    *o += x * y;
+                }
+                tau[m] += norm_a * norm_s;
+            }
+        }
+        (acc, tau)
+    };
+    let sum = |(mut a1, mut t1): (Vec<C64>, Vec<f64>), (a2, t2): (Vec<C64>, Vec<f64>)| {
+        a1.iter_mut().zip(&a2).for_each(|(x, y)| *x += y);
+        t1.iter_mut().zip(&t2).for_each(|(x, y)| *x += y);
+        (a1, t1)
+    };
+    let (mut acc, tau) = (0..threads)
+        .into_par_iter()
+        .map(work)
+        .reduce_with(sum)
+        .unwrap_or_else(|| (vec![C64::default(); n * len], vec![0.0; n]));
+
+    let (nx, ny) = (grid.nx, grid.ny);
+    let slices: Vec<Vec<f64>> = acc
+        .par_chunks_mut(len)
+        .map(|spec| {
+            let mut out = vec![0.0; nx * ny];
+            if spec.iter().any(|c| *c != C64::default()) {
+                let mut sc = plan.scratch();
+                plan.inverse(spec, &mut out, nx, ny, &mut sc);
+                out.iter_mut().for_each(|v| *v *= vol);
+            }
+            out
+        })
+        .collect();
+    drop(acc);
+    let mut values = Array3::<f64>::zeros(grid.shape());
+    for (m, s) in slices.iter().enumerate() {
+        for i in 0..nx {
+            for j in 0..ny {
+                values[[i, j, m]] = s[i * ny + j];
+            }
+        }
+    }
+    let (px, py) = plan.fft_size();
+    let c = 8.0 * f64::EPSILON * ((px * py) as f64).log2().max(1.0) * vol;
+    let tau = tau.into_iter().map(|t| t * c).collect();
+    Ok((Histogram { grid, values, log_factor: a.log_factor + b.log_factor, counts: None }, tau))
+}
+
+/// Sets values with `|v| < τ_n` to zero (per output angle `n`).
+pub(crate) fn clamp_round_off(h: &mut Histogram, tau: &[f64]) -> RoundOff {
+    let mut removed = 0.0;
+    let mut bins = 0;
+    let total: f64 = h.values.sum();
+    for ((_, _, m), v) in h.values.indexed_iter_mut() {
+        if *v != 0.0 && v.abs() < tau[m] {
+            removed += v.abs();
+            bins += 1;
+            *v = 0.0;
+        }
+    }
+    RoundOff {
+        bound: tau.iter().copied().fold(0.0, f64::max),
+        clamped_mass: if total != 0.0 { removed / total.abs() } else { 0.0 },
+        clamped_bins: bins,
+    }
+}

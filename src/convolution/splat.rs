@@ -1,0 +1,191 @@
+//! Spreading a product position onto xy bins: the splat kernels shared by both paths.
+
+/// How the position of a product of bin centres is spread onto the xy bins around it.
+///
+/// Both kernels conserve mass exactly (weights sum to one) and put the first moment on the
+/// point.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Kernel {
+    /// Mass-conserving bilinear weights on the 4 surrounding bins (never negative).
+    #[default]
+    Bilinear,
+    /// A 3×3 stencil around the nearest bin with prescribed first and second moments, chosen so
+    /// that the bin-centre model's excess variance is cancelled to second order:
+    /// covariance (bin units) `Δ²/12·I − Δ²/12·I − C2 − (Δθ²/12)·w wᵀ`, i.e. the reference box
+    /// minus ρ1's position bins, minus ρ2's position bins rotated (`C2`), minus ρ1's angle bins
+    /// acting on the lever `w = J R(α) u / Δ`; and mean `R(α)u·(1 + Δθ²/24)`, undoing the
+    /// radial shrink `E[R(ε)] = (1 − Δθ²/24) I` of ρ1's angle bins. The stencil is the bilinear
+    /// one plus second-difference corrections `½ΔS_xx·[1 −2 1]_x + ½ΔS_yy·[1 −2 1]_y +
+    /// ¼ΔS_xy·[[−1 0 1] [0 0 0] [1 0 −1]]`, which change only the second moments.
+    ///
+    /// It has negative weights, so densities near the workspace boundary can come out slightly
+    /// negative: these are discretisation error, not round-off, and are left in place (see
+    /// [`crate::histogram::Histogram::negative_value_mass`]).
+    MomentCorrected,
+}
+
+/// Per-angle context of a splat: the rotation of ρ1's angle bin and the grid's spacing.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Rotation {
+    pub c: f64,
+    pub s: f64,
+    pub dx: f64,
+    pub dy: f64,
+    pub dtheta: f64,
+}
+
+impl Rotation {
+    /// The rotation by angle bin `k` of `n` for spacing `(dx, dy)`.
+    pub fn new(k: usize, n: usize, dx: f64, dy: f64) -> Rotation {
+        let dtheta = 2.0 * std::f64::consts::PI / n as f64;
+        let (s, c) = (k as f64 * dtheta).sin_cos();
+        Rotation { c, s, dx, dy, dtheta }
+    }
+}
+
+/// Weights on a 3×3 block of bins whose first bin is `(i, j)` (bin units, relative to the
+/// origin of the rotated factor); `size` 2 or 3 is the block actually used.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Stencil {
+    pub i: i64,
+    pub j: i64,
+    pub size: usize,
+    pub w: [[f64; 3]; 3],
+}
+
+impl Kernel {
+    /// The factor applied to rotated positions: 1, or `1 + Δθ²/24` for the moment-corrected
+    /// kernel.
+    pub fn mean_scale(&self, dtheta: f64) -> f64 {
+        match self {
+            Kernel::Bilinear => 1.0,
+            Kernel::MomentCorrected => 1.0 + dtheta * dtheta / 24.0,
+        }
+    }
+
+    /// The stencil of the point `R(α)·(ux, uy)`.
+    #[inline]
+    pub(crate) fn stencil(&self, rot: &Rotation, ux: f64, uy: f64) -> Stencil {
+        let rx = rot.c * ux - rot.s * uy;
+        let ry = rot.s * ux + rot.c * uy;
+        match self {
+            Kernel::Bilinear => bilinear(rx / rot.dx, ry / rot.dy),
+            Kernel::MomentCorrected => moment_corrected(rot, rx, ry),
+        }
+    }
+}
+
+#[inline]
+fn bilinear(qx: f64, qy: f64) -> Stencil {
+    let fx = qx.floor();
+    let fy = qy.floor();
+    let tx = qx - fx;
+    let ty = qy - fy;
+    let mut w = [[0.0; 3]; 3];
+    w[0][0] = (1.0 - tx) * (1.0 - ty);
+    w[0][1] = (1.0 - tx) * ty;
+    w[1][0] = tx * (1.0 - ty);
+    w[1][1] = tx * ty;
+    Stencil { i: fx as i64, j: fy as i64, size: 2, w }
+}
+
+fn moment_corrected(rot: &Rotation, rx: f64, ry: f64) -> Stencil {
+    let g = Kernel::MomentCorrected.mean_scale(rot.dtheta);
+    let qx = rx * g / rot.dx;
+    let qy = ry * g / rot.dy;
+    // Target covariance in bin units.
+    let (c, s) = (rot.c, rot.s);
+    let (dx2, dy2) = (rot.dx * rot.dx, rot.dy * rot.dy);
+    // ρ2's box rotated: R diag(dx², dy²) Rᵀ / 12, then scaled by D⁻¹ on both sides.
+    let c2xx = (c * c * dx2 + s * s * dy2) / (12.0 * dx2);
+    let c2yy = (s * s * dx2 + c * c * dy2) / (12.0 * dy2);
+    let c2xy = (c * s * (dx2 - dy2)) / (12.0 * rot.dx * rot.dy);
+    let wx = -ry / rot.dx;
+    let wy = rx / rot.dy;
+    let lev = rot.dtheta * rot.dtheta / 12.0;
+    let sxx = -c2xx - lev * wx * wx;
+    let syy = -c2yy - lev * wy * wy;
+    let sxy = -c2xy - lev * wx * wy;
+    let b = bilinear(qx, qy);
+    let tx = qx - b.i as f64;
+    let ty = qy - b.j as f64;
+    let cx = (qx + 0.5).floor() as i64;
+    let cy = (qy + 0.5).floor() as i64;
+    let mut w = [[0.0; 3]; 3];
+    let (ox, oy) = ((b.i - cx + 1) as usize, (b.j - cy + 1) as usize);
+    for a in 0..2 {
+        for bb in 0..2 {
+            w[ox + a][oy + bb] = b.w[a][bb];
+        }
+    }
+    let dxx = 0.5 * (sxx - tx * (1.0 - tx));
+    let dyy = 0.5 * (syy - ty * (1.0 - ty));
+    let dxy = 0.25 * sxy;
+    w[0][1] += dxx;
+    w[2][1] += dxx;
+    w[1][1] -= 2.0 * dxx + 2.0 * dyy;
+    w[1][0] += dyy;
+    w[1][2] += dyy;
+    w[2][2] += dxy;
+    w[0][0] += dxy;
+    w[2][0] -= dxy;
+    w[0][2] -= dxy;
+    Stencil { i: cx - 1, j: cy - 1, size: 3, w }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Moments of a stencil about the point `(qx, qy)` (bin units).
+    fn moments(st: &Stencil, qx: f64, qy: f64) -> [f64; 6] {
+        let mut m = [0.0; 6];
+        for a in 0..st.size {
+            for b in 0..st.size {
+                let w = st.w[a][b];
+                let x = (st.i + a as i64) as f64 - qx;
+                let y = (st.j + b as i64) as f64 - qy;
+                for (k, v) in [1.0, x, y, x * x, x * y, y * y].into_iter().enumerate() {
+                    m[k] += w * v;
+                }
+            }
+        }
+        m
+    }
+
+    #[test]
+    fn bilinear_moments() {
+        let rot = Rotation::new(3, 50, 0.05, 0.04);
+        for (ux, uy) in [(0.0, 0.0), (0.123, -0.456), (-0.3, 0.05), (0.05, 0.08)] {
+            let st = Kernel::Bilinear.stencil(&rot, ux, uy);
+            let qx = (rot.c * ux - rot.s * uy) / rot.dx;
+            let qy = (rot.s * ux + rot.c * uy) / rot.dy;
+            let m = moments(&st, qx, qy);
+            assert!((m[0] - 1.0).abs() < 1e-14 && m[1].abs() < 1e-14 && m[2].abs() < 1e-14, "{m:?}");
+            assert!(st.w.iter().flatten().all(|w| *w >= 0.0));
+        }
+    }
+
+    #[test]
+    fn moment_corrected_moments() {
+        let rot = Rotation::new(7, 50, 0.05, 0.04);
+        let g = 1.0 + rot.dtheta * rot.dtheta / 24.0;
+        for (ux, uy) in [(0.0, 0.0), (0.123, -0.456), (-0.3, 0.05), (0.05, 0.08)] {
+            let st = Kernel::MomentCorrected.stencil(&rot, ux, uy);
+            let rx = rot.c * ux - rot.s * uy;
+            let ry = rot.s * ux + rot.c * uy;
+            let (qx, qy) = (rx * g / rot.dx, ry * g / rot.dy);
+            let m = moments(&st, qx, qy);
+            let lev = rot.dtheta.powi(2) / 12.0;
+            let (wx, wy) = (-ry / rot.dx, rx / rot.dy);
+            let (c, s) = (rot.c, rot.s);
+            let want_xx = -(c * c * 0.05f64.powi(2) + s * s * 0.04f64.powi(2)) / (12.0 * 0.0025) - lev * wx * wx;
+            let want_xy = -(c * s * (0.0025 - 0.0016)) / (12.0 * 0.002) - lev * wx * wy;
+            let want_yy = -(s * s * 0.0025 + c * c * 0.0016) / (12.0 * 0.0016) - lev * wy * wy;
+            assert!((m[0] - 1.0).abs() < 1e-13 && m[1].abs() < 1e-13 && m[2].abs() < 1e-13, "{m:?}");
+            assert!((m[3] - want_xx).abs() < 1e-13, "{} vs {want_xx}", m[3]);
+            assert!((m[4] - want_xy).abs() < 1e-13, "{} vs {want_xy}", m[4]);
+            assert!((m[5] - want_yy).abs() < 1e-13, "{} vs {want_yy}", m[5]);
+        }
+    }
+}

@@ -1,0 +1,175 @@
+//! The FFT path against its slow twin, mass, round-off and exact delta cases.
+
+use super::discrete::{clamp_round_off, convolve_raw};
+use super::*;
+use crate::grid::Spacing;
+use crate::histogram::{Histogram, relative_l1};
+use rand::{RngExt, SeedableRng};
+use rand_xoshiro::Xoshiro256PlusPlus;
+
+/// A seeded random histogram: about `fill` of the bins non-zero, values in `[0, 1)`.
+fn random_histogram(grid: Grid, fill: f64, seed: u64) -> Histogram {
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
+    let mut h = Histogram::zeros(grid);
+    for v in h.values.iter_mut() {
+        if rng.random::<f64>() < fill {
+            *v = rng.random::<f64>();
+        }
+    }
+    h
+}
+
+fn grid(dx: f64, dy: f64, angles: usize, i0: i64, nx: usize, j0: i64, ny: usize) -> Grid {
+    Grid { spacing: Spacing { dx, dy, angles }, i0, nx, j0, ny }
+}
+
+/// The shared check: FFT result = direct double loop (relative L1 and bin by bin), the
+/// round-off bound holds, the clamp removes only round-off, and mass multiplies.
+fn check_against_direct(a: &Histogram, b: &Histogram, kernel: Kernel) -> f64 {
+    let opts = Options { kernel, ..Options::default() };
+    let direct = convolve_direct(a, b, kernel).unwrap();
+    let (raw, tau) = convolve_raw(a, b, &opts).unwrap();
+    assert_eq!(raw.grid, direct.grid);
+    let mut worst = 0.0f64;
+    for ((idx, r), d) in raw.values.indexed_iter().zip(direct.values.iter()) {
+        let err = (r - d).abs();
+        assert!(err <= tau[idx.2], "bin {idx:?}: |fft − direct| = {err:e} exceeds the bound {:e}", tau[idx.2]);
+        worst = worst.max(err / tau[idx.2]);
+    }
+    let mut clamped = raw.clone();
+    let report = clamp_round_off(&mut clamped, &tau);
+    assert!(report.clamped_mass < 1e-13, "{report:?}");
+    let rel = relative_l1(clamped.values.view().into_dyn(), direct.values.view().into_dyn());
+    assert!(rel < 1e-10, "relative L1 {rel:e}");
+    let want = a.mass() * b.mass();
+    assert!((clamped.mass() / want - 1.0).abs() < 1e-12, "mass {} vs {want}", clamped.mass());
+    assert!((direct.mass() / want - 1.0).abs() < 1e-12, "direct mass {} vs {want}", direct.mass());
+    if kernel == Kernel::Bilinear {
+        assert_eq!(clamped.negative_value_mass(), 0.0);
+    }
+    worst
+}
+
+#[test]
+fn fft_matches_direct_on_random_histograms() {
+    let cases = [
+        (grid(0.05, 0.05, 1, -3, 5, 2, 4), grid(0.05, 0.05, 1, 0, 3, -2, 6)),
+        (grid(0.05, 0.05, 4, -3, 5, -7, 4), grid(0.05, 0.05, 4, -4, 7, 1, 3)),
+        (grid(0.1, 0.07, 7, 2, 6, -1, 9), grid(0.1, 0.07, 7, -5, 4, -6, 5)),
+        (grid(0.05, 0.05, 12, -10, 3, 0, 11), grid(0.05, 0.05, 12, -2, 9, -9, 4)),
+    ];
+    let mut worst = 0.0f64;
+    for (n, (ga, gb)) in cases.iter().enumerate() {
+        let a = random_histogram(*ga, 0.6, 10 + n as u64);
+        let b = random_histogram(*gb, 0.4, 20 + n as u64);
+        for kernel in [Kernel::Bilinear, Kernel::MomentCorrected] {
+            worst = worst.max(check_against_direct(&a, &b, kernel));
+        }
+    }
+    // The bound is a bound, but not a wildly loose one.
+    assert!(worst > 1e-4, "round-off bound looser than expected: worst error/bound = {worst:e}");
+}
+
+#[test]
+fn mismatched_spacings_are_refused() {
+    let a = random_histogram(grid(0.05, 0.05, 8, 0, 3, 0, 3), 1.0, 1);
+    for g in [grid(0.04, 0.05, 8, 0, 3, 0, 3), grid(0.05, 0.06, 8, 0, 3, 0, 3), grid(0.05, 0.05, 9, 0, 3, 0, 3)] {
+        let b = random_histogram(g, 1.0, 2);
+        let e = convolve(&a, &b, &Options::default()).unwrap_err();
+        let msg = e.to_string();
+        assert!(matches!(e, crate::Error::Mismatch(_)), "{msg}");
+        assert!(msg.contains("Δx = 0.05") && msg.contains(&format!("Nθ = {}", g.spacing.angles)), "{msg}");
+    }
+}
+
+#[test]
+fn memory_limit_is_enforced() {
+    let a = random_histogram(grid(0.05, 0.05, 8, 0, 10, 0, 10), 1.0, 1);
+    let opts = Options { memory_limit: 1 << 16, ..Options::default() };
+    assert!(matches!(convolve(&a, &a, &opts), Err(crate::Error::TooMuchMemory { .. })));
+    assert!(matches!(power(&a, 5, &opts), Err(crate::Error::TooMuchMemory { .. })));
+}
+
+/// A histogram with one frame at bin `(i, j, k)` (mass 1).
+fn delta(spacing: Spacing, i: i64, j: i64, k: usize) -> Histogram {
+    let g = Grid { spacing, i0: i, nx: 1, j0: j, ny: 1 };
+    let mut h = Histogram::zeros(g);
+    h.values[[0, 0, k]] = 1.0 / g.bin_volume();
+    h
+}
+
+#[test]
+fn delta_moves_a_histogram_by_the_group_law() {
+    let sp = Spacing { dx: 0.05, dy: 0.05, angles: 12 };
+    let rho = random_histogram(grid(0.05, 0.05, 12, -3, 6, 2, 4), 0.7, 5);
+    // Base side: δ = (t, β) with t on the lattice and β a multiple of π/2 maps the bin
+    // (u, φ) to (t + R(β)u, β + φ) exactly.
+    for (ti, tj, q) in [(2i64, -3i64, 0usize), (-1, 4, 1), (3, 0, 2), (0, 0, 3)] {
+        let k = q * 3; // β = q·π/2
+        let d = delta(sp, ti, tj, k);
+        let out = convolve(&d, &rho, &Options::default()).unwrap();
+        let mut want = Histogram::zeros(out.grid);
+        for ((i, j, l), &v) in rho.values.indexed_iter() {
+            let (u, w) = (rho.grid.i0 + i as i64, rho.grid.j0 + j as i64);
+            let (ru, rw) = match q {
+                0 => (u, w),
+                1 => (-w, u),
+                2 => (-u, -w),
+                _ => (w, -u),
+            };
+            let oi = (ti + ru - out.grid.i0) as usize;
+            let oj = (tj + rw - out.grid.j0) as usize;
+            want.values[[oi, oj, (k + l) % 12]] = v;
+        }
+        let err = relative_l1(out.values.view().into_dyn(), want.values.view().into_dyn());
+        assert!(err < 1e-12, "δ = ({ti}, {tj}, {q}·π/2): relative L1 {err:e}");
+    }
+    // Distal side: δ = (0, β) only turns every frame: (u, φ)·(0, β) = (u, φ + β).
+    for k in [1usize, 5, 11] {
+        let out = convolve(&rho, &delta(sp, 0, 0, k), &Options::default()).unwrap();
+        let mut want = Histogram::zeros(out.grid);
+        for ((i, j, l), &v) in rho.values.indexed_iter() {
+            let oi = (rho.grid.i0 + i as i64 - out.grid.i0) as usize;
+            let oj = (rho.grid.j0 + j as i64 - out.grid.j0) as usize;
+            want.values[[oi, oj, (k + l) % 12]] = v;
+        }
+        let err = relative_l1(out.values.view().into_dyn(), want.values.view().into_dyn());
+        assert!(err < 1e-12, "δ = (0, 0, {k}Δθ): relative L1 {err:e}");
+    }
+}
+
+#[test]
+fn power_and_chain_agree_with_repeated_convolution() {
+    let h = random_histogram(grid(0.05, 0.05, 6, -2, 4, 0, 3), 0.5, 9);
+    let opts = Options::default();
+    let h2 = convolve(&h, &h, &opts).unwrap();
+    let h3 = convolve(&h2, &h, &opts).unwrap();
+    let h5 = convolve(&convolve(&h3, &h, &opts).unwrap(), &h, &opts).unwrap();
+    for (b, want) in [(1usize, &h), (2, &h2), (3, &h3), (5, &h5)] {
+        let p = power(&h, b, &opts).unwrap();
+        assert!((p.log_mass() - want.log_mass()).abs() < 1e-12, "b = {b}");
+        assert!((p.values.sum() - 1.0).abs() < 1e-12);
+        // Binary powers group the factors differently: equal up to discretisation.
+        let d = p.relative_l1(want);
+        assert!(d < 0.2, "b = {b}: {d}");
+        if b <= 2 {
+            assert!(d < 1e-12, "b = {b}: {d}");
+        }
+    }
+    let c = chain(&[h.clone(), h.clone(), h.clone()], &opts).unwrap();
+    assert!(c.relative_l1(&h3) < 1e-12);
+    assert!((c.log_mass() - h3.log_mass()).abs() < 1e-12);
+}
+
+#[test]
+fn long_chains_do_not_overflow() {
+    // 10^12 configurations a segment, 40 segments: 10^480 configurations.
+    let mut h = random_histogram(grid(0.05, 0.05, 4, -1, 3, 0, 2), 1.0, 3);
+    let s = h.value_mass();
+    h.values.mapv_inplace(|v| v * 1e12 / s);
+    let p = power(&h, 40, &Options::default()).unwrap();
+    assert!(p.log_mass() / std::f64::consts::LN_10 > 308.0);
+    let want = 40.0 * 1e12f64.ln();
+    assert!((p.log_mass() - want).abs() < 1e-9, "{} vs {want}", p.log_mass());
+    assert!(p.values.iter().all(|v| v.is_finite()));
+}
