@@ -41,9 +41,10 @@ fn halves_converge_to_the_whole_at_second_order() {
     eprintln!("relative L1 (xy) R = 1, 3: {err:?}");
     assert!(err[0] < 0.1, "{err:?}");
     assert!(err[0] / err[1] > 6.0, "not second order: {err:?}");
-    // Even R split the fine bins on coarse edges: still converging.
+    // Even R: the fine bins on coarse edges are split by linear reconstruction.
     let e2 = refined_convolution(&half, &half, SPACING, 2, Kernel::Bilinear).relative_l1_xy(&whole);
-    assert!(e2 < 0.7 * err[0], "R = 2: {e2} vs R = 1: {}", err[0]);
+    eprintln!("R = 2: {e2}");
+    assert!(e2 < 0.35 * err[0], "R = 2: {e2} vs R = 1: {}", err[0]);
 }
 
 /// The moment-corrected splat buys accuracy at no cost: at R = 1 it beats bilinear splatting

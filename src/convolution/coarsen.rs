@@ -1,22 +1,81 @@
 //! Summing the bins of a fine histogram into the bins of a coarser one.
 //!
 //! With centred bins at both resolutions, fine bin `f` (centre `f·δ`, `δ = Δ/r`) lies in coarse
-//! bin `floor(f/r + 1/2)`. For odd `r` every fine bin nests in exactly one coarse bin. For even
-//! `r` the fine bins with `f ≡ r/2 (mod r)` are centred on a coarse bin edge and straddle it;
-//! half of their mass goes to each side (exact for a density that is uniform within the fine
-//! bin, and a second-order error in `δ` otherwise). Mass is conserved exactly either way.
+//! bin `floor(f/r + 1/2)`. For odd `r` every fine bin nests in exactly one coarse bin and the
+//! coarse mass is the exact sum. For even `r` the fine bins with `f ≡ r/2 (mod r)` are centred on
+//! a coarse bin edge and straddle it. Splitting them equally is a second-order error as large as
+//! the convolution's own (it halves the gain of R = 2), so the split follows the linear
+//! reconstruction of the density inside the straddling bin from its two neighbours along the
+//! axis: the left part is `M/2 − (v₊ − v₋)·δ/16` (`M` its mass, `v±` the neighbours' values),
+//! exact for any quadratic density, clamped to `[0, M]`. Mass is conserved exactly either way.
+//! The three axes are coarsened one after the other (θ periodically).
 
 use crate::error::{Error, Result};
 use crate::grid::{Grid, Spacing};
 use crate::histogram::Histogram;
-use ndarray::Array3;
+use ndarray::{Array3, Axis};
 
-/// The coarse bins of fine bin `f` for ratio `r`: one bin, or two halves for a straddler.
-fn targets(f: i64, r: i64) -> ([(i64, f64); 2], usize) {
+/// The coarse bin of fine bin `f` for ratio `r`, and whether `f` straddles the edge between
+/// coarse bins `c − 1` and `c`.
+fn target(f: i64, r: i64) -> (i64, bool) {
     let num = 2 * f + r;
     let den = 2 * r;
-    let c = num.div_euclid(den);
-    if r % 2 == 0 && num.rem_euclid(den) == 0 { ([(c - 1, 0.5), (c, 0.5)], 2) } else { ([(c, 1.0), (c, 0.0)], 1) }
+    (num.div_euclid(den), r % 2 == 0 && num.rem_euclid(den) == 0)
+}
+
+/// Coarsens one line of fine values starting at absolute index `f0` into `out` (starting at
+/// absolute coarse index `c0`; `None` for a periodic line of `n` coarse bins starting at 0).
+fn coarsen_line(fine: &[f64], f0: i64, r: i64, c0: i64, periodic: bool, out: &mut [f64]) {
+    let n = fine.len() as i64;
+    let scale = 1.0 / r as f64;
+    let at = |m: i64| -> f64 {
+        if periodic {
+            fine[m.rem_euclid(n) as usize]
+        } else if (0..n).contains(&m) {
+            fine[m as usize]
+        } else {
+            0.0
+        }
+    };
+    let nc = out.len() as i64;
+    let mut put = |c: i64, v: f64| {
+        let i = if periodic { c.rem_euclid(nc) } else { c - c0 };
+        out[i as usize] += v * scale;
+    };
+    for m in 0..n {
+        let v = fine[m as usize];
+        if v == 0.0 {
+            continue;
+        }
+        let (c, straddles) = target(f0 + m, r);
+        if straddles {
+            let d = ((at(m + 1) - at(m - 1)) / 16.0).clamp(-0.5 * v.abs(), 0.5 * v.abs());
+            put(c - 1, 0.5 * v - d);
+            put(c, 0.5 * v + d);
+        } else {
+            put(c, v);
+        }
+    }
+}
+
+/// Coarsens `values` along `axis` (fine first index `f0`, ratio `r`), giving `nc` coarse bins
+/// from `c0`.
+fn coarsen_axis(values: &Array3<f64>, axis: usize, f0: i64, r: i64, c0: i64, nc: usize, periodic: bool) -> Array3<f64> {
+    let mut shape = [values.shape()[0], values.shape()[1], values.shape()[2]];
+    shape[axis] = nc;
+    let mut out = Array3::<f64>::zeros(shape);
+    let mut line = vec![0.0; values.shape()[axis]];
+    let mut res = vec![0.0; nc];
+    for (src, mut dst) in values.lanes(Axis(axis)).into_iter().zip(out.lanes_mut(Axis(axis))) {
+        if src.iter().all(|v| *v == 0.0) {
+            continue;
+        }
+        line.iter_mut().zip(src.iter()).for_each(|(l, s)| *l = *s);
+        res.fill(0.0);
+        coarsen_line(&line, f0, r, c0, periodic, &mut res);
+        dst.iter_mut().zip(&res).for_each(|(d, s)| *d = *s);
+    }
+    out
 }
 
 /// [`coarsen_axes`] with the same ratio `r` on all three axes (the inverse of
@@ -29,8 +88,9 @@ pub fn coarsen(h: &Histogram, r: usize) -> Result<Histogram> {
 }
 
 /// The histogram on the spacing `(rx·Δx, ry·Δy, Nθ/rθ)` holding the same mass: each fine bin's
-/// mass goes to the coarse bin holding its centre (straddling fine bins of an even ratio are
-/// split equally, see the module docs). The log factor is kept; exact counts are dropped.
+/// mass goes to the coarse bin holding its centre; straddling fine bins of an even ratio are
+/// split by linear reconstruction (see the module docs). The log factor is kept; exact counts
+/// are dropped.
 ///
 /// # Errors
 /// [`Error::InvalidValue`] when a ratio is 0 or `rθ` does not divide `Nθ`.
@@ -45,37 +105,21 @@ pub fn coarsen_axes(h: &Histogram, rx: usize, ry: usize, rt: usize) -> Result<Hi
         ));
     }
     let (rxi, ryi, rti) = (rx as i64, ry as i64, rt as i64);
-    let ci0 = targets(g.i0, rxi).0[0].0;
-    let ci1 = targets(g.i0 + g.nx as i64 - 1, rxi).0[0].0 + 1;
-    let cj0 = targets(g.j0, ryi).0[0].0;
-    let cj1 = targets(g.j0 + g.ny as i64 - 1, ryi).0[0].0 + 1;
+    let range = |f0: i64, len: usize, r: i64| {
+        let (a, sa) = target(f0, r);
+        let (b, _) = target(f0 + len as i64 - 1, r);
+        let a = if sa { a - 1 } else { a };
+        (a, (b - a + 1) as usize)
+    };
+    let (ci0, cnx) = range(g.i0, g.nx, rxi);
+    let (cj0, cny) = range(g.j0, g.ny, ryi);
     let nc = n / rt;
     let spacing = Spacing { dx: g.spacing.dx * rx as f64, dy: g.spacing.dy * ry as f64, angles: nc };
-    let grid = Grid { spacing, i0: ci0, nx: (ci1 - ci0 + 1) as usize, j0: cj0, ny: (cj1 - cj0 + 1) as usize };
-    let mut values = Array3::<f64>::zeros(grid.shape());
-    let scale = 1.0 / (rx * ry * rt) as f64;
-    let tt: Vec<_> = (0..n as i64).map(|k| targets(k, rti)).collect();
-    for i in 0..g.nx {
-        let (ti, ni) = targets(g.i0 + i as i64, rxi);
-        for j in 0..g.ny {
-            let (tj, nj) = targets(g.j0 + j as i64, ryi);
-            for (k, &v) in h.values.slice(ndarray::s![i, j, ..]).iter().enumerate() {
-                if v == 0.0 {
-                    continue;
-                }
-                let (tk, nk) = tt[k];
-                for &(a, wa) in &ti[..ni] {
-                    for &(b, wb) in &tj[..nj] {
-                        for &(c, wc) in &tk[..nk] {
-                            let ck = c.rem_euclid(nc as i64) as usize;
-                            values[[(a - ci0) as usize, (b - cj0) as usize, ck]] += v * wa * wb * wc * scale;
-                        }
-                    }
-                }
-            }
-        }
-    }
-    Ok(Histogram { grid, values, log_factor: h.log_factor, counts: None })
+    let grid = Grid { spacing, i0: ci0, nx: cnx, j0: cj0, ny: cny };
+    let v = coarsen_axis(&h.values, 0, g.i0, rxi, ci0, cnx, false);
+    let v = coarsen_axis(&v, 1, g.j0, ryi, cj0, cny, false);
+    let v = coarsen_axis(&v, 2, 0, rti, 0, nc, true);
+    Ok(Histogram { grid, values: v, log_factor: h.log_factor, counts: None })
 }
 
 #[cfg(test)]
@@ -85,17 +129,15 @@ mod tests {
     #[test]
     fn targets_nest_and_split() {
         // r = 3: fine -1, 0, 1 -> coarse 0; 2..4 -> 1.
-        assert_eq!(targets(-1, 3).0[0].0, 0);
-        assert_eq!(targets(1, 3).0[0].0, 0);
-        assert_eq!(targets(2, 3).0[0].0, 1);
-        assert_eq!(targets(-2, 3).0[0].0, -1);
+        assert_eq!(target(-1, 3), (0, false));
+        assert_eq!(target(1, 3), (0, false));
+        assert_eq!(target(2, 3), (1, false));
+        assert_eq!(target(-2, 3), (-1, false));
         // r = 2: fine 1 (centre δ = Δ/2) straddles coarse 0 and 1.
-        let (t, n) = targets(1, 2);
-        assert_eq!((n, t[0], t[1]), (2, (0, 0.5), (1, 0.5)));
-        assert_eq!(targets(0, 2).1, 1);
-        assert_eq!(targets(2, 2).0[0], (1, 1.0));
-        let (t, n) = targets(-1, 2);
-        assert_eq!((n, t[0].0, t[1].0), (2, -1, 0));
+        assert_eq!(target(1, 2), (1, true));
+        assert_eq!(target(0, 2), (0, false));
+        assert_eq!(target(2, 2), (1, false));
+        assert_eq!(target(-1, 2), (0, true));
     }
 
     #[test]
@@ -111,5 +153,46 @@ mod tests {
             assert_eq!(c.grid.spacing.angles, 12 / r);
         }
         assert!(coarsen(&h, 5).is_err());
+    }
+
+    /// The split of straddling bins is exact for a quadratic density: coarsening the exact
+    /// fine bin averages gives the exact coarse bin averages, for odd and even ratios.
+    #[test]
+    fn exact_for_quadratic_densities() {
+        // f(x, y, θ) = 2 + x − 3x² + 0.5y + y²  (θ-independent), on a box well inside.
+        let prim = |a: f64, b: f64, c: f64, d: f64| {
+            let fx = |x: f64| 2.0 * x + x * x / 2.0 - x.powi(3);
+            let gx = |x: f64| x;
+            let fy = |y: f64| 0.25 * y * y + y.powi(3) / 3.0;
+            let gy = |y: f64| y;
+            (fx(b) - fx(a)) * (gy(d) - gy(c)) + (gx(b) - gx(a)) * (fy(d) - fy(c))
+        };
+        let avg = |g: &Grid, i: usize, j: usize| {
+            let (x, y) = (g.x_centre(i), g.y_centre(j));
+            let (hx, hy) = (g.spacing.dx / 2.0, g.spacing.dy / 2.0);
+            prim(x - hx, x + hx, y - hy, y + hy) / (g.spacing.dx * g.spacing.dy)
+        };
+        let coarse = Spacing { dx: 0.1, dy: 0.2, angles: 4 };
+        for r in [2usize, 3, 4] {
+            let fine = coarse.refined(r);
+            // Fine grid covering coarse bins -3..=3 × -2..=2 exactly (plus straddlers).
+            let g =
+                Grid { spacing: fine, i0: -(7 * r as i64) / 2, nx: 7 * r + 1, j0: -(5 * r as i64) / 2, ny: 5 * r + 1 };
+            let mut h = Histogram::zeros(g);
+            for ((i, j, _), v) in h.values.indexed_iter_mut() {
+                *v = avg(&g, i, j);
+            }
+            let c = coarsen(&h, r).unwrap();
+            // Interior coarse bins (next to the edges of the fine box a neighbour is missing).
+            for ci in 2..c.grid.nx - 2 {
+                for cj in 2..c.grid.ny - 2 {
+                    let want = avg(&c.grid, ci, cj);
+                    for k in 0..c.grid.n_theta() {
+                        let got = c.values[[ci, cj, k]];
+                        assert!((got - want).abs() < 1e-12 * want.abs().max(1.0), "r = {r}: {got} vs {want}");
+                    }
+                }
+            }
+        }
     }
 }

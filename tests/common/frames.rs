@@ -75,29 +75,32 @@ pub fn bin_products(lower: &[Frame], upper: &[Frame], grid: Grid) -> Histogram {
     Histogram::from_counts(grid, counts)
 }
 
-/// A seeded Monte Carlo histogram of products: every lower frame in turn (stratified), each
-/// with a uniformly random upper frame, `samples` in all; scaled to the full count
-/// `|lower|·|upper|`. Its own noise: `Σ_bins sqrt(2/π)·sqrt(n_b) / samples` in relative L1.
-pub fn sample_products(lower: &[Frame], upper: &[Frame], samples: u64, seed: u64, grid: Grid) -> Histogram {
+/// A seeded Monte Carlo histogram of the chain made of `parts` copies of the segment whose
+/// frames are `segment`: each sample composes `parts` uniformly random segment frames (so every
+/// module state is uniform and independent), `samples` in all; scaled to the full count
+/// `|segment|^parts`. Products use `(c, s)` products, no trigonometry, and the segment list is
+/// small enough to stay in cache. Its own noise: see [`xy_noise`].
+pub fn sample_chain(segment: &[Frame], parts: usize, samples: u64, seed: u64, grid: Grid) -> Histogram {
     let jobs = 256u64;
     let per = samples.div_ceil(jobs);
     let counts = parallel_counts(jobs as usize, &grid, |t, c| {
-        let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed ^ (t as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
-        let mut i = (t as u64 * per) as usize % lower.len();
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed ^ (t as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15));
         for _ in 0..per {
-            let a = &lower[i];
-            i = if i + 1 == lower.len() { 0 } else { i + 1 };
-            let b = &upper[rng.random_range(0..upper.len())];
-            // Only the angle is needed for binning: skip the sin/cos of the product.
-            let x = a.x + a.c * b.x - a.s * b.y;
-            let y = a.y + a.s * b.x + a.c * b.y;
-            c[grid.locate(x, y, a.theta + b.theta).expect("grid covers the products")] += 1;
+            let (mut x, mut y, mut co, mut si, mut th) = (0.0, 0.0, 1.0, 0.0, 0.0);
+            for _ in 0..parts {
+                let b = &segment[rng.random_range(0..segment.len())];
+                x += co * b.x - si * b.y;
+                y += si * b.x + co * b.y;
+                (co, si) = (co * b.c - si * b.s, si * b.c + co * b.s);
+                th += b.theta;
+            }
+            c[grid.locate(x, y, th).expect("grid covers the chain")] += 1;
         }
     });
     let n: u64 = counts.iter().sum();
     let mut h = Histogram::from_counts(grid, counts);
     h.counts = None;
-    let scale = (lower.len() as f64 * upper.len() as f64) / n as f64;
+    let scale = (segment.len() as f64).powi(parts as i32) / n as f64;
     h.values.mapv_inplace(|v| v * scale);
     h
 }
