@@ -19,6 +19,8 @@
 //! A [`spec::Spec`] (TOML) describes a [`manipulator::Chain`]; [`enumerate::enumerate`] bins
 //! every end frame exactly, [`sample::sample`] draws seeded Monte Carlo configurations,
 //! [`output`] writes `density.npy` / `density.json` and [`render`] the pictures.
+//! [`convolution`] convolves segment histograms (discrete convolution on SE(2), FFT in x and y)
+//! and chains them ([`convolution::power`], [`convolution::chain`]).
 #![deny(missing_docs)]
 
 pub mod convolution;

@@ -57,7 +57,10 @@ fn moment_corrected_kernel_beats_bilinear() {
     let mc1 = refined_convolution(&half, &half, SPACING, 1, Kernel::MomentCorrected);
     let mc3 = refined_convolution(&half, &half, SPACING, 3, Kernel::MomentCorrected);
     let (e1, e3) = (mc1.relative_l1_xy(&whole), mc3.relative_l1_xy(&whole));
-    eprintln!("bilinear R=1 {bl:.4}, moment-corrected R=1 {e1:.4}, R=3 {e3:.4}");
+    let bl3 = refined_convolution(&half, &half, SPACING, 1, Kernel::Bilinear).relative_l1(&whole);
+    let mc3d = mc1.relative_l1(&whole);
+    eprintln!("bilinear R=1 {bl:.4}, moment-corrected R=1 {e1:.4}, R=3 {e3:.4}; 3-D: {bl3:.4} vs {mc3d:.4}");
+    assert!(mc3d < bl3, "3-D: {mc3d} vs {bl3}");
     assert!(e1 < 0.6 * bl, "{e1} vs {bl}");
     assert!(e3 < 0.6 * e1, "{e3} vs {e1}");
     assert!((mc1.mass() / whole.mass() - 1.0).abs() < 1e-12);

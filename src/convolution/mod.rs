@@ -39,6 +39,26 @@
 //!   model's excess variance and the `−(Δθ²/24)·R(α)u` radial bias of ρ1's angle bins, at no
 //!   extra cost (it has negative weights; see its docs).
 //!
+//! On the paper's example (8-module truss from the 4-module histogram, `BENCHMARKS-discrete.md`)
+//! bilinear splatting gives 3.0% (relative L1 of the xy-marginal) on the paper grid, 0.80% with
+//! R = 2 and 0.22% with R = 4; the moment-corrected kernel 0.28% on the paper grid itself.
+//!
+//! ## Example
+//! ```
+//! use approx::assert_relative_eq;
+//! use wsdensity::convolution::{Options, convolve};
+//! use wsdensity::grid::{Grid, Spacing};
+//! use wsdensity::histogram::Histogram;
+//!
+//! let grid = Grid { spacing: Spacing { dx: 0.05, dy: 0.05, angles: 8 }, i0: -2, nx: 5, j0: 0, ny: 3 };
+//! let mut h = Histogram::zeros(grid);
+//! h.values[[1, 2, 3]] = 2.0;
+//! h.values[[4, 0, 7]] = 1.0;
+//! let hh = convolve(&h, &h, &Options::default()).unwrap();
+//! assert_relative_eq!(hh.mass(), h.mass() * h.mass(), max_relative = 1e-12);
+//! assert_eq!(hh.negative_value_mass(), 0.0);
+//! ```
+//!
 //! [`Spacing::refined`]: crate::grid::Spacing::refined
 
 mod coarsen;

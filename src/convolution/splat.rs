@@ -15,8 +15,15 @@ pub enum Kernel {
     /// minus ρ1's position bins, minus ρ2's position bins rotated (`C2`), minus ρ1's angle bins
     /// acting on the lever `w = J R(α) u / Δ`; and mean `R(α)u·(1 + Δθ²/24)`, undoing the
     /// radial shrink `E[R(ε)] = (1 − Δθ²/24) I` of ρ1's angle bins. The stencil is the bilinear
-    /// one plus second-difference corrections `½ΔS_xx·[1 −2 1]_x + ½ΔS_yy·[1 −2 1]_y +
-    /// ¼ΔS_xy·[[−1 0 1] [0 0 0] [1 0 −1]]`, which change only the second moments.
+    /// one plus corrections that change only the second moments, centred on the nearest bin:
+    /// `½ΔS_xx` times the second difference `[1, −2, 1]` along x, the same along y, and
+    /// `¼ΔS_xy` times the cross stencil (+1 at `(±1, ±1)`, −1 at `(±1, ∓1)`), where `ΔS` is the
+    /// target covariance minus the bilinear one (`t(1 − t)` per axis).
+    ///
+    /// It corrects the xy moments only. The angle needs no splat (products of angle centres are
+    /// angle centres); the remaining error in θ comes mostly from the correlation between
+    /// ρ1's angle error and the lever displacement it causes, which no xy kernel can undo
+    /// (a θ filter cancelling the angle bins' excess variance was tried and did not help).
     ///
     /// It has negative weights, so densities near the workspace boundary can come out slightly
     /// negative: these are discretisation error, not round-off, and are left in place (see
