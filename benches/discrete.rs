@@ -47,9 +47,9 @@ fn main() {
 
     println!();
     println!(
-        "| kernel | R | fine grid (output) | binning s | convolution s | rel. L1 xy | rel. mass err | clamped | negative mass |"
+        "| kernel | R | fine grid (output) | binning s | convolution s | rel. L1 xy | rel. L1 3-D | rel. mass err | clamped | negative mass |"
     );
-    println!("|---|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|---|");
     for kernel in [Kernel::Bilinear, Kernel::MomentCorrected] {
         for r in 1..=max_r {
             let fine = spacing.refined(r);
@@ -57,17 +57,28 @@ fn main() {
             let h4 = bin_frames(&frames4, fine);
             let t_bin = t.elapsed().as_secs_f64();
             let opts = Options { kernel, ..Options::default() };
-            let t = Instant::now();
-            let (c, report) = convolve_with_report(&h4, &h4, &opts).expect("fits in memory");
-            let c8 = coarsen(&c, r).expect("ratio divides Nθ");
-            let t_conv = t.elapsed().as_secs_f64();
+            // Best of up to 3 runs (the machine is shared), while a run takes under a second.
+            let mut t_conv = f64::INFINITY;
+            let mut result = None;
+            for _ in 0..3 {
+                let t = Instant::now();
+                let (c, report) = convolve_with_report(&h4, &h4, &opts).expect("fits in memory");
+                let c8 = coarsen(&c, r).expect("ratio divides Nθ");
+                t_conv = t_conv.min(t.elapsed().as_secs_f64());
+                result = Some((c, report, c8));
+                if t_conv > 1.0 {
+                    break;
+                }
+            }
+            let (c, report, c8) = result.expect("ran once");
             let want = h4.mass() * h4.mass();
             println!(
-                "| {kernel:?} | {r} | {}×{}×{} | {t_bin:.3} | {t_conv:.3} | {:.3}% | {:.1e} | {:.1e} | {:.1e} |",
+                "| {kernel:?} | {r} | {}×{}×{} | {t_bin:.3} | {t_conv:.3} | {:.3}% | {:.2}% | {:.1e} | {:.1e} | {:.1e} |",
                 c.grid.nx,
                 c.grid.ny,
                 c.grid.n_theta(),
                 100.0 * c8.relative_l1_xy(&reference),
+                100.0 * c8.relative_l1(&reference),
                 c8.mass() / want - 1.0,
                 report.clamped_mass,
                 c8.negative_value_mass() / c8.value_mass(),
