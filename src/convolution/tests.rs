@@ -173,3 +173,26 @@ fn long_chains_do_not_overflow() {
     assert!((p.log_mass() - want).abs() < 1e-9, "{} vs {want}", p.log_mass());
     assert!(p.values.iter().all(|v| v.is_finite()));
 }
+
+#[test]
+fn worker_count_changes_only_round_off() {
+    let a = random_histogram(grid(0.05, 0.05, 9, -4, 7, 1, 5), 0.5, 31);
+    let b = random_histogram(grid(0.05, 0.05, 9, -2, 5, -3, 6), 0.5, 32);
+    let one = convolve(&a, &b, &Options { threads: 1, ..Options::default() }).unwrap();
+    for threads in [2, 3, 8] {
+        let many = convolve(&a, &b, &Options { threads, ..Options::default() }).unwrap();
+        assert_eq!(many.grid, one.grid);
+        assert!(many.relative_l1(&one) < 1e-13, "{threads} workers");
+    }
+}
+
+#[test]
+fn empty_factor_gives_an_empty_product() {
+    let a = random_histogram(grid(0.05, 0.05, 6, -4, 7, 1, 5), 0.5, 41);
+    let z = Histogram::zeros(grid(0.05, 0.05, 6, 0, 3, 0, 2));
+    for (x, y) in [(&a, &z), (&z, &a)] {
+        let (h, report) = convolve_with_report(x, y, &Options::default()).unwrap();
+        assert_eq!(h.values.iter().filter(|v| **v != 0.0).count(), 0);
+        assert_eq!(report.clamped_bins, 0);
+    }
+}
