@@ -69,7 +69,7 @@ mod splat;
 
 pub use coarsen::{coarsen, coarsen_axes};
 pub use direct::convolve_direct;
-pub use discrete::{ConvolutionPlan, convolve, convolve_with_report};
+pub use discrete::{ConvolutionPlan, Scratch, convolve, convolve_with_report};
 pub use power::{chain, normalised, power};
 pub use splat::Kernel;
 
