@@ -19,10 +19,13 @@
 //! A [`spec::Spec`] (TOML) describes a [`manipulator::Chain`]; [`enumerate::enumerate`] bins
 //! every end frame exactly, [`sample::sample`] draws seeded Monte Carlo configurations,
 //! [`output`] writes `density.npy` / `density.json` and [`render`] the pictures.
+//! [`convolution`] convolves segment histograms (discrete convolution on SE(2), FFT in x and y)
+//! and chains them ([`convolution::power`], [`convolution::chain`]).
 #![deny(missing_docs)]
 
 pub mod binning;
 pub mod counter;
+pub mod convolution;
 pub mod enumerate;
 pub mod error;
 pub mod grid;
