@@ -24,8 +24,8 @@
 #![deny(missing_docs)]
 
 pub mod binning;
-pub mod counter;
 pub mod convolution;
+pub mod counter;
 pub mod enumerate;
 pub mod error;
 pub mod grid;
@@ -38,5 +38,6 @@ pub mod sample;
 pub mod se2;
 pub mod segment;
 pub mod spec;
+pub mod workspace;
 
 pub use error::{Error, Result};

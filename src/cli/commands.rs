@@ -1,16 +1,17 @@
 //! One function per subcommand: typed options in, library calls, a report out.
 
 use super::report::Reporter;
-use super::{EnumerateArgs, InfoArgs, SampleArgs, SpecArg};
+use super::{ConvolveArgs, EnumerateArgs, InfoArgs, MethodArg, PowerArgs, SampleArgs, SpecArg, WorkspaceArgs};
 use anyhow::Context;
 use std::path::Path;
 use std::time::Instant;
 use wsdensity::enumerate::{EnumerateOptions, chain_grid, check_enumerable};
 use wsdensity::histogram::Histogram;
-use wsdensity::manipulator::Chain;
-use wsdensity::output::{AtomicFiles, Metadata, prepare_dir, write_density, write_metadata};
+use wsdensity::manipulator::{Chain, Count};
+use wsdensity::output::{AtomicFiles, Metadata, prepare_dir, read_histogram, write_density, write_metadata};
 use wsdensity::sample::SampleOptions;
 use wsdensity::spec::Spec;
+use wsdensity::workspace::{Limits as WsLimits, Method, choose};
 
 /// Loads the spec named on the command line, or the built-in paper manipulator.
 pub fn load_spec(arg: &SpecArg) -> anyhow::Result<Spec> {
@@ -87,7 +88,10 @@ pub fn info(rep: &Reporter, a: &InfoArgs) -> anyhow::Result<()> {
 
 /// What a computing command hands to [`write_result`].
 pub struct Outcome<'a> {
-    pub spec: &'a Spec,
+    /// Name recorded as `spec`.
+    pub name: String,
+    /// Configuration count.
+    pub count: Count,
     pub hist: &'a Histogram,
     pub method: &'a str,
     pub settings: serde_json::Value,
@@ -101,7 +105,7 @@ pub fn write_result(dir: &Path, o: &Outcome) -> anyhow::Result<()> {
     prepare_dir(dir).with_context(|| format!("cannot use output directory {}", dir.display()))?;
     let mut hist = o.hist.clone();
     hist.absorb_factor();
-    let count = o.spec.chain.configurations();
+    let count = o.count;
     let meta = Metadata {
         grid: hist.grid.into(),
         configurations: count.exact.map(|n| n.to_string()),
@@ -114,13 +118,13 @@ pub fn write_result(dir: &Path, o: &Outcome) -> anyhow::Result<()> {
         mass: hist.mass(),
         log_factor: hist.log_factor,
         seconds: o.seconds,
-        spec: o.spec.name.clone(),
+        spec: o.name.clone(),
         tool_version: env!("CARGO_PKG_VERSION").to_string(),
     };
     let mut files = AtomicFiles::new();
     write_density(&mut files, dir, &hist)?;
     write_metadata(&mut files, dir, &meta)?;
-    wsdensity::output::write_pictures(&mut files, dir, &hist, &format!("{} — {}", o.spec.name, o.method))?;
+    wsdensity::output::write_pictures(&mut files, dir, &hist, &format!("{} — {}", o.name, o.method))?;
     files.commit()?;
     Ok(())
 }
@@ -153,7 +157,16 @@ pub fn enumerate(rep: &Reporter, a: &EnumerateArgs) -> anyhow::Result<()> {
     let settings = serde_json::json!({ "max_configurations": a.max_configurations });
     write_result(
         &a.out,
-        &Outcome { spec: &spec, hist: &hist, method: "enumerate", settings, samples: None, noise: None, seconds },
+        &Outcome {
+            name: spec.name.clone(),
+            count,
+            hist: &hist,
+            method: "enumerate",
+            settings,
+            samples: None,
+            noise: None,
+            seconds,
+        },
     )?;
     rep.say(format!("wrote {}/{{density.npy, density.json, xy.png, theta.png}}", a.out.display()));
     Ok(())
@@ -190,7 +203,8 @@ pub fn sample(rep: &Reporter, a: &SampleArgs) -> anyhow::Result<()> {
     ));
     let settings = serde_json::json!({ "seed": a.seed });
     let o = Outcome {
-        spec: &spec,
+        name: spec.name.clone(),
+        count: spec.chain.configurations(),
         hist: &s.histogram,
         method: "sample",
         settings,
@@ -200,5 +214,155 @@ pub fn sample(rep: &Reporter, a: &SampleArgs) -> anyhow::Result<()> {
     };
     write_result(&a.out, &o)?;
     rep.say(format!("wrote {}/{{density.npy, density.json, xy.png, theta.png}}", a.out.display()));
+    Ok(())
+}
+
+/// The method the arguments ask for (`auto` resolved by [`wsdensity::workspace::choose`]).
+pub fn method_of(a: &WorkspaceArgs, chain: &Chain) -> Method {
+    let segment = a.segment.unwrap_or(0);
+    match a.method {
+        MethodArg::Auto => choose(chain),
+        MethodArg::Enumerate => Method::Enumerate,
+        MethodArg::Sample => Method::Sample { samples: a.samples, seed: a.seed },
+        MethodArg::Discrete => Method::Discrete { segment, refine: a.refine, kernel: a.kernel.into() },
+    }
+}
+
+pub fn workspace(rep: &Reporter, a: &WorkspaceArgs) -> anyhow::Result<()> {
+    let spec = load_spec(&a.spec)?;
+    let count = spec.chain.configurations();
+    let method = method_of(a, &spec.chain);
+    if a.method == MethodArg::Auto {
+        rep.say(format!(
+            "{}: {} configurations; chose {} (see `wsdensity workspace --help`)",
+            spec.name,
+            count,
+            method.describe()
+        ));
+    }
+    let ws = rep
+        .with_progress(method.name(), |p| {
+            let limits = WsLimits {
+                max_configurations: a.max_configurations,
+                memory_limit: a.limits.memory_limit << 20,
+                progress: Some(p),
+            };
+            wsdensity::workspace::workspace(&spec.chain, spec.spacing, method, &limits)
+        })
+        .with_context(|| format!("{}: cannot compute the workspace", spec.source))?;
+    rep.say(format!(
+        "{}: {:.3} s, {} convolution(s); grid {} × {} × {}; mass {:.6e} (configurations {:.6e})",
+        ws.method.describe(),
+        ws.seconds,
+        ws.convolutions,
+        ws.histogram.grid.nx,
+        ws.histogram.grid.ny,
+        ws.histogram.grid.n_theta(),
+        ws.histogram.mass(),
+        count.as_f64()
+    ));
+    if let Some((n3, nxy)) = ws.noise {
+        rep.say(format!("expected relative L1 noise: {:.3}% (3-D), {:.3}% (xy-marginal)", 100.0 * n3, 100.0 * nxy));
+    }
+    let o = Outcome {
+        name: spec.name.clone(),
+        count,
+        hist: &ws.histogram,
+        method: ws.method.name(),
+        settings: ws.method.settings(),
+        samples: match ws.method {
+            Method::Sample { samples, .. } => Some(samples),
+            _ => None,
+        },
+        noise: ws.noise,
+        seconds: ws.seconds,
+    };
+    write_result(&a.out, &o)?;
+    rep.say(format!("wrote {}/{{density.npy, density.json, xy.png, theta.png}}", a.out.display()));
+    Ok(())
+}
+
+/// The configuration count recorded in a result's metadata.
+fn count_of(meta: &Metadata) -> Count {
+    let exact = meta.configurations.as_ref().and_then(|s| s.parse::<u128>().ok());
+    Count { exact, ln: meta.log10_configurations * std::f64::consts::LN_10 }
+}
+
+fn product_count(a: Count, b: Count) -> Count {
+    Count { exact: a.exact.zip(b.exact).and_then(|(x, y)| x.checked_mul(y)), ln: a.ln + b.ln }
+}
+
+fn power_count(a: Count, times: usize) -> Count {
+    let exact = a.exact.and_then(|x| u32::try_from(times).ok().and_then(|t| x.checked_pow(t)));
+    Count { exact, ln: a.ln * times as f64 }
+}
+
+pub fn convolve(rep: &Reporter, a: &ConvolveArgs) -> anyhow::Result<()> {
+    let (ha, ma) = read_histogram(&a.a)?;
+    let (hb, mb) = read_histogram(&a.b)?;
+    let opts = wsdensity::convolution::Options {
+        kernel: a.kernel.into(),
+        memory_limit: a.limits.memory_limit << 20,
+        threads: 0,
+    };
+    let start = Instant::now();
+    let h = wsdensity::convolution::convolve(&ha, &hb, &opts)
+        .with_context(|| format!("cannot convolve {} with {}", a.a.display(), a.b.display()))?;
+    let seconds = start.elapsed().as_secs_f64();
+    rep.say(format!(
+        "convolved in {seconds:.3} s; grid {} × {} × {}; mass {:.6e}",
+        h.grid.nx,
+        h.grid.ny,
+        h.grid.n_theta(),
+        h.mass()
+    ));
+    let o = Outcome {
+        name: format!("({}) * ({})", ma.spec, mb.spec),
+        count: product_count(count_of(&ma), count_of(&mb)),
+        hist: &h,
+        method: "discrete-convolve",
+        settings: serde_json::json!({ "kernel": wsdensity::workspace::kernel_name(opts.kernel), "a": a.a, "b": a.b }),
+        samples: None,
+        noise: None,
+        seconds,
+    };
+    write_result(&a.out, &o)?;
+    rep.say(format!("wrote {}", a.out.display()));
+    Ok(())
+}
+
+pub fn power(rep: &Reporter, a: &PowerArgs) -> anyhow::Result<()> {
+    if a.times == 0 {
+        anyhow::bail!("--times must be at least 1, got 0");
+    }
+    let (ha, ma) = read_histogram(&a.a)?;
+    let opts = wsdensity::convolution::Options {
+        kernel: a.kernel.into(),
+        memory_limit: a.limits.memory_limit << 20,
+        threads: 0,
+    };
+    let start = Instant::now();
+    let h = wsdensity::convolution::power(&ha, a.times, &opts)
+        .with_context(|| format!("cannot power {}", a.a.display()))?;
+    let seconds = start.elapsed().as_secs_f64();
+    rep.say(format!(
+        "{} convolution(s) in {seconds:.3} s; grid {} × {} × {}",
+        wsdensity::workspace::power_steps(a.times),
+        h.grid.nx,
+        h.grid.ny,
+        h.grid.n_theta()
+    ));
+    let o = Outcome {
+        name: format!("({})^{}", ma.spec, a.times),
+        count: power_count(count_of(&ma), a.times),
+        hist: &h,
+        method: "discrete-power",
+        settings: serde_json::json!({ "kernel": wsdensity::workspace::kernel_name(opts.kernel), "times": a.times, "a": a.a }),
+        samples: None,
+        noise: None,
+        seconds,
+    };
+    write_result(&a.out, &o)?;
+    rep.say(format!("wrote {}", a.out.display()));
     Ok(())
 }

@@ -1,6 +1,7 @@
 //! Argument definitions and the dispatch to each subcommand.
 
 mod commands;
+mod compare;
 mod report;
 
 use clap::{Args, Parser, Subcommand};
@@ -30,6 +31,133 @@ pub enum Command {
     Enumerate(EnumerateArgs),
     /// Monte Carlo workspace histogram from uniformly random configurations.
     Sample(SampleArgs),
+    /// The whole pipeline: a workspace by the method named (or chosen for you).
+    Workspace(WorkspaceArgs),
+    /// Every method at a few settings against a reference: compare.md, compare.json, compare.png.
+    Compare(CompareArgs),
+    /// Convolve two densities (histogram result directories), base-side factor first.
+    Convolve(ConvolveArgs),
+    /// A density convolved with itself B times (binary powers, O(log B) convolutions).
+    Power(PowerArgs),
+}
+
+/// Workspace methods on the command line.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum MethodArg {
+    /// Exact enumeration when the chain has at most 2^30 configurations, else the most
+    /// accurate convolution settings within about a second (prints what it chose).
+    Auto,
+    /// Exact brute-force enumeration.
+    Enumerate,
+    /// Monte Carlo sampling (--samples, --seed).
+    Sample,
+    /// Discrete histogram convolution of enumerated segments (--segment, --refine, --kernel).
+    Discrete,
+}
+
+/// Splatting kernels of the discrete convolution.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum KernelArg {
+    /// Bilinear, mass-conserving, non-negative weights (the paper's bin-centre model).
+    Bilinear,
+    /// 3×3 stencil whose moments cancel the bin-centre blur (more accurate; tiny negative weights).
+    MomentCorrected,
+}
+
+impl From<KernelArg> for wsdensity::convolution::Kernel {
+    fn from(k: KernelArg) -> Self {
+        match k {
+            KernelArg::Bilinear => wsdensity::convolution::Kernel::Bilinear,
+            KernelArg::MomentCorrected => wsdensity::convolution::Kernel::MomentCorrected,
+        }
+    }
+}
+
+/// `workspace`.
+#[derive(Debug, Args)]
+pub struct WorkspaceArgs {
+    #[command(flatten)]
+    pub spec: SpecArg,
+    /// Output directory: density.npy, density.json, xy.png, theta.png.
+    #[arg(long, short, value_name = "DIR")]
+    pub out: PathBuf,
+    /// Method.
+    #[arg(long, value_enum, default_value_t = MethodArg::Auto)]
+    pub method: MethodArg,
+    /// Modules per segment for the convolution methods (default: the largest ≤ half the chain
+    /// with at most 2^24 configurations).
+    #[arg(long, value_name = "S")]
+    pub segment: Option<usize>,
+    /// Discrete: convolve on an R-times finer grid (Δ/R, R·Nθ) and coarsen the result.
+    #[arg(long, default_value_t = 1, value_name = "R")]
+    pub refine: usize,
+    /// Discrete: splatting kernel.
+    #[arg(long, value_enum, default_value_t = KernelArg::MomentCorrected)]
+    pub kernel: KernelArg,
+    /// Monte Carlo samples.
+    #[arg(long, short = 'n', default_value_t = 100_000_000)]
+    pub samples: u64,
+    /// Monte Carlo seed.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Enumeration refuses chains (or segments) with more configurations.
+    #[arg(long, default_value_t = wsdensity::enumerate::DEFAULT_MAX_CONFIGURATIONS, value_name = "N")]
+    pub max_configurations: f64,
+    #[command(flatten)]
+    pub limits: Limits,
+}
+
+/// `compare`.
+#[derive(Debug, Args)]
+pub struct CompareArgs {
+    #[command(flatten)]
+    pub spec: SpecArg,
+    /// Output directory: compare.md, compare.json, compare.png.
+    #[arg(long, short, value_name = "DIR")]
+    pub out: PathBuf,
+    /// Monte Carlo samples of the reference (used when the chain is too large to enumerate).
+    #[arg(long, short = 'n', default_value_t = 1_000_000_000)]
+    pub samples: u64,
+    /// Seed of the reference.
+    #[arg(long, default_value_t = 12345)]
+    pub seed: u64,
+    #[command(flatten)]
+    pub limits: Limits,
+}
+
+/// `convolve`.
+#[derive(Debug, Args)]
+pub struct ConvolveArgs {
+    /// Base-side factor: a result directory (or its density.json).
+    pub a: PathBuf,
+    /// Distal factor: a result directory (or its density.json).
+    pub b: PathBuf,
+    /// Output directory.
+    #[arg(long, short, value_name = "DIR")]
+    pub out: PathBuf,
+    /// Splatting kernel for histograms.
+    #[arg(long, value_enum, default_value_t = KernelArg::Bilinear)]
+    pub kernel: KernelArg,
+    #[command(flatten)]
+    pub limits: Limits,
+}
+
+/// `power`.
+#[derive(Debug, Args)]
+pub struct PowerArgs {
+    /// The density: a result directory (or its density.json).
+    pub a: PathBuf,
+    /// How many copies to chain (B ≥ 1).
+    #[arg(long, value_name = "B")]
+    pub times: usize,
+    /// Output directory.
+    #[arg(long, short, value_name = "DIR")]
+    pub out: PathBuf,
+    /// Splatting kernel for histograms.
+    #[arg(long, value_enum, default_value_t = KernelArg::Bilinear)]
+    pub kernel: KernelArg,
+    #[command(flatten)]
+    pub limits: Limits,
 }
 
 /// Options shared by the commands that read a spec.
@@ -94,5 +222,9 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Info(a) => commands::info(&rep, &a),
         Command::Enumerate(a) => commands::enumerate(&rep, &a),
         Command::Sample(a) => commands::sample(&rep, &a),
+        Command::Workspace(a) => commands::workspace(&rep, &a),
+        Command::Compare(a) => compare::compare(&rep, &a),
+        Command::Convolve(a) => commands::convolve(&rep, &a),
+        Command::Power(a) => commands::power(&rep, &a),
     }
 }
