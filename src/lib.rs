@@ -19,10 +19,12 @@
 //! A [`spec::Spec`] (TOML) describes a [`manipulator::Chain`]; [`enumerate::enumerate`] bins
 //! every end frame exactly, [`sample::sample`] draws seeded Monte Carlo configurations,
 //! [`output`] writes `density.npy` / `density.json` and [`render`] the pictures.
+//! [`hermite`] fits Hermite–Fourier series and convolves them exactly (paper §3.2).
 #![deny(missing_docs)]
 
 pub mod error;
 pub mod grid;
+pub mod hermite;
 pub mod histogram;
 pub mod manipulator;
 pub mod se2;

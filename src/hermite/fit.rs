@@ -1,0 +1,338 @@
+//! Fitting a series to frames or to a histogram (paper §3.2.3; CONVENTIONS.md):
+//!
+//! `a_ijk = (1/(π L² (1 + δ_k0))) Σ_p w_p h_i(x_p/L) h_j(y_p/L) cos kθ_p`,
+//! `b_ijk = (1/(π L²)) Σ_p w_p h_i(x_p/L) h_j(y_p/L) sin kθ_p`,
+//!
+//! the orthogonal projection of the measure `Σ_p w_p δ(g − g_p)`. For an exact list of frames
+//! the points are the frames themselves (no binning); for a histogram they are the bin centres
+//! with weights = counts (or values × bin volume).
+//!
+//! The frame fit is batched: per chunk of frames it forms the row-wise products
+//! `P[p, (i,j)] = h_i(x_p/L) h_j(y_p/L)` and `Θ[p, t] = (cos kθ_p | sin kθ_p)` and accumulates
+//! `Pᵀ Θ` with one matrix product (matrixmultiply), chunks in parallel (rayon).
+
+use super::evaluate::trig_into;
+use super::functions::HermiteRecurrence;
+use super::series::{Series, Sizes};
+use crate::error::{Error, Result};
+use crate::histogram::Histogram;
+use crate::se2::{Frame, Pose};
+use ndarray::{Array2, Array3, Axis};
+use rayon::prelude::*;
+use std::f64::consts::PI;
+
+/// How to choose the scale `L` of a fitted series.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Scale {
+    /// This scale.
+    Fixed(f64),
+    /// [`auto_scale`] of the data.
+    Auto,
+}
+
+/// The automatic scale rule: `L² = E[x² + y²] / max(nx, ny)` (weighted second moment about the
+/// origin, where the Hermite functions are centred). For the paper's 4-module truss and
+/// `N = 10` it gives `L ≈ 0.27`, next to the paper's hand-picked `0.25`; the Hermite functions
+/// up to order `N−1` then reach out to `|x| ≈ L sqrt(2N) ≈ 1.4 sqrt(E r²)`, which covers the
+/// data. (The accuracy study in `examples/hermite_accuracy.rs` compares alternatives.)
+pub fn auto_scale(second_moment: f64, sizes: Sizes) -> f64 {
+    (second_moment / sizes.nx.max(sizes.ny) as f64).sqrt()
+}
+
+fn resolve_scale(scale: Scale, sizes: Sizes, moment: impl FnOnce() -> f64, context: &str) -> Result<f64> {
+    let l = match scale {
+        Scale::Fixed(l) => l,
+        Scale::Auto => auto_scale(moment(), sizes),
+    };
+    if !(l.is_finite() && l > 0.0) {
+        return Err(Error::invalid(context, "scale", format!("must be a finite positive length, got {l}")));
+    }
+    Ok(l)
+}
+
+/// Frames a chunk in the batched fit (small enough for the products to stay in cache).
+const CHUNK: usize = 512;
+
+struct Accumulator {
+    acc: Array2<f64>,
+    p: Array2<f64>,
+    trig: Array2<f64>,
+}
+
+impl Series {
+    /// Fits a series to an exact list of frames, each of weight 1.
+    ///
+    /// # Errors
+    /// [`Error::InvalidValue`] for a zero size or a scale that is not finite and positive
+    /// (also when [`Scale::Auto`] meets an empty or degenerate list).
+    pub fn fit_frames(frames: &[Frame], sizes: Sizes, scale: Scale) -> Result<Series> {
+        Series::fit_weighted_frames(frames, None, sizes, scale)
+    }
+
+    /// Fits a series to poses (converted to frames), each of weight 1.
+    ///
+    /// # Errors
+    /// As [`Series::fit_frames`].
+    pub fn fit_poses(poses: &[Pose], sizes: Sizes, scale: Scale) -> Result<Series> {
+        let frames: Vec<Frame> = poses.iter().map(Frame::from_pose).collect();
+        Series::fit_frames(&frames, sizes, scale)
+    }
+
+    /// Fits a series to frames with optional weights (the measure `Σ w_p δ_{g_p}`).
+    ///
+    /// # Errors
+    /// As [`Series::fit_frames`], and [`Error::Mismatch`] when the weights' length differs.
+    pub fn fit_weighted_frames(
+        frames: &[Frame],
+        weights: Option<&[f64]>,
+        sizes: Sizes,
+        scale: Scale,
+    ) -> Result<Series> {
+        let ctx = "Hermite fit to frames";
+        sizes.validate(ctx)?;
+        if let Some(w) = weights
+            && w.len() != frames.len()
+        {
+            return Err(Error::Mismatch(format!("{} weights for {} frames", w.len(), frames.len())));
+        }
+        let weight = |p: usize| weights.map_or(1.0, |w| w[p]);
+        let l = resolve_scale(
+            scale,
+            sizes,
+            || {
+                let (mut s, mut m) = (0.0, 0.0);
+                for (p, f) in frames.iter().enumerate() {
+                    s += weight(p) * (f.x * f.x + f.y * f.y);
+                    m += weight(p);
+                }
+                s / m
+            },
+            ctx,
+        )?;
+        let (nx, ny, nk) = sizes.shape();
+        let nt = 2 * nk - 1;
+        let rx = HermiteRecurrence::new(nx);
+        let ry = HermiteRecurrence::new(ny);
+        let inv_l = 1.0 / l;
+        let new_acc = || Accumulator {
+            acc: Array2::zeros((nx * ny, nt)),
+            p: Array2::zeros((CHUNK, nx * ny)),
+            trig: Array2::zeros((CHUNK, nt)),
+        };
+        let total = frames
+            .par_chunks(CHUNK)
+            .enumerate()
+            .fold(new_acc, |mut st, (c, chunk)| {
+                let mut hx = vec![0.0; nx];
+                let mut hy = vec![0.0; ny];
+                let mut cs = vec![0.0; nk];
+                let mut sn = vec![0.0; nk];
+                for (q, f) in chunk.iter().enumerate() {
+                    let w = weight(c * CHUNK + q);
+                    rx.eval_into(f.x * inv_l, &mut hx);
+                    ry.eval_into(f.y * inv_l, &mut hy);
+                    let mut row = st.p.row_mut(q);
+                    let row = row.as_slice_mut().expect("standard layout");
+                    for i in 0..nx {
+                        let hi = w * hx[i];
+                        for j in 0..ny {
+                            row[i * ny + j] = hi * hy[j];
+                        }
+                    }
+                    trig_into(f.theta, &mut cs, &mut sn);
+                    let mut tr = st.trig.row_mut(q);
+                    for k in 0..nk {
+                        tr[k] = cs[k];
+                    }
+                    for k in 1..nk {
+                        tr[nk + k - 1] = sn[k];
+                    }
+                }
+                let n = chunk.len();
+                let p = st.p.slice(ndarray::s![..n, ..]);
+                let t = st.trig.slice(ndarray::s![..n, ..]);
+                ndarray::linalg::general_mat_mul(1.0, &p.t(), &t, 1.0, &mut st.acc);
+                st
+            })
+            .map(|st| st.acc)
+            .reduce(|| Array2::zeros((nx * ny, nt)), |a, b| a + b);
+        Ok(Series::from_accumulated(&total, sizes, l, 0.0))
+    }
+
+    /// Fits a series to a histogram by bin-centre quadrature (paper §3.2.3): the weights are
+    /// the exact counts where the histogram has them, else `values × bin volume`; the series
+    /// inherits the histogram's log factor. Separable: three matrix products.
+    ///
+    /// # Errors
+    /// As [`Series::fit_frames`].
+    pub fn fit_histogram(hist: &Histogram, sizes: Sizes, scale: Scale) -> Result<Series> {
+        let ctx = "Hermite fit to a histogram";
+        sizes.validate(ctx)?;
+        let g = &hist.grid;
+        let w: Array3<f64> = match &hist.counts {
+            Some(c) => c.mapv(|v| v as f64),
+            None => hist.values.mapv(|v| v * g.bin_volume()),
+        };
+        let l = resolve_scale(
+            scale,
+            sizes,
+            || {
+                let wxy = w.sum_axis(Axis(2));
+                let (mut s, mut m) = (0.0, 0.0);
+                for ((i, j), v) in wxy.indexed_iter() {
+                    let (x, y) = (g.x_centre(i), g.y_centre(j));
+                    s += v * (x * x + y * y);
+                    m += v;
+                }
+                s / m
+            },
+            ctx,
+        )?;
+        let (nx, ny, nk) = sizes.shape();
+        let nt = 2 * nk - 1;
+        let xs: Vec<f64> = (0..g.nx).map(|i| g.x_centre(i) / l).collect();
+        let ys: Vec<f64> = (0..g.ny).map(|j| g.y_centre(j) / l).collect();
+        let hx = super::functions::hermite_table(&xs, nx); // (gx, nx)
+        let hy = super::functions::hermite_table(&ys, ny); // (gy, ny)
+        let mut trig = Array2::zeros((g.n_theta(), nt));
+        let (mut cs, mut sn) = (vec![0.0; nk], vec![0.0; nk]);
+        for t in 0..g.n_theta() {
+            trig_into(g.theta_centre(t), &mut cs, &mut sn);
+            for k in 0..nk {
+                trig[[t, k]] = cs[k];
+            }
+            for k in 1..nk {
+                trig[[t, nk + k - 1]] = sn[k];
+            }
+        }
+        // (gx·gy, Nθ)·(Nθ, nt) → contract y → contract x.
+        let w2 = w.view().into_shape_with_order((g.nx * g.ny, g.n_theta())).expect("standard layout");
+        let t1 = w2.dot(&trig).into_shape_with_order((g.nx, g.ny, nt)).expect("standard layout");
+        let mut t2 = Array3::zeros((g.nx, ny, nt));
+        for (i, mut out) in t2.axis_iter_mut(Axis(0)).enumerate() {
+            out.assign(&hy.t().dot(&t1.index_axis(Axis(0), i)));
+        }
+        let t2 = t2.into_shape_with_order((g.nx, ny * nt)).expect("standard layout");
+        let acc = hx.t().dot(&t2).into_shape_with_order((nx * ny, nt)).expect("standard layout");
+        Ok(Series::from_accumulated(&acc, sizes, l, hist.log_factor))
+    }
+
+    /// Turns accumulated sums `Σ w h_i h_j (cos kθ | sin kθ)` (rows `i·ny + j`) into coefficients.
+    fn from_accumulated(acc: &Array2<f64>, sizes: Sizes, l: f64, log_factor: f64) -> Series {
+        let (nx, ny, nk) = sizes.shape();
+        let mut a = Array3::zeros(sizes.shape());
+        let mut b = Array3::zeros(sizes.shape());
+        let norm = 1.0 / (PI * l * l);
+        for i in 0..nx {
+            for j in 0..ny {
+                let r = i * ny + j;
+                a[[i, j, 0]] = 0.5 * norm * acc[[r, 0]];
+                for k in 1..nk {
+                    a[[i, j, k]] = norm * acc[[r, k]];
+                    b[[i, j, k]] = norm * acc[[r, nk + k - 1]];
+                }
+            }
+        }
+        Series::from_parts(a, b, l, log_factor)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::grid::{Grid, Spacing};
+    use crate::hermite::functions::hermite_functions;
+
+    fn frames(n: usize) -> Vec<Frame> {
+        (0..n)
+            .map(|p| {
+                let t = p as f64 * 0.7391;
+                Frame::from_pose(&Pose::new(
+                    0.3 * (1.3 * t).sin(),
+                    0.2 + 0.25 * (0.9 * t).cos(),
+                    2.0 * (0.37 * t).sin(),
+                ))
+            })
+            .collect()
+    }
+
+    #[test]
+    fn batched_fit_matches_direct_sum() {
+        let fr = frames(1500);
+        let w: Vec<f64> = (0..fr.len()).map(|p| 1.0 + (p % 7) as f64).collect();
+        let sizes = Sizes::new(5, 4, 3);
+        let s = Series::fit_weighted_frames(&fr, Some(&w), sizes, Scale::Fixed(0.3)).unwrap();
+        for &(i, j, k) in &[(0, 0, 0), (4, 3, 2), (2, 1, 1), (3, 0, 2)] {
+            let (mut ea, mut eb) = (0.0, 0.0);
+            for (f, wp) in fr.iter().zip(&w) {
+                let hh = hermite_functions(f.x / 0.3, 5)[i] * hermite_functions(f.y / 0.3, 4)[j] * wp;
+                ea += hh * (k as f64 * f.theta).cos();
+                eb += hh * (k as f64 * f.theta).sin();
+            }
+            let norm = 1.0 / (PI * 0.09 * if k == 0 { 2.0 } else { 1.0 });
+            assert!((s.a()[[i, j, k]] - norm * ea).abs() < 1e-10, "a{i}{j}{k}");
+            let eb = if k == 0 { 0.0 } else { norm * eb };
+            assert!((s.b()[[i, j, k]] - eb).abs() < 1e-10, "b{i}{j}{k}");
+        }
+    }
+
+    #[test]
+    fn histogram_fit_equals_frame_fit_at_bin_centres() {
+        // Frames sitting exactly on bin centres: both fits must agree.
+        let spacing = Spacing { dx: 0.05, dy: 0.05, angles: 8 };
+        let grid = Grid { spacing, i0: -5, nx: 11, j0: -2, ny: 9 };
+        let mut counts = vec![0u64; grid.len()];
+        let mut fr = Vec::new();
+        for (idx, c) in counts.iter_mut().enumerate() {
+            let n = ((idx * 7919) % 5) as u64;
+            *c = n;
+            let (i, j, k) = (idx / (grid.ny * 8), (idx / 8) % grid.ny, idx % 8);
+            for _ in 0..n {
+                fr.push(Frame::from_pose(&Pose::new(grid.x_centre(i), grid.y_centre(j), grid.theta_centre(k))));
+            }
+        }
+        let h = Histogram::from_counts(grid, counts);
+        let sizes = Sizes::new(6, 5, 4);
+        let a = Series::fit_histogram(&h, sizes, Scale::Auto).unwrap();
+        let b = Series::fit_frames(&fr, sizes, Scale::Auto).unwrap();
+        assert!((a.scale() - b.scale()).abs() < 1e-14);
+        let d = (a.a() - b.a()).mapv(f64::abs).sum() + (a.b() - b.b()).mapv(f64::abs).sum();
+        assert!(d < 1e-9 * a.max_abs_coefficient(), "{d}");
+        // Without counts, values × volume gives the same.
+        let mut h2 = h.clone();
+        h2.counts = None;
+        let c = Series::fit_histogram(&h2, sizes, Scale::Fixed(a.scale())).unwrap();
+        assert!((c.a() - a.a()).mapv(f64::abs).sum() < 1e-9 * a.max_abs_coefficient());
+    }
+
+    #[test]
+    fn fit_of_a_series_sampled_densely_reproduces_it() {
+        // Fitting the measure ρ dμ given on a fine product quadrature recovers the coefficients.
+        let s = crate::hermite::test_support::random_series(Sizes::new(4, 4, 3), 0.3, 9);
+        let rule = crate::hermite::quadrature::gauss_hermite_scaled(12);
+        let l = 0.3; // ρ·h_i(x/L) carries e^{−x²/L²}: x = L s
+        let m = 8;
+        let (mut fr, mut w) = (Vec::new(), Vec::new());
+        for (&u, &wu) in rule.nodes.iter().zip(&rule.weights) {
+            for (&v, &wv) in rule.nodes.iter().zip(&rule.weights) {
+                for t in 0..m {
+                    let th = 2.0 * PI * t as f64 / m as f64;
+                    fr.push(Frame::from_pose(&Pose::new(l * u, l * v, th)));
+                    w.push(wu * wv * l * l * 2.0 * PI / m as f64 * s.value(l * u, l * v, th));
+                }
+            }
+        }
+        let f = Series::fit_weighted_frames(&fr, Some(&w), s.sizes(), Scale::Fixed(0.3)).unwrap();
+        let d = (f.a() - s.a()).mapv(f64::abs).sum() + (f.b() - s.b()).mapv(f64::abs).sum();
+        assert!(d < 1e-12, "{d}");
+    }
+
+    #[test]
+    fn bad_inputs_are_refused() {
+        let fr = frames(10);
+        assert!(Series::fit_frames(&fr, Sizes::new(0, 3, 3), Scale::Auto).is_err());
+        assert!(Series::fit_frames(&fr, Sizes::cube(3), Scale::Fixed(-1.0)).is_err());
+        assert!(Series::fit_frames(&[], Sizes::cube(3), Scale::Auto).is_err());
+        assert!(Series::fit_weighted_frames(&fr, Some(&[1.0]), Sizes::cube(3), Scale::Auto).is_err());
+    }
+}

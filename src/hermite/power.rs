@@ -1,0 +1,85 @@
+//! Chains of segments: powers by repeated squaring, and products of different segments.
+//!
+//! A chain of B identical modules has the density `ρ^{*B}` (paper §3.1): binary powers need at
+//! most `2·⌊log2 B⌋` convolutions (squares `ρ, ρ², ρ⁴, …` reused). Powers of one series commute,
+//! so their order does not matter; a chain of different segments is multiplied left to right,
+//! base first: `((ρ1 * ρ2) * ρ3) * …`. With `truncate = Some(sizes)` every product is cut back
+//! to `sizes` (the paper cuts to `N×N×N` after each convolution), otherwise sizes grow by
+//! `D2` per convolution. Every product is renormalised, so `B = 1024` (`64^{3072}`-ish counts)
+//! stays finite: the count lives in the log factor.
+
+use super::convolve::Convolver;
+use super::series::{Series, Sizes};
+use crate::error::{Error, Result};
+
+/// `series^{*b}` with the process-wide plan cache.
+///
+/// # Errors
+/// [`Error::InvalidValue`] when `b == 0` (the identity, a delta, is not a series).
+pub fn power(series: &Series, b: u64, truncate: Option<Sizes>) -> Result<Series> {
+    power_with(super::convolve::global_convolver(), series, b, truncate)
+}
+
+/// [`power`] with an explicit plan cache; also returns nothing else (see [`power_counted`]).
+///
+/// # Errors
+/// As [`power`].
+pub fn power_with(conv: &Convolver, series: &Series, b: u64, truncate: Option<Sizes>) -> Result<Series> {
+    power_counted(conv, series, b, truncate).map(|(s, _)| s)
+}
+
+/// [`power`] returning also the number of convolutions performed.
+///
+/// # Errors
+/// As [`power`].
+pub fn power_counted(conv: &Convolver, series: &Series, b: u64, truncate: Option<Sizes>) -> Result<(Series, usize)> {
+    if b == 0 {
+        return Err(Error::invalid("Hermite power", "modules", "must be at least 1, got 0"));
+    }
+    let cut = |s: Series| match truncate {
+        Some(z) => s.truncate(z),
+        None => s,
+    };
+    let mut base = cut(series.clone());
+    let mut acc: Option<Series> = None;
+    let mut rest = b;
+    let mut count = 0;
+    loop {
+        if rest & 1 == 1 {
+            acc = Some(match acc {
+                None => base.clone(),
+                Some(a) => {
+                    count += 1;
+                    cut(conv.convolve(&a, &base))
+                }
+            });
+        }
+        rest >>= 1;
+        if rest == 0 {
+            break;
+        }
+        count += 1;
+        base = cut(conv.convolve(&base, &base));
+    }
+    Ok((acc.expect("b ≥ 1"), count))
+}
+
+/// The density of a chain of segments, base first: `((s1 * s2) * s3) * …`.
+///
+/// # Errors
+/// [`Error::InvalidValue`] when `segments` is empty.
+pub fn chain(segments: &[Series], truncate: Option<Sizes>) -> Result<Series> {
+    let conv = super::convolve::global_convolver();
+    let (first, rest) = segments
+        .split_first()
+        .ok_or_else(|| Error::invalid("Hermite chain", "segments", "must hold at least one series"))?;
+    let cut = |s: Series| match truncate {
+        Some(z) => s.truncate(z),
+        None => s,
+    };
+    let mut acc = cut(first.clone());
+    for s in rest {
+        acc = cut(conv.convolve(&acc, s));
+    }
+    Ok(acc)
+}
