@@ -83,3 +83,55 @@ pub fn chain(segments: &[Series], truncate: Option<Sizes>) -> Result<Series> {
     }
     Ok(acc)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::hermite::convolve;
+    use crate::hermite::test_support::random_series;
+
+    #[test]
+    fn power_equals_repeated_convolution() {
+        let mut f = random_series(Sizes::new(3, 2, 2), 0.2, 21);
+        f.a_mut()[[0, 0, 0]] += 2.0;
+        for b in [1u64, 2, 3, 5] {
+            let p = power(&f, b, None).unwrap();
+            let mut r = f.clone();
+            for _ in 1..b {
+                r = convolve(&r, &f);
+            }
+            assert!((p.scale() - r.scale()).abs() < 1e-14);
+            for &(x, y, t) in &[(0.0, 0.1, 0.0), (0.3, -0.2, 1.0), (-0.4, 0.5, -2.5)] {
+                let (u, v) = (p.value(x, y, t), r.value(x, y, t));
+                assert!((u - v).abs() < 1e-10 * r.max_abs_coefficient() * r.log_factor().exp(), "b={b}: {u} vs {v}");
+            }
+            assert!(((p.mass() - r.mass()) / r.mass()).abs() < 1e-11);
+        }
+    }
+
+    #[test]
+    fn long_powers_stay_finite_in_few_convolutions() {
+        let mut f = random_series(Sizes::cube(5), 0.25, 22);
+        f.a_mut()[[0, 0, 0]] += 3.0;
+        f.set_log_factor(64f64.ln() * 4.0);
+        let conv = Convolver::new();
+        let (p, count) = power_counted(&conv, &f, 1024, Some(Sizes::cube(5))).unwrap();
+        assert_eq!(count, 10);
+        assert!(p.log_factor().is_finite() && p.max_abs_coefficient() == 1.0);
+        assert!((p.scale() - 0.25 * 32.0).abs() < 1e-12);
+        let (_, count) = power_counted(&conv, &f, 1023, Some(Sizes::cube(5))).unwrap();
+        assert!(count <= 2 * 9, "{count}");
+        assert!(power(&f, 0, None).is_err());
+    }
+
+    #[test]
+    fn chain_is_left_to_right() {
+        let f = random_series(Sizes::new(2, 3, 2), 0.2, 23);
+        let g = random_series(Sizes::new(3, 2, 3), 0.3, 24);
+        let h = random_series(Sizes::new(2, 2, 2), 0.25, 25);
+        let c = chain(&[f.clone(), g.clone(), h.clone()], None).unwrap();
+        let e = convolve(&convolve(&f, &g), &h);
+        assert_eq!(c, e);
+        assert!(chain(&[], None).is_err());
+    }
+}
