@@ -197,13 +197,12 @@ impl ConvolutionPlan {
     }
 
     /// Angular harmonics of θ-mode `n` of the FT of `f`, at the radial nodes: shape
-    /// `(nr, 2·dmax + 1)`, column `q + dmax`.
+    /// `(2·dmax + 1, nr)`, row `q + dmax`.
     fn harmonics(&self, f: &Series, n: i64, dmax: usize, rad: &[Array2<f64>], pref: f64) -> Array2<Complex64> {
         let sz = f.sizes();
         let nr = self.nr;
-        let mut out = Array2::<Complex64>::zeros((nr, 2 * dmax + 1));
+        let mut out = Array2::<Complex64>::zeros((2 * dmax + 1, nr));
         let mut lg = vec![ZERO; dmax + 1];
-        let mut col = vec![ZERO; nr];
         for d in 0..=dmax {
             let lo = d.saturating_sub(sz.ny - 1);
             let hi = d.min(sz.nx - 1);
@@ -223,18 +222,14 @@ impl ConvolutionPlan {
                     *z += c * row[s];
                 }
             }
-            for s in 0..=d {
-                let z = lg[s];
+            for (s, &z) in lg[..=d].iter().enumerate() {
                 if z == ZERO {
                     continue;
                 }
                 let r = rad[d].row(s);
-                for (cv, rv) in col.iter_mut().zip(r.iter()) {
-                    *cv = z * *rv;
-                }
-                let c = (q_of(d, s) + dmax as i64) as usize;
-                for (a, cv) in col.iter().enumerate() {
-                    out[[a, c]] += *cv;
+                let mut o = out.row_mut((q_of(d, s) + dmax as i64) as usize);
+                for (ov, rv) in o.iter_mut().zip(r.iter()) {
+                    *ov += z * *rv;
                 }
             }
         }
@@ -245,8 +240,11 @@ impl ConvolutionPlan {
     fn mode(&self, m: i64, f1h: &[Array2<Complex64>], g: &Array2<Complex64>, wscale: f64) -> Array2<Complex64> {
         let (d1, d2, dt, nr) = (self.d1, self.d2, self.dt, self.nr);
         let k1 = self.s1.nk as i64;
-        let width1 = 2 * d1 + 1;
-        let mut r = Array2::<Complex64>::zeros((nr, 2 * dt + 1));
+        // R̂_m(ρ_a, q), rows q + dt, split into real and imaginary parts for vectorisation.
+        let mut rre = Array2::<f64>::zeros((2 * dt + 1, nr));
+        let mut rim = Array2::<f64>::zeros((2 * dt + 1, nr));
+        let mut gre = vec![0.0; nr];
+        let mut gim = vec![0.0; nr];
         for p in -(d2 as i64)..=d2 as i64 {
             let n = m + p;
             if n.abs() > k1 - 1 {
@@ -254,39 +252,49 @@ impl ConvolutionPlan {
             }
             let f = &f1h[(n + k1 - 1) as usize];
             let pidx = (p + d2 as i64) as usize;
-            for a in 0..nr {
-                let gv = g[[a, pidx]] * (2.0 * PI);
-                if gv == ZERO {
-                    continue;
-                }
-                let frow = f.row(a);
+            let grow = g.row(pidx);
+            if grow.iter().all(|z| *z == ZERO) {
+                continue;
+            }
+            for (a, z) in grow.iter().enumerate() {
+                gre[a] = 2.0 * PI * z.re;
+                gim[a] = 2.0 * PI * z.im;
+            }
+            for q1 in 0..=2 * d1 {
+                let frow = f.row(q1);
                 let frow = frow.as_slice().expect("standard layout");
-                let mut rrow = r.row_mut(a);
-                let rrow = &mut rrow.as_slice_mut().expect("standard layout")[pidx..pidx + width1];
-                for (rv, fv) in rrow.iter_mut().zip(frow) {
-                    *rv += gv * *fv;
+                let mut rr = rre.row_mut(q1 + pidx);
+                let rr = rr.as_slice_mut().expect("standard layout");
+                let mut ri = rim.row_mut(q1 + pidx);
+                let ri = ri.as_slice_mut().expect("standard layout");
+                for a in 0..nr {
+                    let (fr, fi) = (frow[a].re, frow[a].im);
+                    rr[a] += gre[a] * fr - gim[a] * fi;
+                    ri[a] += gre[a] * fi + gim[a] * fr;
                 }
             }
         }
         let (px, py) = (self.out.nx - 1, self.out.ny - 1);
         let mut out = Array2::<Complex64>::zeros((px + 1, py + 1));
         let mut sd = vec![ZERO; dt + 1];
-        let rt = r.t();
         for d in 0..=dt {
             let lo = d.saturating_sub(py);
             let hi = d.min(px);
             if lo > hi {
                 continue;
             }
-            for s in 0..=d {
+            for (s, sv) in sd[..=d].iter_mut().enumerate() {
                 let c = (q_of(d, s) + dt as i64) as usize;
-                let col = rt.row(c);
+                let (xr, xi) = (rre.row(c), rim.row(c));
                 let w = self.rad_out[d].row(s);
-                let mut acc = ZERO;
-                for (z, wv) in col.iter().zip(w.iter()) {
-                    acc += *z * *wv;
+                let (xr, xi, w) =
+                    (xr.as_slice().expect("row"), xi.as_slice().expect("row"), w.as_slice().expect("row"));
+                let (mut ar, mut ai) = (0.0, 0.0);
+                for a in 0..nr {
+                    ar += xr[a] * w[a];
+                    ai += xi[a] * w[a];
                 }
-                sd[s] = acc * wscale;
+                *sv = Complex64::new(ar, ai) * wscale;
             }
             // i^d = conj((−i)^d)
             let phase = minus_i_pow(d).conj();

@@ -17,7 +17,7 @@ use super::series::{Series, Sizes};
 use crate::error::{Error, Result};
 use crate::histogram::Histogram;
 use crate::se2::{Frame, Pose};
-use ndarray::{Array2, Array3, Axis};
+use ndarray::{Array2, Array3, ArrayView2, Axis};
 use rayon::prelude::*;
 use std::f64::consts::PI;
 
@@ -51,13 +51,17 @@ fn resolve_scale(scale: Scale, sizes: Sizes, moment: impl FnOnce() -> f64, conte
 }
 
 /// Frames a chunk in the batched fit (small enough for the products to stay in cache).
-const CHUNK: usize = 512;
+const CHUNK: usize = 256;
 
 struct Accumulator {
     acc: Array2<f64>,
-    p: Array2<f64>,
-    trig: Array2<f64>,
+    p: Vec<f64>,
+    trig: Vec<f64>,
 }
+
+/// Below this |x/L| the fit evaluates Hermite functions without their Gaussian (`h_n e^{u²/2}`
+/// stays below `e^{313}`… well inside `f64`) and applies one shared Gaussian per frame.
+const UNSCALED_LIMIT: f64 = 25.0;
 
 impl Series {
     /// Fits a series to an exact list of frames, each of weight 1.
@@ -114,48 +118,58 @@ impl Series {
         let rx = HermiteRecurrence::new(nx);
         let ry = HermiteRecurrence::new(ny);
         let inv_l = 1.0 / l;
-        let new_acc = || Accumulator {
-            acc: Array2::zeros((nx * ny, nt)),
-            p: Array2::zeros((CHUNK, nx * ny)),
-            trig: Array2::zeros((CHUNK, nt)),
-        };
+        let np = nx * ny;
+        let new_acc =
+            || Accumulator { acc: Array2::zeros((np, nt)), p: vec![0.0; CHUNK * np], trig: vec![0.0; CHUNK * nt] };
         let total = frames
             .par_chunks(CHUNK)
             .enumerate()
             .fold(new_acc, |mut st, (c, chunk)| {
                 let mut hx = vec![0.0; nx];
                 let mut hy = vec![0.0; ny];
-                let mut cs = vec![0.0; nk];
-                let mut sn = vec![0.0; nk];
                 for (q, f) in chunk.iter().enumerate() {
-                    let w = weight(c * CHUNK + q);
-                    rx.eval_into(f.x * inv_l, &mut hx);
-                    ry.eval_into(f.y * inv_l, &mut hy);
-                    let mut row = st.p.row_mut(q);
-                    let row = row.as_slice_mut().expect("standard layout");
-                    for i in 0..nx {
-                        let hi = w * hx[i];
-                        for j in 0..ny {
-                            row[i * ny + j] = hi * hy[j];
+                    let (ux, uy) = (f.x * inv_l, f.y * inv_l);
+                    // One shared Gaussian: h_i(ux) h_j(uy) = e^{−(ux²+uy²)/2} ĥ_i(ux) ĥ_j(uy).
+                    let g = if ux.abs().max(uy.abs()) < UNSCALED_LIMIT {
+                        rx.eval_unscaled_into(ux, &mut hx);
+                        ry.eval_unscaled_into(uy, &mut hy);
+                        (-0.5 * (ux * ux + uy * uy)).exp()
+                    } else {
+                        rx.eval_into(ux, &mut hx);
+                        ry.eval_into(uy, &mut hy);
+                        1.0
+                    };
+                    let w = g * weight(c * CHUNK + q);
+                    let row = &mut st.p[q * np..(q + 1) * np];
+                    for (i, &h) in hx.iter().enumerate() {
+                        let hi = w * h;
+                        for (r, &hj) in row[i * ny..(i + 1) * ny].iter_mut().zip(&hy) {
+                            *r = hi * hj;
                         }
                     }
-                    trig_into(f.theta, &mut cs, &mut sn);
-                    let mut tr = st.trig.row_mut(q);
+                    let tr = &mut st.trig[q * nt..(q + 1) * nt];
+                    // cos kθ, sin kθ from the frame's cached (cos θ, sin θ), re-anchored every 16.
+                    let (mut ck, mut sk) = (1.0, 0.0);
                     for k in 0..nk {
-                        tr[k] = cs[k];
-                    }
-                    for k in 1..nk {
-                        tr[nk + k - 1] = sn[k];
+                        tr[k] = ck;
+                        if k > 0 {
+                            tr[nk + k - 1] = sk;
+                        }
+                        if (k + 1) % 16 == 0 {
+                            (sk, ck) = ((k + 1) as f64 * f.theta).sin_cos();
+                        } else {
+                            (ck, sk) = (ck * f.c - sk * f.s, sk * f.c + ck * f.s);
+                        }
                     }
                 }
                 let n = chunk.len();
-                let p = st.p.slice(ndarray::s![..n, ..]);
-                let t = st.trig.slice(ndarray::s![..n, ..]);
+                let p = ArrayView2::from_shape((n, np), &st.p[..n * np]).expect("chunk buffer");
+                let t = ArrayView2::from_shape((n, nt), &st.trig[..n * nt]).expect("chunk buffer");
                 ndarray::linalg::general_mat_mul(1.0, &p.t(), &t, 1.0, &mut st.acc);
                 st
             })
             .map(|st| st.acc)
-            .reduce(|| Array2::zeros((nx * ny, nt)), |a, b| a + b);
+            .reduce(|| Array2::zeros((np, nt)), |a, b| a + b);
         Ok(Series::from_accumulated(&total, sizes, l, 0.0))
     }
 

@@ -45,18 +45,24 @@ impl HermiteRecurrence {
         self.up.is_empty()
     }
 
-    /// Writes `h_0(u) .. h_{n−1}(u)` into `out[..n]`.
+    /// Writes `h_n(u) e^{u²/2}` (the Hermite functions without their Gaussian) for
+    /// `n = 0..len` into `out`; finite for `|u| ≲ 37`, meant for `|u| ≤ 25`.
     ///
     /// # Panics
     /// When `out.len() < self.len()`.
     #[inline]
-    pub fn eval_into(&self, u: f64, out: &mut [f64]) {
+    pub fn eval_unscaled_into(&self, u: f64, out: &mut [f64]) {
+        self.run(u, pi_quarter_inv(), out);
+    }
+
+    #[inline]
+    fn run(&self, u: f64, h0: f64, out: &mut [f64]) {
         let n = self.up.len();
         assert!(out.len() >= n, "expected an output of length {n}, got {}", out.len());
         if n == 0 {
             return;
         }
-        out[0] = pi_quarter_inv() * (-0.5 * u * u).exp();
+        out[0] = h0;
         if n == 1 {
             return;
         }
@@ -64,6 +70,15 @@ impl HermiteRecurrence {
         for k in 1..n - 1 {
             out[k + 1] = self.up[k] * u * out[k] - self.down[k] * out[k - 1];
         }
+    }
+
+    /// Writes `h_0(u) .. h_{n−1}(u)` into `out[..n]`.
+    ///
+    /// # Panics
+    /// When `out.len() < self.len()`.
+    #[inline]
+    pub fn eval_into(&self, u: f64, out: &mut [f64]) {
+        self.run(u, pi_quarter_inv() * (-0.5 * u * u).exp(), out);
     }
 }
 

@@ -15,7 +15,7 @@
 //!
 //! `T^{(d)}` is computed numerically and exactly (quadrature that integrates the polynomial
 //! integrands exactly): `T_{i,q} = π Σ_a W_a R_{d,|q|}(√t_a) Ĥ_i(√t_a, q)`, where
-//! `Ĥ_i(u, q) = (1/M) Σ_b h_i(u cos φ_b) h_{d−i}(u sin φ_b) e^{−iqφ_b}` (FFT, `M ≥ 2d+1`) and
+//! `Ĥ_i(u, q) = (1/M) Σ_b h_i(u cos φ_b) h_{d−i}(u sin φ_b) e^{−iqφ_b}` (FFT, `M` the power of two `≥ 2d+1`) and
 //! `(t_a, W_a)` is the scaled Gauss–Laguerre rule with `⌊d/2⌋ + 1` nodes. Blocks are cached
 //! process-wide: they depend on `d` only.
 
@@ -80,7 +80,7 @@ pub(crate) fn radial_table(dmax: usize, us: &[f64]) -> Vec<Array2<f64>> {
 /// One block `T^{(d)}`, shape `(d+1, d+1)`, indexed `[i, s]` (`q = 2s − d`).
 fn compute_block(d: usize) -> Array2<Complex64> {
     let rule = gauss_laguerre_scaled(d / 2 + 1);
-    let m = 2 * d + 2;
+    let m = (2 * d + 1).next_power_of_two();
     let fft = FftPlanner::<f64>::new().plan_fft_forward(m);
     let rec = HermiteRecurrence::new(d + 1);
     let mut hx = vec![0.0; m * (d + 1)];

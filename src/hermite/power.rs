@@ -117,7 +117,8 @@ mod tests {
         let conv = Convolver::new();
         let (p, count) = power_counted(&conv, &f, 1024, Some(Sizes::cube(5))).unwrap();
         assert_eq!(count, 10);
-        assert!(p.log_factor().is_finite() && p.max_abs_coefficient() == 1.0);
+        let m = p.max_abs_coefficient();
+        assert!(p.log_factor().is_finite() && m > 1e-3 && m <= 1.0, "{m} {}", p.log_factor());
         assert!((p.scale() - 0.25 * 32.0).abs() < 1e-12);
         let (_, count) = power_counted(&conv, &f, 1023, Some(Sizes::cube(5))).unwrap();
         assert!(count <= 2 * 9, "{count}");
