@@ -30,13 +30,19 @@ pub enum Scale {
     Auto,
 }
 
-/// The automatic scale rule: `L² = E[x² + y²] / max(nx, ny)` (weighted second moment about the
-/// origin, where the Hermite functions are centred). For the paper's 4-module truss and
-/// `N = 10` it gives `L ≈ 0.27`, next to the paper's hand-picked `0.25`; the Hermite functions
-/// up to order `N−1` then reach out to `|x| ≈ L sqrt(2N) ≈ 1.4 sqrt(E r²)`, which covers the
-/// data. (The accuracy study in `examples/hermite_accuracy.rs` compares alternatives.)
+/// The automatic scale rule: `L = 0.9 · sqrt(E[x² + y²] / max(nx, ny))` (weighted second
+/// moment about the origin, where the Hermite functions are centred).
+///
+/// Chosen by the accuracy study `examples/hermite_accuracy.rs` (paper 4-module truss fitted
+/// from its 16.7M frames, squared to 8 modules, bin averages on the paper grid against an exact
+/// 4-module histogram and a 32M-sample 8-module Monte Carlo): over multipliers 0.5–1.2 of
+/// `sqrt(E r²/N)` the errors are flat between 0.8 and 1.0 and rise steeply below 0.8 (the
+/// Hermite functions, reaching `|x| ≈ L sqrt(2N)`, stop covering the support); 0.9 was best or
+/// within 5% of best for N = 10, 14, 20 (e.g. N = 20: relative L1 of the 4-module fit 0.152,
+/// of the 8-module convolution 0.050 in the xy-marginal), the paper's `L = 0.25` gives 0.30 and
+/// 0.11 there. For the 4-module truss it gives `L = 0.218` at `N = 10`.
 pub fn auto_scale(second_moment: f64, sizes: Sizes) -> f64 {
-    (second_moment / sizes.nx.max(sizes.ny) as f64).sqrt()
+    0.9 * (second_moment / sizes.nx.max(sizes.ny) as f64).sqrt()
 }
 
 fn resolve_scale(scale: Scale, sizes: Sizes, moment: impl FnOnce() -> f64, context: &str) -> Result<f64> {
