@@ -19,6 +19,9 @@ use wsdensity::histogram::Histogram;
 use wsdensity::manipulator::{Chain, Module, linspace};
 use wsdensity::se2::Frame;
 
+/// A scale rule: N ↦ L.
+type ScaleRule = Box<dyn Fn(usize) -> f64>;
+
 fn splitmix(state: &mut u64) -> u64 {
     *state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
     let mut z = *state;
@@ -105,11 +108,10 @@ fn main() {
     let r2: f64 = frames.iter().map(|f| f.x * f.x + f.y * f.y).sum::<f64>() / frames.len() as f64;
     let rmax = frames.iter().map(|f| f.x.hypot(f.y)).fold(0.0, f64::max);
     out(format!("E[x²+y²] (4 modules) = {r2:.5}, max |t| = {rmax:.5}"));
-    out(format!(
-        "| N | scale rule | L | fit 4 xy | fit 4 3-D | 8 full xy | 8 full 3-D | 8 cut-to-N xy | 8 cut 3-D | mass error 8 |"
-    ));
-    out(format!("|---|---|---|---|---|---|---|---|---|---|"));
-    let rules: Vec<(&str, Box<dyn Fn(usize) -> f64>)> = vec![
+    out("| N | scale rule | L | fit 4 xy | fit 4 3-D | 8 full xy | 8 full 3-D | 8 cut-to-N xy | 8 cut 3-D | mass error 8 |"
+        .to_string());
+    out("|---|---|---|---|---|---|---|---|---|---|".to_string());
+    let rules: Vec<(&str, ScaleRule)> = vec![
         ("paper L = 0.25", Box::new(|_| 0.25)),
         ("sqrt(E r²/N)", Box::new(move |n| (r2 / n as f64).sqrt())),
         ("0.8 · sqrt(E r²/N)", Box::new(move |n| 0.8 * (r2 / n as f64).sqrt())),
@@ -150,7 +152,6 @@ fn main() {
             ));
         }
     }
-    drop(out);
     if !scan {
         let text = format!(
             "# Hermite–Fourier accuracy study\n\n`cargo run --release --example hermite_accuracy` \

@@ -53,9 +53,9 @@ impl Series {
         trig_into(theta, &mut c, &mut s);
         let (a, b) = (self.a(), self.b());
         let mut v = 0.0;
-        for i in 0..sz.nx {
-            for j in 0..sz.ny {
-                let w = hx[i] * hy[j];
+        for (i, &hi) in hx.iter().enumerate() {
+            for (j, &hj) in hy.iter().enumerate() {
+                let w = hi * hj;
                 let mut t = 0.0;
                 for k in 0..sz.nk {
                     t += a[[i, j, k]] * c[k] + b[[i, j, k]] * s[k];
@@ -73,9 +73,9 @@ impl Series {
         let hx = super::functions::hermite_functions(x / l, sz.nx);
         let hy = super::functions::hermite_functions(y / l, sz.ny);
         let mut v = 0.0;
-        for i in 0..sz.nx {
-            for j in 0..sz.ny {
-                v += hx[i] * hy[j] * self.a()[[i, j, 0]];
+        for (i, &hi) in hx.iter().enumerate() {
+            for (j, &hj) in hy.iter().enumerate() {
+                v += hi * hj * self.a()[[i, j, 0]];
             }
         }
         2.0 * std::f64::consts::PI * v * self.log_factor().exp()
