@@ -81,9 +81,13 @@ pub struct ConvolutionPlan {
     rad1: Vec<Array2<f64>>,
     /// The same for the distal factor at `L2 ρ_a`.
     rad2: Vec<Array2<f64>>,
-    /// `W_a R_{d,|q|}(L' ρ_a)` (scaled Laguerre weights, without `1/(2L'²)`).
-    rad_out: Vec<Array2<f64>>,
+    /// `wq[α][[k, a]] = W_a R_{α+2k, α}(L' ρ_a)` (scaled Laguerre weights, without
+    /// `1/(2L'²)`), for the radial projection of angular momentum `±α` as one matrix product.
+    wq: Vec<Array2<f64>>,
     blocks: Vec<Arc<Array2<Complex64>>>,
+    /// Real and imaginary parts of the output rows `lo..=hi` of each block (entries of `T` are
+    /// purely real or purely imaginary), for the final matrix products.
+    out_blocks: Vec<(Array2<f64>, Array2<f64>)>,
 }
 
 impl ConvolutionPlan {
@@ -105,28 +109,31 @@ impl ConvolutionPlan {
         let scaled = |lam: f64| us.iter().map(|u| lam * u).collect::<Vec<f64>>();
         let rad1 = radial_table(d1, &scaled(lam1));
         let rad2 = radial_table(d2, &scaled(lam2));
-        let mut rad_out = radial_table(dt, &us);
-        for r in &mut rad_out {
-            for mut row in r.rows_mut() {
-                for (v, w) in row.iter_mut().zip(&rule.weights) {
-                    *v *= w;
-                }
-            }
-        }
-        ConvolutionPlan {
-            s1,
-            s2,
-            ratio,
-            out: convolution_sizes(s1, s2),
-            d1,
-            d2,
-            dt,
-            nr,
-            rad1,
-            rad2,
-            rad_out,
-            blocks: blocks(dt),
-        }
+        let rad_out = radial_table(dt, &us);
+        let wq: Vec<Array2<f64>> = (0..=dt)
+            .map(|alpha| {
+                let nd = (dt - alpha) / 2 + 1;
+                Array2::from_shape_fn((nd, nr), |(k, a)| {
+                    let d = alpha + 2 * k;
+                    rule.weights[a] * rad_out[d][[(d + alpha) / 2, a]]
+                })
+            })
+            .collect();
+        let blocks = blocks(dt);
+        let out = convolution_sizes(s1, s2);
+        let out_blocks = (0..=dt)
+            .map(|d| {
+                let lo = d.saturating_sub(out.ny - 1);
+                let hi = d.min(out.nx - 1);
+                let rows = if lo <= hi { hi - lo + 1 } else { 0 };
+                let t = &blocks[d];
+                (
+                    Array2::from_shape_fn((rows, d + 1), |(r, c)| t[[lo + r, c]].re),
+                    Array2::from_shape_fn((rows, d + 1), |(r, c)| t[[lo + r, c]].im),
+                )
+            })
+            .collect();
+        ConvolutionPlan { s1, s2, ratio, out, d1, d2, dt, nr, rad1, rad2, wq, blocks, out_blocks }
     }
 
     /// Sizes of the result.
@@ -177,19 +184,66 @@ impl ConvolutionPlan {
             .collect();
         let f2h: Vec<Array2<Complex64>> =
             (0..k2).into_par_iter().map(|m| self.harmonics(f2, m, self.d2, &self.rad2, 2.0 * PI * l2 * l2)).collect();
+        let (dt, nr, k2u) = (self.dt, self.nr, self.s2.nk);
+        // Phase 1 (per result mode): R̂_m(ρ_a, q), real and imaginary parts.
+        let modes: Vec<(Array2<f64>, Array2<f64>)> =
+            (0..k2).into_par_iter().map(|m| self.combine(m, &f1h, &f2h[m as usize])).collect();
+        // Phase 2 (per angular momentum q): S(d, q, m) = Σ_a W_a R_{d,|q|}(L'ρ_a) R̂_m(ρ_a, q), one
+        // matrix product (n_d × nr)·(nr × K) each.
         let wscale = 1.0 / (2.0 * lp2);
-        let modes: Vec<Array2<Complex64>> =
-            (0..k2).into_par_iter().map(|m| self.mode(m, &f1h, &f2h[m as usize], wscale)).collect();
+        let sq: Vec<(Array2<f64>, Array2<f64>)> = (0..=2 * dt)
+            .into_par_iter()
+            .map(|qi| {
+                let alpha = (qi as i64 - dt as i64).unsigned_abs() as usize;
+                let gather = |part: usize| {
+                    Array2::from_shape_fn(
+                        (nr, k2u),
+                        |(a, m)| if part == 0 { modes[m].0[[qi, a]] } else { modes[m].1[[qi, a]] },
+                    )
+                };
+                let w = &self.wq[alpha];
+                (w.dot(&gather(0)) * wscale, w.dot(&gather(1)) * wscale)
+            })
+            .collect();
+        // Phase 3 (per total degree d): r_{i,d−i,m} = i^d Σ_s T_{i,s} S(d, −q(s), m), one complex
+        // matrix product (rows × (d+1))·((d+1) × K) each.
         let out = self.out;
+        let per_degree: Vec<(usize, Array2<f64>, Array2<f64>)> = (0..=dt)
+            .into_par_iter()
+            .filter(|&d| self.out_blocks[d].0.nrows() > 0)
+            .map(|d| {
+                // Row s of the right-hand side holds S(d, −q(s)) = S at momentum d − 2s.
+                let (mut sre, mut sim) = (Array2::zeros((d + 1, k2u)), Array2::zeros((d + 1, k2u)));
+                for s in 0..=d {
+                    let qi = (dt as i64 - q_of(d, s)) as usize; // row of −q
+                    let alpha = (qi as i64 - dt as i64).unsigned_abs() as usize;
+                    let k = (d - alpha) / 2;
+                    sre.row_mut(s).assign(&sq[qi].0.row(k));
+                    sim.row_mut(s).assign(&sq[qi].1.row(k));
+                }
+                let (tre, tim) = &self.out_blocks[d];
+                let re = tre.dot(&sre) - tim.dot(&sim);
+                let im = tre.dot(&sim) + tim.dot(&sre);
+                // multiply by i^d
+                let (re, im) = match d % 4 {
+                    0 => (re, im),
+                    1 => (-im, re),
+                    2 => (-re, -im),
+                    _ => (im, -re),
+                };
+                (d, re, im)
+            })
+            .collect();
         let mut a = Array3::zeros(out.shape());
         let mut b = Array3::zeros(out.shape());
-        for (m, r) in modes.iter().enumerate() {
-            for ((i, j), z) in r.indexed_iter() {
-                if m == 0 {
-                    a[[i, j, 0]] = z.re;
-                } else {
-                    a[[i, j, m]] = 2.0 * z.re;
-                    b[[i, j, m]] = -2.0 * z.im;
+        for (d, re, im) in &per_degree {
+            let lo = d.saturating_sub(out.ny - 1);
+            for r in 0..re.nrows() {
+                let (i, j) = (lo + r, d - lo - r);
+                a[[i, j, 0]] = re[[r, 0]];
+                for m in 1..k2u {
+                    a[[i, j, m]] = 2.0 * re[[r, m]];
+                    b[[i, j, m]] = -2.0 * im[[r, m]];
                 }
             }
         }
@@ -236,8 +290,9 @@ impl ConvolutionPlan {
         out
     }
 
-    /// Result θ-mode `m`: complex coefficients `r_ij`, shape `(nx', ny')`.
-    fn mode(&self, m: i64, f1h: &[Array2<Complex64>], g: &Array2<Complex64>, wscale: f64) -> Array2<Complex64> {
+    /// `R̂_m(ρ_a, q) = 2π Σ_p F̂2_m(ρ_a, p) F̂1_{m+p}(ρ_a, q − p)` as (real, imaginary) parts,
+    /// shape `(2·Dt + 1, nr)`, row `q + Dt`.
+    fn combine(&self, m: i64, f1h: &[Array2<Complex64>], g: &Array2<Complex64>) -> (Array2<f64>, Array2<f64>) {
         let (d1, d2, dt, nr) = (self.d1, self.d2, self.dt, self.nr);
         let k1 = self.s1.nk as i64;
         // R̂_m(ρ_a, q), rows q + dt, split into real and imaginary parts for vectorisation.
@@ -274,41 +329,7 @@ impl ConvolutionPlan {
                 }
             }
         }
-        let (px, py) = (self.out.nx - 1, self.out.ny - 1);
-        let mut out = Array2::<Complex64>::zeros((px + 1, py + 1));
-        let mut sd = vec![ZERO; dt + 1];
-        for d in 0..=dt {
-            let lo = d.saturating_sub(py);
-            let hi = d.min(px);
-            if lo > hi {
-                continue;
-            }
-            for (s, sv) in sd[..=d].iter_mut().enumerate() {
-                let c = (q_of(d, s) + dt as i64) as usize;
-                let (xr, xi) = (rre.row(c), rim.row(c));
-                let w = self.rad_out[d].row(s);
-                let (xr, xi, w) =
-                    (xr.as_slice().expect("row"), xi.as_slice().expect("row"), w.as_slice().expect("row"));
-                let (mut ar, mut ai) = (0.0, 0.0);
-                for a in 0..nr {
-                    ar += xr[a] * w[a];
-                    ai += xi[a] * w[a];
-                }
-                *sv = Complex64::new(ar, ai) * wscale;
-            }
-            // i^d = conj((−i)^d)
-            let phase = minus_i_pow(d).conj();
-            let t = &self.blocks[d];
-            for i in lo..=hi {
-                let row = t.row(i);
-                let mut acc = ZERO;
-                for s in 0..=d {
-                    acc += row[s] * sd[d - s];
-                }
-                out[[i, d - i]] = phase * acc;
-            }
-        }
-        out
+        (rre, rim)
     }
 }
 
