@@ -451,6 +451,39 @@ mod tests {
     }
 
     #[test]
+    fn larger_sizes_match_reference() {
+        // N = 10: total degree 36 uses the least-squares Laguerre–Gauss blocks.
+        let f = random_series(Sizes::cube(10), 0.25, 31);
+        let g = random_series(Sizes::new(9, 10, 8), 0.3, 32);
+        let r = convolve(&f, &g);
+        let mut st = 77;
+        let (mut err, mut big) = (0.0f64, 0.0f64);
+        for _ in 0..4 {
+            let (x, y, t) = (0.6 * uniform(&mut st), 0.6 * uniform(&mut st), PI * uniform(&mut st));
+            let want = convolution_reference(&f, &g, x, y, t);
+            err = err.max((r.value(x, y, t) - want).abs());
+            big = big.max(want.abs());
+        }
+        assert!(err / big < 1e-10, "relative error {}", err / big);
+    }
+
+    #[test]
+    fn large_n_moments_are_exact() {
+        // N = 20 (total degree 76): mass and mean composition hold to rounding.
+        let mut f1 = random_series(Sizes::cube(20), 0.25, 33);
+        let mut f2 = random_series(Sizes::cube(20), 0.25, 34);
+        f1.a_mut()[[0, 0, 0]] += 10.0;
+        f2.a_mut()[[0, 0, 0]] += 10.0;
+        let r = convolve(&f1, &f2);
+        let want = f1.mass() * f2.mass();
+        assert!(((r.mass() - want) / want).abs() < 1e-11, "{} vs {want}", r.mass());
+        let ([x1, y1], [c1, s1]) = (f1.mean(), f1.mean_rotation());
+        let [x2, y2] = f2.mean();
+        let [x, y] = r.mean();
+        assert!((x - (x1 + c1 * x2 - s1 * y2)).abs() < 1e-11 && (y - (y1 + s1 * x2 + c1 * y2)).abs() < 1e-11);
+    }
+
+    #[test]
     fn sizes_and_exact_zeros() {
         let n = 5;
         let f = random_series(Sizes::cube(n), 0.3, 6);

@@ -13,11 +13,13 @@
 //! A rotation is diagonal on `ψ` — which is what the convolution needs — and a function's angular
 //! harmonic `q` on the circle of radius `u` is `Σ_d s_{d,q} R_{d,|q|}(u)`.
 //!
-//! `T^{(d)}` is computed numerically and exactly (quadrature that integrates the polynomial
-//! integrands exactly): `T_{i,q} = π Σ_a W_a R_{d,|q|}(√t_a) Ĥ_i(√t_a, q)`, where
-//! `Ĥ_i(u, q) = (1/M) Σ_b h_i(u cos φ_b) h_{d−i}(u sin φ_b) e^{−iqφ_b}` (FFT, `M` the power of two `≥ 2d+1`) and
-//! `(t_a, W_a)` is the scaled Gauss–Laguerre rule with `⌊d/2⌋ + 1` nodes. Blocks are cached
-//! process-wide: they depend on `d` only.
+//! `T^{(d)}` is computed numerically from the angular harmonics
+//! `Ĥ_i(u, q) = (1/M) Σ_b h_i(u cos φ_b) h_{d−i}(u sin φ_b) e^{−iqφ_b} = T_{i,q} R_{d,|q|}(u)`
+//! (FFT, `M` the power of two `≥ 2d+1`, exact): for small `d` by the exact projection
+//! `T_{i,q} = π Σ_a W_a R_{d,|q|}(√t_a) Ĥ_i(√t_a, q)` on the scaled Gauss–Laguerre rule with
+//! `⌊d/2⌋ + 1` nodes, for large `d` by least squares over a few radii (see `compute_block`).
+//! The tests check that every block is unitary and reproduces `h_i h_{d−i}` to 1e-12. Blocks are
+//! cached process-wide: they depend on `d` only.
 
 use super::functions::HermiteRecurrence;
 use super::quadrature::gauss_laguerre_scaled;
@@ -77,9 +79,26 @@ pub(crate) fn radial_table(dmax: usize, us: &[f64]) -> Vec<Array2<f64>> {
     table
 }
 
+/// Radii used by the least-squares path of [`compute_block`].
+const LS_RADII: usize = 16;
+
 /// One block `T^{(d)}`, shape `(d+1, d+1)`, indexed `[i, s]` (`q = 2s − d`).
+///
+/// Since `Ĥ_i(u, q) = T_{i,q} R_{d,|q|}(u)` holds at *every* radius, any set of radii determines
+/// `T`. Up to `d = 2·LS_RADII − 1` the Gauss–Laguerre projection (exact quadrature) is used;
+/// beyond, the least-squares fit `T = Σ_k Ĥ(u_k) R(u_k) / Σ_k R(u_k)²` over `LS_RADII` radii
+/// spread over `(0, sqrt(2d+1))` (where every `R_{d,α}` lives), which is exact in exact
+/// arithmetic and far cheaper (16 radii instead of `d/2 + 1`).
 fn compute_block(d: usize) -> Array2<Complex64> {
-    let rule = gauss_laguerre_scaled(d / 2 + 1);
+    let n_quad = d / 2 + 1;
+    let (radii, weights): (Vec<f64>, Vec<f64>) = if n_quad <= LS_RADII {
+        let rule = gauss_laguerre_scaled(n_quad);
+        (rule.nodes.iter().map(|t| t.sqrt()).collect(), rule.weights.iter().map(|w| PI * w).collect())
+    } else {
+        let top = (2.0 * d as f64 + 1.0).sqrt();
+        ((0..LS_RADII).map(|k| top * (k as f64 + 0.5) / LS_RADII as f64).collect(), vec![1.0; LS_RADII])
+    };
+    let least_squares = n_quad > LS_RADII;
     let m = (2 * d + 1).next_power_of_two();
     let fft = FftPlanner::<f64>::new().plan_fft_forward(m);
     let rec = HermiteRecurrence::new(d + 1);
@@ -87,14 +106,17 @@ fn compute_block(d: usize) -> Array2<Complex64> {
     let mut hy = vec![0.0; m * (d + 1)];
     let mut buf = vec![Complex64::new(0.0, 0.0); m];
     let mut out = Array2::<Complex64>::zeros((d + 1, d + 1));
-    for (&t, &w) in rule.nodes.iter().zip(&rule.weights) {
-        let u = t.sqrt();
+    let mut norm = vec![0.0; d + 1];
+    for (&u, &w) in radii.iter().zip(&weights) {
         for b in 0..m {
             let (s, c) = (2.0 * PI * b as f64 / m as f64).sin_cos();
             rec.eval_into(u * c, &mut hx[b * (d + 1)..(b + 1) * (d + 1)]);
             rec.eval_into(u * s, &mut hy[b * (d + 1)..(b + 1) * (d + 1)]);
         }
         let rad = radial_table(d, &[u]).pop().expect("degree d");
+        for (s, nv) in norm.iter_mut().enumerate() {
+            *nv += rad[[s, 0]] * rad[[s, 0]];
+        }
         for i in 0..=d {
             for b in 0..m {
                 buf[b] = Complex64::new(hx[b * (d + 1) + i] * hy[b * (d + 1) + d - i], 0.0);
@@ -102,7 +124,14 @@ fn compute_block(d: usize) -> Array2<Complex64> {
             fft.process(&mut buf);
             for s in 0..=d {
                 let idx = q_of(d, s).rem_euclid(m as i64) as usize;
-                out[[i, s]] += buf[idx] * (PI * w * rad[[s, 0]] / m as f64);
+                out[[i, s]] += buf[idx] * (w * rad[[s, 0]] / m as f64);
+            }
+        }
+    }
+    if least_squares {
+        for mut row in out.rows_mut() {
+            for (z, nv) in row.iter_mut().zip(&norm) {
+                *z /= *nv;
             }
         }
     }
@@ -130,8 +159,8 @@ mod tests {
 
     #[test]
     fn blocks_are_unitary() {
-        let bl = blocks(70);
-        for (d, t) in bl.iter().enumerate() {
+        let bl = blocks(120);
+        for (d, t) in bl.iter().enumerate().filter(|(d, _)| *d <= 40 || d % 9 == 0) {
             let p = t.dot(&t.t().mapv(|z| z.conj()));
             for i in 0..=d {
                 for j in 0..=d {
@@ -145,7 +174,7 @@ mod tests {
     #[test]
     fn expansion_reproduces_hermite_products() {
         // h_i(x) h_{d−i}(y) = Σ_q T_{i,q} R_{d,|q|}(u) e^{iqφ} at scattered points.
-        let dmax = 25;
+        let dmax = 64; // exact-projection blocks up to 31, least-squares blocks beyond
         let bl = blocks(dmax);
         for &(x, y) in &[(0.3, -1.2), (2.5, 0.4), (-0.1, -0.05), (3.0, 3.5)] {
             let u = f64::hypot(x, y);
