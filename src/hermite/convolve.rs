@@ -514,6 +514,25 @@ mod tests {
     }
 
     #[test]
+    fn padded_factors_give_numerical_zeros_beyond_the_bounds() {
+        // Factors of true size 4 padded with zero coefficients to 6: the plan computes up to
+        // 3·5+1 = 16 terms an axis; everything beyond the true bounds (per axis 3·3, total 4·3)
+        // must come out zero to rounding.
+        let f = random_series(Sizes::cube(4), 0.3, 41).truncate(Sizes::cube(6));
+        let g = random_series(Sizes::cube(4), 0.3, 42).truncate(Sizes::cube(6));
+        let r = convolve(&f, &g);
+        assert_eq!(r.sizes(), Sizes::new(16, 16, 6));
+        let scale = r.max_abs_coefficient();
+        let mut beyond = 0.0f64;
+        for ((i, j, k), v) in r.a().indexed_iter() {
+            if i > 9 || j > 9 || i + j > 12 || k > 3 {
+                beyond = beyond.max(v.abs()).max(r.b()[[i, j, k]].abs());
+            }
+        }
+        assert!(beyond < 1e-13 * scale, "{beyond} vs {scale}");
+    }
+
+    #[test]
     fn gaussian_identity() {
         let mut g = Series::zeros(Sizes::cube(1), 0.25);
         g.a_mut()[[0, 0, 0]] = 1.0;
