@@ -14,7 +14,7 @@
 use rayon::prelude::*;
 use std::time::Instant;
 use wsdensity::grid::{Grid, Spacing};
-use wsdensity::hermite::{Scale, Series, Sizes, convolve};
+use wsdensity::hermite::{Scale, Series, Sizes, auto_scale, convolve};
 use wsdensity::histogram::Histogram;
 use wsdensity::manipulator::{Chain, Module, linspace};
 use wsdensity::se2::Frame;
@@ -108,9 +108,9 @@ fn main() {
     let r2: f64 = frames.iter().map(|f| f.x * f.x + f.y * f.y).sum::<f64>() / frames.len() as f64;
     let rmax = frames.iter().map(|f| f.x.hypot(f.y)).fold(0.0, f64::max);
     out(format!("E[x²+y²] (4 modules) = {r2:.5}, max |t| = {rmax:.5}"));
-    out("| N | scale rule | L | fit 4 xy | fit 4 3-D | 8 full xy | 8 full 3-D | 8 cut-to-N xy | 8 cut 3-D | mass error 8 |"
+    out("| N | scale rule | L | fit 4 xy | fit 4 3-D | 8 full xy | 8 full 3-D | 8 cut-to-N xy | 8 cut 3-D | 8 proj-to-N xy | 8 proj 3-D | mass error 8 |"
         .to_string());
-    out("|---|---|---|---|---|---|---|---|---|---|".to_string());
+    out("|---|---|---|---|---|---|---|---|---|---|---|---|".to_string());
     let rules: Vec<(&str, ScaleRule)> = vec![
         ("paper L = 0.25", Box::new(|_| 0.25)),
         ("sqrt(E r²/N)", Box::new(move |n| (r2 / n as f64).sqrt())),
@@ -140,15 +140,21 @@ fn main() {
             let cut = r.truncate(Sizes::cube(n));
             let b8 = r.bin_averages(&g8);
             let c8 = cut.bin_averages(&g8);
+            // Projection onto N terms at the Auto scale of the 8-module series itself.
+            let ([mx, my], cov) = (r.mean(), r.covariance());
+            let l8 = auto_scale(cov[0][0] + cov[1][1] + mx * mx + my * my, Sizes::cube(n));
+            let p8 = r.project(Sizes::cube(n), l8).bin_averages(&g8);
             let mass_err = (r.log_mass() - 8.0 * 64f64.ln()).exp() - 1.0;
             out(format!(
-                "| {n} | {name} | {l:.4} | {:.4} | {:.4} | {:.4} | {:.4} | {:.4} | {:.4} | {mass_err:+.2e} |",
+                "| {n} | {name} | {l:.4} | {:.4} | {:.4} | {:.4} | {:.4} | {:.4} | {:.4} | {:.4} | {:.4} | {mass_err:+.2e} |",
                 b4.relative_l1_xy(&h4),
                 b4.relative_l1(&h4),
                 b8.relative_l1_xy(&h8),
                 b8.relative_l1(&h8),
                 c8.relative_l1_xy(&h8),
                 c8.relative_l1(&h8),
+                p8.relative_l1_xy(&h8),
+                p8.relative_l1(&h8),
             ));
         }
     }
@@ -160,7 +166,8 @@ fn main() {
              paper grid (Δx = Δy = 0.05, 50 angles) compared by relative L1 with the exact 4-module \
              histogram (\"fit 4\") and a seeded Monte Carlo histogram of 8 modules (\"8 full\": the \
              untruncated square, 3(N−1)+1 terms a position axis; \"8 cut-to-N\": truncated back to N, as \
-             in the paper). Mass error: relative error of the squared series' mass against 64^8.\n\n```text\n{md}```\n"
+             in the paper; \"8 proj-to-N\": projected onto N terms at the Auto scale of the 8-module series, \
+             `Series::project`). Mass error: relative error of the squared series' mass against 64^8.\n\n```text\n{md}```\n"
         );
         std::fs::write("ACCURACY-hermite.md", text).expect("write ACCURACY-hermite.md");
     }

@@ -29,6 +29,12 @@
 //!    integrand is `e^{−t}` times a polynomial of degree `≤ Dt` in `t`;
 //! 4. `a = 2 Re r` (`a_ij0 = Re r_ij0`), `b = −2 Im r`.
 //!
+//! Step 2 runs in parallel over result modes (rayon, vectorised real arithmetic); the radial
+//! integrals of step 3 are one real matrix product `(n_d × nr)·(nr × K)` per angular momentum,
+//! and the block transforms one complex matrix product `(rows × (d+1))·((d+1) × K)` per total
+//! degree (matrixmultiply via ndarray's `dot`), both batched over all modes and parallel. Cost
+//! O(N^4) (measured t ∝ N^3.96 for N = 14…60, `BENCHMARKS-hermite.md`).
+//!
 //! The result is renormalised (coefficients divided by their largest magnitude, log factor
 //! raised to match): `λ' = λ1 + λ2 + ln max|coefficient|`.
 //!

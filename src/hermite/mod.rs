@@ -15,7 +15,8 @@
 //!   with `sin`. Scale: [`Scale::Fixed`] or [`Scale::Auto`] ([`auto_scale`]).
 //! * **Convolution** ([`convolve`], f1 on the base side, paper eq. 1): exact, result at scale
 //!   `sqrt(L1² + L2²)` with sizes [`convolution_sizes`] (`3(N−1)+1` a position axis, `K`
-//!   Fourier terms). [`Series::truncate`] is the orthogonal projection back to fewer terms.
+//!   Fourier terms). [`Series::truncate`] is the orthogonal projection back to fewer terms,
+//!   [`Series::project`] the projection onto terms at another scale.
 //! * **Powers and chains**: [`power`] (binary powers), [`chain`] (base first).
 //! * **Evaluation**: [`Series::value`], [`Series::bin_averages`] (bin averages on a grid, as
 //!   a histogram), [`Series::xy_marginal`], [`Series::theta_marginal`]; closed-form
@@ -49,6 +50,7 @@ mod functions;
 pub mod laguerre_gauss;
 mod moments;
 mod power;
+mod project;
 mod quadrature;
 mod reference;
 mod series;
