@@ -72,11 +72,10 @@ mod tests {
     }
 
     #[test]
-    fn rotating_factor_closed_form() {
-        // f1 = h0 h0 (cos θ) concentrates nothing in position but rotates f2 = h0(x) h1(y):
-        // (f1*f2)(x, θ) = ∫∫ f1(ξ,α) f2(R(−α)(x−ξ), θ−α); with f1 = g(ξ) cos α and f2 = g·h1-like
-        // the α-integral of cos α · (−sin α dx + cos α dy)-type terms gives π times the
-        // un-rotated average. Checked here by an independent brute-force quadrature.
+    fn reference_matches_brute_force_riemann_sum() {
+        // A factor with a θ-mode (f1 = g·(1 + 0.5 cos α)) rotating an anisotropic one
+        // (f2 = h0(x) h1(y)): the quadrature reference against an independent midpoint sum
+        // (200×200 in ξ over [−2, 2]², 64 angles; spectrally accurate for these Gaussians).
         let mut f1 = Series::zeros(Sizes::new(1, 1, 2), 0.3);
         f1.a_mut()[[0, 0, 0]] = 1.0;
         f1.a_mut()[[0, 0, 1]] = 0.5;
