@@ -21,6 +21,7 @@
 //! [`output`] writes `density.npy` / `density.json` and [`render`] the pictures.
 //! [`convolution`] convolves segment histograms (discrete convolution on SE(2), FFT in x and y)
 //! and chains them ([`convolution::power`], [`convolution::chain`]).
+//! [`hermite`] fits Hermite–Fourier series and convolves them exactly (paper §3.2).
 #![deny(missing_docs)]
 
 pub mod binning;
@@ -29,6 +30,7 @@ pub mod counter;
 pub mod enumerate;
 pub mod error;
 pub mod grid;
+pub mod hermite;
 pub mod histogram;
 pub mod manipulator;
 pub mod output;
