@@ -137,6 +137,28 @@ pub fn enumerate_counts(chain: &Chain, grid: &Grid, progress: Option<&Progress>)
     }
 }
 
+/// Calls `f` with every end frame of `chain`, in chunks of about `chunk` frames (prefix
+/// sharing as in [`enumerate`]; each frame is one composition). For exact computations over all
+/// frames that do not bin them, such as fitting a series.
+pub fn for_each_frame_chunk(chain: &Chain, chunk: usize, progress: Option<&Progress>, mut f: impl FnMut(&[Frame])) {
+    let split = split_point(chain);
+    let prefixes = chain.slice(0..split).frames();
+    let leaves = chain.slice(split..chain.len()).frames();
+    if let Some(p) = progress {
+        p.start(prefixes.len() as u64 * leaves.len() as u64);
+    }
+    let per = (chunk / leaves.len()).max(1);
+    let mut buf = Vec::with_capacity(per * leaves.len());
+    for part in prefixes.chunks(per) {
+        buf.clear();
+        for p in part {
+            buf.extend(leaves.iter().map(|l| p.compose(l)));
+        }
+        f(&buf);
+        tick(progress, buf.len() as u64);
+    }
+}
+
 fn bin_all<C: Counter>(
     prefixes: &[Frame],
     leaves: &Leaves,

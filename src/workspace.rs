@@ -11,6 +11,7 @@ use crate::convolution::{self, Kernel};
 use crate::enumerate::{EnumerateOptions, chain_grid, enumerate};
 use crate::error::Result;
 use crate::grid::Spacing;
+use crate::hermite::{Scale, Series, Sizes, auto_scale};
 use crate::histogram::Histogram;
 use crate::manipulator::Chain;
 use crate::progress::Progress;
@@ -34,6 +35,20 @@ pub enum Method {
         /// Seed.
         seed: u64,
     },
+    /// Hermite–Fourier series (paper §3.2): each `segment`-module segment fitted exactly from
+    /// its frames with `order` terms per axis at `scale`, powers and chains by exact
+    /// closed-form convolution, optionally truncated to `truncate` terms per axis after each
+    /// convolution (the paper truncates to N), bin averages on the grid.
+    Hermite {
+        /// Modules per segment (0: [`default_segment_length`]).
+        segment: usize,
+        /// Terms per axis N (x, y and θ).
+        order: usize,
+        /// Scale L of each segment's fit.
+        scale: Scale,
+        /// Truncate to this many terms per axis after each convolution.
+        truncate: Option<usize>,
+    },
     /// Discrete histogram convolution of `segment`-module segments on an `refine`-times finer
     /// grid with the given splatting kernel.
     Discrete {
@@ -53,6 +68,7 @@ impl Method {
             Method::Enumerate => "enumerate",
             Method::Sample { .. } => "sample",
             Method::Discrete { .. } => "discrete",
+            Method::Hermite { .. } => "hermite",
         }
     }
 
@@ -63,6 +79,9 @@ impl Method {
             Method::Sample { samples, seed } => serde_json::json!({ "samples": samples, "seed": seed }),
             Method::Discrete { segment, refine, kernel } => {
                 serde_json::json!({ "segment": segment, "refine": refine, "kernel": kernel_name(kernel) })
+            }
+            Method::Hermite { segment, order, scale, truncate } => {
+                serde_json::json!({ "segment": segment, "order": order, "scale": scale_json(scale), "truncate": truncate })
             }
         }
     }
@@ -78,8 +97,62 @@ impl Method {
                     kernel_name(kernel)
                 )
             }
+            Method::Hermite { segment, order, scale, truncate } => format!(
+                "Hermite–Fourier series, {segment}-module segments, N = {order}, L = {}{}",
+                match scale {
+                    Scale::Fixed(l) => format!("{l}"),
+                    Scale::Auto => "auto".into(),
+                },
+                truncate.map(|t| format!(", truncated to {t}")).unwrap_or_default()
+            ),
         }
     }
+}
+
+fn scale_json(s: Scale) -> serde_json::Value {
+    match s {
+        Scale::Fixed(l) => serde_json::json!(l),
+        Scale::Auto => serde_json::json!("auto"),
+    }
+}
+
+/// The scale of a fit of `chain` with `sizes`: the fixed one, or [`auto_scale`] of the chain's
+/// exact second moment `E[x² + y²]` ([`Chain::moments`]).
+pub fn resolve_scale(chain: &Chain, sizes: Sizes, scale: Scale) -> f64 {
+    match scale {
+        Scale::Fixed(l) => l,
+        Scale::Auto => auto_scale(chain.moments().second, sizes),
+    }
+}
+
+/// The exact Hermite–Fourier fit of every end frame of `chain` (no binning), chunk by chunk.
+///
+/// # Errors
+/// Too many configurations to enumerate; a bad scale or sizes.
+pub fn fit_chain(chain: &Chain, sizes: Sizes, scale: Scale, limits: &Limits) -> Result<Series> {
+    crate::enumerate::check_enumerable(chain, limits.max_configurations)?;
+    let l = resolve_scale(chain, sizes, scale);
+    let mut total: Option<Series> = None;
+    let mut err = None;
+    crate::enumerate::for_each_frame_chunk(chain, 1 << 21, limits.progress, |frames| {
+        if err.is_some() {
+            return;
+        }
+        match Series::fit_frames(frames, sizes, Scale::Fixed(l)) {
+            Ok(s) => match &mut total {
+                None => total = Some(s),
+                Some(t) => {
+                    *t.a_mut() += s.a();
+                    *t.b_mut() += s.b();
+                }
+            },
+            Err(e) => err = Some(e),
+        }
+    });
+    if let Some(e) = err {
+        return Err(e);
+    }
+    Ok(total.expect("a chain has at least one frame"))
 }
 
 /// The kernel's name on the command line.
@@ -191,6 +264,23 @@ pub fn workspace(chain: &Chain, spacing: Spacing, method: Method, limits: &Limit
             h.grid.spacing = spacing;
             h.counts = None;
             (h, Method::Discrete { segment, refine, kernel }, convolutions, None)
+        }
+        Method::Hermite { segment, order, scale, truncate } => {
+            let segment = if segment == 0 { default_segment_length(chain) } else { segment };
+            let sizes = Sizes::cube(order);
+            let cut = truncate.map(Sizes::cube);
+            let mut parts = Vec::new();
+            let mut convolutions = 0;
+            for run in segment_runs(chain, segment) {
+                let s = fit_chain(&run.segment, sizes, scale, limits)?;
+                convolutions += power_steps(run.count);
+                parts.push(crate::hermite::power(&s, run.count as u64, cut)?);
+            }
+            convolutions += parts.len() - 1;
+            let series = crate::hermite::chain(&parts, cut)?;
+            let grid = chain_grid(chain, spacing);
+            grid.check_memory(2, limits.memory_limit, "Hermite bin averages")?;
+            (series.bin_averages(&grid), Method::Hermite { segment, order, scale, truncate }, convolutions, None)
         }
     };
     let mut histogram = histogram;

@@ -225,11 +225,17 @@ pub fn method_of(a: &WorkspaceArgs, chain: &Chain) -> Method {
         MethodArg::Enumerate => Method::Enumerate,
         MethodArg::Sample => Method::Sample { samples: a.samples, seed: a.seed },
         MethodArg::Discrete => Method::Discrete { segment, refine: a.refine, kernel: a.kernel.into() },
+        MethodArg::Hermite => {
+            Method::Hermite { segment, order: a.hermite.order, scale: a.hermite.scale.0, truncate: a.hermite.truncate }
+        }
     }
 }
 
 pub fn workspace(rep: &Reporter, a: &WorkspaceArgs) -> anyhow::Result<()> {
     let spec = load_spec(&a.spec)?;
+    if a.paper {
+        return super::paper::reproduce(rep, a, &spec);
+    }
     let count = spec.chain.configurations();
     let method = method_of(a, &spec.chain);
     if a.method == MethodArg::Auto {
@@ -298,6 +304,15 @@ fn power_count(a: Count, times: usize) -> Count {
 }
 
 pub fn convolve(rep: &Reporter, a: &ConvolveArgs) -> anyhow::Result<()> {
+    match (super::series::is_series_file(&a.a), super::series::is_series_file(&a.b)) {
+        (true, true) => return super::series::convolve(rep, a),
+        (false, false) => {}
+        _ => anyhow::bail!(
+            "cannot convolve a series file with a histogram: {} and {} must both be series files or both result directories",
+            a.a.display(),
+            a.b.display()
+        ),
+    }
     let (ha, ma) = read_histogram(&a.a)?;
     let (hb, mb) = read_histogram(&a.b)?;
     let opts = wsdensity::convolution::Options {
@@ -334,6 +349,9 @@ pub fn convolve(rep: &Reporter, a: &ConvolveArgs) -> anyhow::Result<()> {
 pub fn power(rep: &Reporter, a: &PowerArgs) -> anyhow::Result<()> {
     if a.times == 0 {
         anyhow::bail!("--times must be at least 1, got 0");
+    }
+    if super::series::is_series_file(&a.a) {
+        return super::series::power(rep, a);
     }
     let (ha, ma) = read_histogram(&a.a)?;
     let opts = wsdensity::convolution::Options {

@@ -6,6 +6,7 @@ use super::report::Reporter;
 use anyhow::Context;
 use std::fmt::Write as _;
 use wsdensity::convolution::Kernel;
+use wsdensity::hermite::Scale;
 use wsdensity::histogram::Histogram;
 use wsdensity::output::{AtomicFiles, prepare_dir};
 use wsdensity::segment::default_segment_length;
@@ -48,6 +49,9 @@ pub fn compare(rep: &Reporter, a: &CompareArgs) -> anyhow::Result<()> {
             methods.push(Method::Discrete { segment, refine, kernel });
         }
     }
+    methods.push(Method::Hermite { segment, order: 10, scale: Scale::Fixed(0.25), truncate: Some(10) });
+    methods.push(Method::Hermite { segment, order: 10, scale: Scale::Fixed(0.25), truncate: None });
+    methods.push(Method::Hermite { segment, order: 20, scale: Scale::Auto, truncate: None });
     if reference_method != Method::Enumerate && count.as_f64() <= 16.0 * AUTO_ENUMERATE_LIMIT {
         methods.insert(0, Method::Enumerate);
     }
@@ -141,6 +145,14 @@ fn short_label(m: Method) -> String {
         Method::Discrete { refine, kernel, .. } => {
             format!("discrete {} R={refine}", wsdensity::workspace::kernel_name(kernel))
         }
+        Method::Hermite { order, scale, truncate, .. } => format!(
+            "Hermite N={order} L={}{}",
+            match scale {
+                Scale::Fixed(l) => format!("{l}"),
+                Scale::Auto => "auto".into(),
+            },
+            truncate.map(|t| format!(" cut {t}")).unwrap_or_default()
+        ),
     }
 }
 

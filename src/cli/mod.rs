@@ -2,7 +2,9 @@
 
 mod commands;
 mod compare;
+mod paper;
 mod report;
+mod series;
 
 use clap::{Args, Parser, Subcommand};
 use std::path::PathBuf;
@@ -35,10 +37,15 @@ pub enum Command {
     Workspace(WorkspaceArgs),
     /// Every method at a few settings against a reference: compare.md, compare.json, compare.png.
     Compare(CompareArgs),
-    /// Convolve two densities (histogram result directories), base-side factor first.
+    /// Convolve two densities, base-side factor first: two series files, or two histogram
+    /// result directories.
     Convolve(ConvolveArgs),
     /// A density convolved with itself B times (binary powers, O(log B) convolutions).
     Power(PowerArgs),
+    /// Fit a Hermite–Fourier series to every frame of the spec's chain (exact, no binning).
+    Fit(FitArgs),
+    /// Evaluate a series file on a grid (bin averages): density.npy, density.json, pictures.
+    Evaluate(EvaluateArgs),
 }
 
 /// Workspace methods on the command line.
@@ -53,6 +60,39 @@ pub enum MethodArg {
     Sample,
     /// Discrete histogram convolution of enumerated segments (--segment, --refine, --kernel).
     Discrete,
+    /// Hermite–Fourier series of segments convolved in closed form (--order, --scale, --truncate).
+    Hermite,
+}
+
+/// `--scale`: a positive length or `auto`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ScaleArg(pub wsdensity::hermite::Scale);
+
+impl std::str::FromStr for ScaleArg {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        if s.eq_ignore_ascii_case("auto") {
+            return Ok(ScaleArg(wsdensity::hermite::Scale::Auto));
+        }
+        match s.parse::<f64>() {
+            Ok(l) if l.is_finite() && l > 0.0 => Ok(ScaleArg(wsdensity::hermite::Scale::Fixed(l))),
+            _ => Err(format!("expected a positive length or `auto`, got `{s}`")),
+        }
+    }
+}
+
+/// Options of the Hermite method.
+#[derive(Debug, Args, Clone, Copy)]
+pub struct HermiteOpts {
+    /// Hermite–Fourier terms per axis N (x, y and θ).
+    #[arg(long, default_value_t = 10, value_name = "N")]
+    pub order: usize,
+    /// Scale L of the fit: a length, or `auto` (L = 0.9·sqrt(E[x²+y²]/N), exact moments).
+    #[arg(long, default_value = "auto", value_name = "L|auto")]
+    pub scale: ScaleArg,
+    /// Truncate every convolution result to N terms per axis (the paper does, to N).
+    #[arg(long, value_name = "N")]
+    pub truncate: Option<usize>,
 }
 
 /// Splatting kernels of the discrete convolution.
@@ -94,7 +134,13 @@ pub struct WorkspaceArgs {
     /// Discrete: splatting kernel.
     #[arg(long, value_enum, default_value_t = KernelArg::MomentCorrected)]
     pub kernel: KernelArg,
-    /// Monte Carlo samples.
+    #[command(flatten)]
+    pub hermite: HermiteOpts,
+    /// Hermite: reproduce the paper's Figs. 6–10 (N = 10, L = 0.25, 4-module segments) with a
+    /// report of each stage's error against a Monte Carlo reference (--samples).
+    #[arg(long)]
+    pub paper: bool,
+    /// Monte Carlo samples (the sample method, and the reference of --paper).
     #[arg(long, short = 'n', default_value_t = 100_000_000)]
     pub samples: u64,
     /// Monte Carlo seed.
@@ -125,16 +171,59 @@ pub struct CompareArgs {
     pub limits: Limits,
 }
 
-/// `convolve`.
+/// `fit`.
 #[derive(Debug, Args)]
-pub struct ConvolveArgs {
-    /// Base-side factor: a result directory (or its density.json).
-    pub a: PathBuf,
-    /// Distal factor: a result directory (or its density.json).
-    pub b: PathBuf,
+pub struct FitArgs {
+    #[command(flatten)]
+    pub spec: SpecArg,
+    /// Terms per axis N.
+    #[arg(long, default_value_t = 10, value_name = "N")]
+    pub order: usize,
+    /// Scale L: a length or `auto` (L = 0.9·sqrt(E[x²+y²]/N)).
+    #[arg(long, default_value = "auto", value_name = "L|auto")]
+    pub scale: ScaleArg,
+    /// Output series file (JSON).
+    #[arg(long, short, value_name = "FILE")]
+    pub out: PathBuf,
+    /// Refuse chains with more configurations than this.
+    #[arg(long, default_value_t = wsdensity::enumerate::DEFAULT_MAX_CONFIGURATIONS, value_name = "N")]
+    pub max_configurations: f64,
+}
+
+/// `evaluate`.
+#[derive(Debug, Args)]
+pub struct EvaluateArgs {
+    /// The series file.
+    pub series: PathBuf,
+    /// Evaluate on the grid of this result (a directory or its density.json).
+    #[arg(long, value_name = "DENSITY_JSON")]
+    pub like: Option<PathBuf>,
+    /// Without --like: bin width in x and y.
+    #[arg(long, default_value_t = 0.05)]
+    pub dx: f64,
+    /// Without --like: angle bins.
+    #[arg(long, default_value_t = 50)]
+    pub angles: usize,
     /// Output directory.
     #[arg(long, short, value_name = "DIR")]
     pub out: PathBuf,
+    #[command(flatten)]
+    pub limits: Limits,
+}
+
+/// `convolve`.
+#[derive(Debug, Args)]
+pub struct ConvolveArgs {
+    /// Base-side factor: a series file, or a result directory (or its density.json).
+    pub a: PathBuf,
+    /// Distal factor, of the same kind.
+    pub b: PathBuf,
+    /// Output: a series file for series, a directory for histograms.
+    #[arg(long, short, value_name = "PATH")]
+    pub out: PathBuf,
+    /// Series: truncate the result to N terms per axis.
+    #[arg(long, value_name = "N")]
+    pub truncate: Option<usize>,
     /// Splatting kernel for histograms.
     #[arg(long, value_enum, default_value_t = KernelArg::Bilinear)]
     pub kernel: KernelArg,
@@ -145,14 +234,17 @@ pub struct ConvolveArgs {
 /// `power`.
 #[derive(Debug, Args)]
 pub struct PowerArgs {
-    /// The density: a result directory (or its density.json).
+    /// The density: a series file, or a result directory (or its density.json).
     pub a: PathBuf,
     /// How many copies to chain (B ≥ 1).
     #[arg(long, value_name = "B")]
     pub times: usize,
-    /// Output directory.
-    #[arg(long, short, value_name = "DIR")]
+    /// Output: a series file for series, a directory for histograms.
+    #[arg(long, short, value_name = "PATH")]
     pub out: PathBuf,
+    /// Series: truncate every convolution result to N terms per axis.
+    #[arg(long, value_name = "N")]
+    pub truncate: Option<usize>,
     /// Splatting kernel for histograms.
     #[arg(long, value_enum, default_value_t = KernelArg::Bilinear)]
     pub kernel: KernelArg,
@@ -226,5 +318,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Compare(a) => compare::compare(&rep, &a),
         Command::Convolve(a) => commands::convolve(&rep, &a),
         Command::Power(a) => commands::power(&rep, &a),
+        Command::Fit(a) => series::fit(&rep, &a),
+        Command::Evaluate(a) => series::evaluate(&rep, &a),
     }
 }

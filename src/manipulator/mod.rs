@@ -233,6 +233,12 @@ impl Chain {
         level
     }
 
+    /// Exact moments of the end frame over all configurations, in `O(states)` (module by
+    /// module with [`Moments::then`]), whatever the configuration count.
+    pub fn moments(&self) -> Moments {
+        self.modules.iter().fold(Moments::IDENTITY, |acc, m| acc.then(&Moments::of_module(m)))
+    }
+
     /// A box holding the position of every end frame (exact up to rounding: the bounding box of
     /// the convex hull of all end positions, computed from the distal end with
     /// `hull_k = hull(∪_s t_s + R(θ_s) hull_{k+1})`, so it costs a few hundred operations a
@@ -250,6 +256,58 @@ impl Chain {
             hull = convex_hull(pts);
         }
         Bounds::of_points(hull)
+    }
+}
+
+/// First and second moments of a chain's end frame over its uniformly weighted
+/// configurations, exact (see [`Chain::moments`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Moments {
+    /// `E[t]`.
+    pub mean: [f64; 2],
+    /// `E[R]` as `(E[cos θ], E[sin θ])`.
+    pub rotation: [f64; 2],
+    /// `E[Rᵀ t]`.
+    pub rt: [f64; 2],
+    /// `E[|t|²]`.
+    pub second: f64,
+}
+
+impl Moments {
+    /// The moments of the identity frame.
+    pub const IDENTITY: Moments = Moments { mean: [0.0, 0.0], rotation: [1.0, 0.0], rt: [0.0, 0.0], second: 0.0 };
+
+    /// The moments of `A·B` for independent `A` (self, base side) and `B`:
+    /// `E[t] = E[tA] + E[RA]E[tB]`, `E[R] = E[RA]E[RB]`, `E[Rᵀt] = E[RB]ᵀE[RAᵀtA] + E[RBᵀtB]`,
+    /// `E|t|² = E|tA|² + E|tB|² + 2 E[RAᵀtA]·E[tB]`.
+    pub fn then(&self, b: &Moments) -> Moments {
+        let rot = |r: [f64; 2], v: [f64; 2]| [r[0] * v[0] - r[1] * v[1], r[1] * v[0] + r[0] * v[1]];
+        let rot_t = |r: [f64; 2], v: [f64; 2]| [r[0] * v[0] + r[1] * v[1], -r[1] * v[0] + r[0] * v[1]];
+        let ra_tb = rot(self.rotation, b.mean);
+        let rb_t_pa = rot_t(b.rotation, self.rt);
+        Moments {
+            mean: [self.mean[0] + ra_tb[0], self.mean[1] + ra_tb[1]],
+            rotation: rot(self.rotation, b.rotation),
+            rt: [rb_t_pa[0] + b.rt[0], rb_t_pa[1] + b.rt[1]],
+            second: self.second + b.second + 2.0 * (self.rt[0] * b.mean[0] + self.rt[1] * b.mean[1]),
+        }
+    }
+
+    /// The moments of one module's states, each equally likely.
+    pub fn of_module(m: &Module) -> Moments {
+        let n = m.len() as f64;
+        let mut out = Moments { mean: [0.0; 2], rotation: [0.0; 2], rt: [0.0; 2], second: 0.0 };
+        for p in &m.states {
+            let (s, c) = p.theta.sin_cos();
+            out.mean[0] += p.x / n;
+            out.mean[1] += p.y / n;
+            out.rotation[0] += c / n;
+            out.rotation[1] += s / n;
+            out.rt[0] += (c * p.x + s * p.y) / n;
+            out.rt[1] += (-s * p.x + c * p.y) / n;
+            out.second += (p.x * p.x + p.y * p.y) / n;
+        }
+        out
     }
 }
 
@@ -308,6 +366,28 @@ mod tests {
         for (a, e) in [(b.x_min, tight.x_min), (b.x_max, tight.x_max), (b.y_min, tight.y_min), (b.y_max, tight.y_max)] {
             assert!((a - e).abs() < 1e-12, "{b:?} vs {tight:?}");
         }
+    }
+
+    #[test]
+    fn moments_match_enumeration() {
+        let t = Module::truss(
+            "t",
+            0.2,
+            &linspace(3, 0.15, 0.25),
+            &linspace(2, 0.15, 0.25),
+            &linspace(3, 0.15, 0.25),
+            false,
+        )
+        .unwrap();
+        let r = Module::revolute("r", 0.1, &linspace(5, -1.0, 1.0)).unwrap();
+        let chain = Chain::new(vec![Arc::new(t.clone()), Arc::new(r), Arc::new(t)]);
+        let f = chain.frames();
+        let n = f.len() as f64;
+        let m = chain.moments();
+        let mx = f.iter().map(|f| f.x).sum::<f64>() / n;
+        let ms = f.iter().map(|f| f.x * f.x + f.y * f.y).sum::<f64>() / n;
+        let mc = f.iter().map(|f| f.c).sum::<f64>() / n;
+        assert!((m.mean[0] - mx).abs() < 1e-12 && (m.second - ms).abs() < 1e-12 && (m.rotation[0] - mc).abs() < 1e-12);
     }
 
     #[test]
