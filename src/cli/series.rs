@@ -13,16 +13,12 @@ use wsdensity::manipulator::Count;
 use wsdensity::output::read_histogram;
 use wsdensity::workspace::{Limits, fit_chain, power_steps, resolve_scale};
 
-/// True when `path` is a series file (JSON whose `format` names a Hermite series).
+/// True when `path` names a series file: a `.json` file other than a result's `density.json`
+/// (its contents are validated by the series reader, which names what is wrong).
 pub fn is_series_file(path: &Path) -> bool {
-    if !path.is_file() || path.file_name().is_some_and(|n| n == "density.json") {
-        return false;
-    }
-    std::fs::read_to_string(path)
-        .ok()
-        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
-        .and_then(|v| v.get("format").and_then(|f| f.as_str()).map(|f| f.starts_with("wsdensity-hermite-series")))
-        .unwrap_or(false)
+    path.extension().is_some_and(|e| e == "json")
+        && path.file_name().is_some_and(|n| n != "density.json")
+        && !path.is_dir()
 }
 
 /// The configuration count a series file records in its provenance, if any.
