@@ -29,6 +29,9 @@ fn main() {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
         pool.install(|| {
             for (spec, reps) in [(&half, 5), (&fig1, 2)] {
+                if std::env::var("BENCH_SKIP_ENUMERATE").is_ok() {
+                    break;
+                }
                 let n = spec.chain.configurations().as_f64();
                 let t = best_of(reps, || enumerate(&spec.chain, spec.spacing, &EnumerateOptions::default()).unwrap());
                 rows.push(format!(

@@ -26,7 +26,7 @@ use crate::se2::Frame;
 use ndarray::{Array3, Axis};
 use rand::{Rng, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
-use std::f64::consts::{PI, TAU};
+use std::f64::consts::PI;
 
 /// Largest frame table of one piece (2^15 frames, 1.3 MB: fits a core's L2 cache).
 pub const PIECE_MAX: usize = 1 << 15;
@@ -99,6 +99,59 @@ fn index32(r: u32, n: usize) -> usize {
     ((r as u64 * n as u64) >> 32) as usize
 }
 
+/// Random bits one index into a table of `n` frames consumes: `log2 n` when `n` is a power of
+/// two (the index is those bits, exactly uniform), else 32 (multiply-shift, [`index32`]).
+fn index_bits(n: usize) -> u32 {
+    if n.is_power_of_two() { n.trailing_zeros() } else { 32 }
+}
+
+/// Fills `idx[p][..m]` with uniform indices into `tables[p]`, consuming the generator's 64-bit
+/// words bit by bit (a word serves several power-of-two tables: the paper's four 4096-frame
+/// pieces take 48 bits a sample).
+#[inline(always)]
+fn draw_indices(
+    rng: &mut Xoshiro256PlusPlus,
+    widths: &[u32],
+    tables: &[Vec<Frame>],
+    idx: &mut [[usize; BATCH]],
+    m: usize,
+) {
+    let total: u32 = widths.iter().sum();
+    if total <= 64 && tables.iter().all(|t| t.len().is_power_of_two()) {
+        // Common case: one word a sample holds every index; fields split off in vector loops.
+        let mut words = [0u64; BATCH];
+        for w in &mut words[..m] {
+            *w = rng.next_u64();
+        }
+        let mut shift = 0;
+        for (p, &w) in widths.iter().enumerate() {
+            let mask = (1u64 << w) - 1;
+            for (slot, &word) in idx[p][..m].iter_mut().zip(&words[..m]) {
+                *slot = ((word >> shift) & mask) as usize;
+            }
+            shift += w;
+        }
+        return;
+    }
+    let (mut word, mut avail) = (0u64, 0u32);
+    for s in 0..m {
+        for (p, (&w, table)) in widths.iter().zip(tables).enumerate() {
+            if avail < w {
+                word = rng.next_u64();
+                avail = 64;
+            }
+            let bits = if w == 0 { 0 } else { word & (u64::MAX >> (64 - w)) };
+            word = if w >= 64 { 0 } else { word >> w };
+            avail -= w;
+            idx[p][s] = if w == 32 && !table.len().is_power_of_two() {
+                index32(bits as u32, table.len())
+            } else {
+                bits as usize
+            };
+        }
+    }
+}
+
 /// Samples are processed in batches of this many: draw all indices, compose, bin, count.
 const BATCH: usize = 512;
 
@@ -167,35 +220,29 @@ fn sample_block<C: Counter>(
         return;
     };
     let mut idx = vec![[0usize; BATCH]; tables.len()];
+    let widths: Vec<u32> = tables.iter().map(|t| index_bits(t.len())).collect();
     let mut acc = Box::new(Batch { x: [0.0; BATCH], y: [0.0; BATCH], t: [0.0; BATCH] });
     let mut bins = [0usize; BATCH];
     let mut left = n as usize;
     while left > 0 {
         let m = left.min(BATCH);
         left -= m;
-        // Two indices from each 64-bit draw.
-        let mut pending: Option<u32> = None;
-        for (p, table) in tables.iter().enumerate() {
-            for slot in &mut idx[p][..m] {
-                let r = match pending.take() {
-                    Some(r) => r,
-                    None => {
-                        let r = rng.next_u64();
-                        pending = Some((r >> 32) as u32);
-                        r as u32
-                    }
-                };
-                *slot = index32(r, table.len());
-            }
-        }
+        draw_indices(rng, &widths, tables, &mut idx, m);
         // Compose from the distal end: the position of `a · b` needs only a's rotation, which
         // the table holds, so no rotation is ever multiplied.
         for s in 0..m {
             let f = &last[idx[tables.len() - 1][s]];
             (acc.x[s], acc.y[s], acc.t[s]) = (f.x, f.y, f.theta);
         }
-        for (p, table) in rest.iter().enumerate().rev() {
+        for (done, (p, table)) in rest.iter().enumerate().rev().enumerate() {
             compose_dispatch(&mut acc, m, table, &idx[p][..m]);
+            // The binner takes angle sums in [−16π, 16π): sixteen wrapped angles. Wrap the sum
+            // back to [−π, π) before more could accumulate.
+            if (done + 1) % 15 == 0 {
+                for t in &mut acc.t[..m] {
+                    *t = crate::se2::wrap_angle(*t);
+                }
+            }
         }
         bin_dispatch(&acc, m, binner, &mut bins[..m]);
         for &b in &bins[..m] {
@@ -204,7 +251,7 @@ fn sample_block<C: Counter>(
     }
 }
 
-/// `acc[s] ← table[idx[s]] · acc[s]`, the angle kept in `[−π, π)`.
+/// `acc[s] ← table[idx[s]] · acc[s]` (angles summed unwrapped; see the caller).
 #[inline(always)]
 fn compose_into(acc: &mut Batch, m: usize, table: &[Frame], idx: &[usize]) {
     for s in 0..m {
@@ -212,10 +259,7 @@ fn compose_into(acc: &mut Batch, m: usize, table: &[Frame], idx: &[usize]) {
         let (u, v) = (acc.x[s], acc.y[s]);
         acc.x[s] = q.x + q.c * u - q.s * v;
         acc.y[s] = q.y + q.s * u + q.c * v;
-        let mut t = acc.t[s] + q.theta;
-        t -= if t >= PI { TAU } else { 0.0 };
-        t += if t < -PI { TAU } else { 0.0 };
-        acc.t[s] = t;
+        acc.t[s] += q.theta;
     }
 }
 
@@ -287,6 +331,34 @@ mod tests {
             assert!(l1 < 1.3 * mc.noise_l1 && l1 > 0.7 * mc.noise_l1, "l1 {l1} vs noise {}", mc.noise_l1);
             assert!(l1_xy < 1.3 * mc.noise_l1_xy && l1_xy > 0.5 * mc.noise_l1_xy, "{l1_xy} vs {}", mc.noise_l1_xy);
         }
+    }
+
+    #[test]
+    fn many_pieces_wrap_angles_correctly() {
+        // 17 pure rotations with 182 states each: every module is a piece of its own, so the
+        // angle sum passes the periodic re-wrapping. Compare the θ-marginal with a direct
+        // simulation (independent generator) within the sampling noise of both.
+        let m = Arc::new(Module::revolute("r", 0.0, &linspace(182, 2.9, 3.1)).unwrap());
+        let chain = Chain::new(vec![m.clone(); 17]);
+        assert_eq!(pieces(&chain).len(), 17);
+        let spacing = Spacing { dx: 0.05, dy: 0.05, angles: 20 };
+        let n = 2_000_000u64;
+        let mc = sample(&chain, spacing, &SampleOptions { samples: n, seed: 11, ..Default::default() }).unwrap();
+        let got = mc.histogram.theta_marginal();
+        let mut direct = vec![0u64; 20];
+        let mut state = 99u64;
+        for _ in 0..n {
+            let mut t = 0.0;
+            for _ in 0..17 {
+                state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                t += m.states[((state >> 33) % 182) as usize].theta;
+            }
+            direct[crate::grid::angle_index(crate::se2::wrap_angle(t), 20)] += 1;
+        }
+        let total: f64 = got.sum();
+        let l1: f64 = got.iter().zip(&direct).map(|(g, d)| (g / total - *d as f64 / n as f64).abs()).sum();
+        let noise = expected_noise_l1(direct.iter(), n) * 2f64.sqrt();
+        assert!(l1 < 3.0 * noise, "θ-marginal differs: {l1} vs noise {noise}");
     }
 
     #[test]
