@@ -134,6 +134,7 @@ fn draw_indices(
         return;
     }
     let (mut word, mut avail) = (0u64, 0u32);
+    #[allow(clippy::needless_range_loop)] // sample-major order: each word serves one sample's pieces
     for s in 0..m {
         for (p, (&w, table)) in widths.iter().zip(tables).enumerate() {
             if avail < w {
