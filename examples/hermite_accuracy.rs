@@ -1,174 +1,172 @@
-//! Accuracy study of the Hermite–Fourier pipeline on the paper's example (Section 4): the
-//! 4-module truss (w = 0.2, legs 4 states in [0.15, 0.25], 64 states a module) is fitted
-//! exactly from its 16.7M frames, squared to 8 modules, and its bin averages on the paper grid
-//! (Δx = Δy = 0.05, 50 angles) are compared with
+//! Accuracy study of the Hermite–Fourier pipeline on the paper's example (Section 4), writing
+//! `ACCURACY-hermite.md`.
 //!
-//! * the exact 4-module histogram (fit quality), and
-//! * a seeded Monte Carlo histogram of the 8-module chain (pairs of uniformly drawn 4-module
-//!   frames composed — exactly the 8-module distribution), for the convolution.
+//! Pipeline timed stage by stage, as the CLI would run it: exact enumeration of the 4-module
+//! segment on a fine grid, [`Series::fit_histogram`] (bin-centre quadrature) with N×N×N terms,
+//! exact square ([`Convolver`], a fresh one each time so plan building is included), bin
+//! averages on the paper grid (Δx = Δy = 0.05, 50 angles). References: the exact 4-module
+//! histogram (fit quality) and seeded Monte Carlo histograms from
+//! [`wsdensity::sample::sample`] (8 modules: 10^9 samples; 16 and 32 modules: 3·10^8), cached
+//! under `/tmp/wsdensity-hermite-refs/` (delete to regenerate).
 //!
-//! `cargo run --release --example hermite_accuracy [-- samples_millions] [--scan]`
-//! (`--scan`: scale multipliers 0.5–1.0 of the Auto rule for each N)
-//! Prints one row per (N, scale rule): relative L1 of the xy-marginal and in 3-D.
+//! `cargo run --release --example hermite_accuracy [-- --quick]`
 
-use rayon::prelude::*;
+use std::io::{Read, Write};
+use std::path::PathBuf;
 use std::time::Instant;
+use wsdensity::enumerate::{EnumerateOptions, enumerate};
 use wsdensity::grid::{Grid, Spacing};
-use wsdensity::hermite::{Scale, Series, Sizes, auto_scale, convolve};
+use wsdensity::hermite::{
+    Convolver, Moments, RECOMMENDED_FIT_SPACING, Scale, Series, Sizes, auto_scale, auto_scale_for, projection_scale,
+};
 use wsdensity::histogram::Histogram;
-use wsdensity::manipulator::{Chain, Module, linspace};
-use wsdensity::se2::Frame;
+use wsdensity::manipulator::Chain;
+use wsdensity::sample::{SampleOptions, sample};
+use wsdensity::spec::Spec;
 
-/// A scale rule: N ↦ L.
-type ScaleRule = Box<dyn Fn(usize) -> f64>;
-
-fn splitmix(state: &mut u64) -> u64 {
-    *state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
-    let mut z = *state;
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
+/// A cached Monte Carlo reference: histogram and its expected xy / 3-D noise.
+fn reference(chain: &Chain, samples: u64, seed: u64) -> (Histogram, f64, f64, f64) {
+    let dir = PathBuf::from("/tmp/wsdensity-hermite-refs");
+    std::fs::create_dir_all(&dir).expect("cache dir");
+    let path = dir.join(format!("ref-{}mod-{samples}-{seed}.bin", chain.len()));
+    let spacing = Spacing::default();
+    if let Ok(mut f) = std::fs::File::open(&path) {
+        let mut buf = Vec::new();
+        f.read_to_end(&mut buf).expect("read cache");
+        let w: Vec<[u8; 8]> = buf.chunks_exact(8).map(|c| c.try_into().unwrap()).collect();
+        let i = |k: usize| i64::from_le_bytes(w[k]);
+        let x = |k: usize| f64::from_le_bytes(w[k]);
+        let grid = Grid { spacing, i0: i(0), nx: i(1) as usize, j0: i(2), ny: i(3) as usize };
+        let vals: Vec<f64> = (7..w.len()).map(x).collect();
+        let values = ndarray::Array3::from_shape_vec(grid.shape(), vals).expect("cached shape");
+        return (Histogram { grid, values, log_factor: x(4), counts: None }, x(5), x(6), 0.0);
+    }
+    let t = Instant::now();
+    let s = sample(chain, spacing, &SampleOptions { samples, seed, ..SampleOptions::default() }).expect("sample");
+    let secs = t.elapsed().as_secs_f64();
+    let g = s.histogram.grid;
+    let mut out = Vec::new();
+    for v in [g.i0, g.nx as i64, g.j0, g.ny as i64] {
+        out.extend_from_slice(&v.to_le_bytes());
+    }
+    for v in [s.histogram.log_factor, s.noise_l1_xy, s.noise_l1] {
+        out.extend_from_slice(&v.to_le_bytes());
+    }
+    for v in s.histogram.values.iter() {
+        out.extend_from_slice(&v.to_le_bytes());
+    }
+    std::fs::File::create(&path).and_then(|mut f| f.write_all(&out)).expect("write cache");
+    let mut h = s.histogram;
+    h.counts = None;
+    (h, s.noise_l1_xy, s.noise_l1, secs)
 }
 
-fn histogram(grid: Grid, frames: impl Iterator<Item = Frame>) -> Vec<u64> {
-    let mut c = vec![0u64; grid.len()];
-    for f in frames {
-        if let Some(i) = grid.locate(f.x, f.y, f.theta) {
-            c[i] += 1;
-        }
-    }
-    c
+fn secs(t: Instant) -> f64 {
+    t.elapsed().as_secs_f64()
 }
 
 fn main() {
+    let quick = std::env::args().any(|a| a == "--quick");
     let mut md = String::new();
     let mut out = |line: String| {
         println!("{line}");
         md.push_str(&line);
         md.push('\n');
     };
-    let millions: usize = std::env::args().skip(1).find_map(|s| s.parse().ok()).unwrap_or(32);
-    let legs = linspace(4, 0.15, 0.25);
-    let module = Module::truss("vgt", 0.2, &legs, &legs, &legs, false).expect("paper truss");
-    let chain4 = Chain::repeat(module.clone(), 4);
-    let chain8 = Chain::repeat(module, 8);
-    let frames = chain4.frames();
-    let spacing = Spacing::default();
-    let g4 = Grid::covering(spacing, &chain4.position_bounds(), 1);
-    let g8 = Grid::covering(spacing, &chain8.position_bounds(), 1);
-    let h4 = Histogram::from_counts(g4, histogram(g4, frames.iter().copied()));
-
-    // Monte Carlo reference for 8 modules.
-    let t = Instant::now();
-    let samples = millions * 1_000_000;
-    let per = 1_000_000;
-    let half = |range: std::ops::Range<usize>| {
-        range
-            .into_par_iter()
-            .map(|c| {
-                let mut st = 0xDEAD_BEEF ^ (c as u64).wrapping_mul(0x2545_F491_4F6C_DD1D);
-                let n = frames.len() as u64;
-                histogram(
-                    g8,
-                    (0..per).map(|_| {
-                        let a = frames[(splitmix(&mut st) % n) as usize];
-                        let b = frames[(splitmix(&mut st) % n) as usize];
-                        a.compose(&b)
-                    }),
-                )
-            })
-            .reduce(
-                || vec![0u64; g8.len()],
-                |mut a, b| {
-                    a.iter_mut().zip(b).for_each(|(x, y)| *x += y);
-                    a
-                },
-            )
-    };
-    let chunks = samples / per;
-    let c1 = half(0..chunks / 2);
-    let c2 = half(chunks / 2..chunks);
-    // Noise floor of the full reference ≈ (relative L1 between the halves) / 2.
-    let (ha, hb) = (Histogram::from_counts(g8, c1.clone()), Histogram::from_counts(g8, c2.clone()));
-    let floor = (ha.relative_l1_xy(&hb) / 2.0, ha.relative_l1(&hb) / 2.0);
-    let counts: Vec<u64> = c1.iter().zip(&c2).map(|(a, b)| a + b).collect();
-    let mut h8 = Histogram::from_counts(g8, counts);
-    h8.counts = None;
-    h8.log_factor = (64f64.powi(8) / samples as f64).ln();
+    let spec = Spec::paper();
+    let seg = spec.chain.slice(0..4);
+    let module = spec.chain.modules[0].as_ref().clone();
+    let paper = Spacing::default();
+    let opts = EnumerateOptions::default();
+    let h4 = enumerate(&seg, paper, &opts).expect("exact 4-module histogram");
+    let (r8, n8xy, n8, t8) = reference(&spec.chain, 1_000_000_000, 8);
     out(format!(
-        "Monte Carlo 8-module reference: {samples} samples in {:.1} s; grids {}×{}×50 (4 modules), {}×{}×50 (8)",
-        t.elapsed().as_secs_f64(),
-        g4.nx,
-        g4.ny,
-        g8.nx,
-        g8.ny
+        "8-module Monte Carlo reference: 10^9 samples (seed 8){}; expected noise (relative L1) xy {n8xy:.4}, 3-D {n8:.4}",
+        if t8 > 0.0 { format!(", {t8:.1} s") } else { String::new() }
     ));
-    out(format!("Monte Carlo noise floor (relative L1): xy {:.4}, 3-D {:.4}", floor.0, floor.1));
 
-    let r2: f64 = frames.iter().map(|f| f.x * f.x + f.y * f.y).sum::<f64>() / frames.len() as f64;
-    let rmax = frames.iter().map(|f| f.x.hypot(f.y)).fold(0.0, f64::max);
-    out(format!("E[x²+y²] (4 modules) = {r2:.5}, max |t| = {rmax:.5}"));
-    out("| N | scale rule | L | fit 4 xy | fit 4 3-D | 8 full xy | 8 full 3-D | 8 cut-to-N xy | 8 cut 3-D | 8 proj-to-N xy | 8 proj 3-D | mass error 8 |"
-        .to_string());
-    out("|---|---|---|---|---|---|---|---|---|---|---|---|".to_string());
-    let rules: Vec<(&str, ScaleRule)> = vec![
-        ("paper L = 0.25", Box::new(|_| 0.25)),
-        ("sqrt(E r²/N)", Box::new(move |n| (r2 / n as f64).sqrt())),
-        ("0.8 · sqrt(E r²/N)", Box::new(move |n| 0.8 * (r2 / n as f64).sqrt())),
-        ("0.9 · sqrt(E r²/N)", Box::new(move |n| 0.9 * (r2 / n as f64).sqrt())),
-        ("max|t|/sqrt(2N)", Box::new(move |n| rmax / (2.0 * n as f64).sqrt())),
-        ("1.2 · sqrt(E r²/N)", Box::new(move |n| 1.2 * (r2 / n as f64).sqrt())),
-        ("sqrt(E r²/(2N))", Box::new(move |n| (r2 / (2 * n) as f64).sqrt())),
-        ("sqrt(E r²/sqrt(N))", Box::new(move |n| (r2 / (n as f64).sqrt()).sqrt())),
-    ];
-    let scan = std::env::args().any(|a| a == "--scan");
-    for n in [10usize, 14, 20] {
-        let mut cases: Vec<(String, f64)> = rules.iter().map(|(name, rule)| (name.to_string(), rule(n))).collect();
-        if scan {
-            cases = [0.5, 0.6, 0.7, 0.8, 0.9, 1.0]
-                .iter()
-                .map(|c| (format!("{c} · Auto"), c * (r2 / n as f64).sqrt()))
-                .collect();
-        } else if n != 10 {
-            cases.retain(|(name, _)| !name.starts_with("1.2") && !name.contains("2N)") && !name.contains("sqrt(N)"));
+    // Fine-grid fit versus the exact frame fit (coefficient relative L2 distance).
+    out(String::new());
+    out("Fit from a fine exact histogram vs the exact fit from the 16,777,216 frames (relative L2 distance of the coefficients, L = 0.15): bin-centre quadrature (`fit_histogram`) and bin-integrated basis (`fit_histogram_binned`).".into());
+    out(String::new());
+    out("| N | Δx = Δy | angles | enumerate s | fit s | centre | binned |".into());
+    out("|---|---|---|---|---|---|---|".into());
+    let frames = seg.frames();
+    for n in if quick { vec![10] } else { vec![10, 20] } {
+        let exact = Series::fit_frames(&frames, Sizes::cube(n), Scale::Fixed(0.15)).expect("frame fit");
+        let rel = |a: &Series| {
+            let d = (a.a() - exact.a()).mapv(|v| v * v).sum() + (a.b() - exact.b()).mapv(|v| v * v).sum();
+            (d / (exact.a().mapv(|v| v * v).sum() + exact.b().mapv(|v| v * v).sum())).sqrt()
+        };
+        for (dx, angles) in [(0.05, 50), (0.02, 100), (0.02, 200), (0.01, 200)] {
+            let sp = Spacing { dx, dy: dx, angles };
+            let t = Instant::now();
+            let h = enumerate(&seg, sp, &opts).expect("enumerate");
+            let te = secs(t);
+            let t = Instant::now();
+            let c = Series::fit_histogram(&h, Sizes::cube(n), Scale::Fixed(0.15)).expect("fit");
+            let tf = secs(t);
+            let b = Series::fit_histogram_binned(&h, Sizes::cube(n), Scale::Fixed(0.15)).expect("fit");
+            out(format!("| {n} | {dx} | {angles} | {te:.3} | {tf:.3} | {:.2e} | {:.2e} |", rel(&c), rel(&b)));
         }
-        for (name, l) in &cases {
-            let l = *l;
-            let s = Series::fit_frames(&frames, Sizes::cube(n), Scale::Fixed(l)).expect("fit");
-            let b4 = s.bin_averages(&g4);
-            let r = convolve(&s, &s);
-            let cut = r.truncate(Sizes::cube(n));
-            let b8 = r.bin_averages(&g8);
-            let c8 = cut.bin_averages(&g8);
-            // Projection onto N terms at the Auto scale of the 8-module series itself.
-            let ([mx, my], cov) = (r.mean(), r.covariance());
-            let l8 = auto_scale(cov[0][0] + cov[1][1] + mx * mx + my * my, Sizes::cube(n));
-            let p8 = r.project(Sizes::cube(n), l8).bin_averages(&g8);
-            let mass_err = (r.log_mass() - 8.0 * 64f64.ln()).exp() - 1.0;
+    }
+
+    // Main table: B = 8.
+    let sp = RECOMMENDED_FIT_SPACING;
+    out(String::new());
+    out(format!(
+        "Square of the 4-module segment (fit from its exact histogram at Δx = Δy = {}, {} angles) against the 8-module reference. \"full\": untruncated square (3(N−1)+1 Hermite terms at √2·L); \"cut\": truncated to N at √2·L (paper); \"proj\": projected onto N terms at `projection_scale` of the 8-module moments (`Series::project`). Times in seconds: enumerate / fit / convolve (plan included) / bin averages of the full square; \"total\" is their sum (the ≤ 2 s budget).",
+        sp.dx, sp.angles
+    ));
+    out(String::new());
+    out("| N | L rule | L | fit 4 xy | 8 full xy | 8 full 3-D | 8 cut xy | 8 cut 3-D | 8 proj xy | 8 proj 3-D | enum | fit | conv | eval | total |".into());
+    out("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|".into());
+    let ns: Vec<usize> = if quick { vec![10, 30] } else { vec![10, 20, 30, 40, 60] };
+    for &n in &ns {
+        let t = Instant::now();
+        let hf = enumerate(&seg, sp, &opts).expect("enumerate");
+        let te = secs(t);
+        let m4 = Moments::of_histogram(&hf);
+        let sizes = Sizes::cube(n);
+        let l_seg = auto_scale(m4.second, sizes);
+        let l_for = auto_scale_for(&m4, 2, sizes);
+        let m8 = m4.power(2);
+        let rules: Vec<(String, f64)> = vec![
+            ("paper 0.25".into(), 0.25),
+            ("Auto (segment)".into(), l_seg),
+            ("0.8 · Auto".into(), 0.8 * l_seg),
+            ("1.25 · Auto".into(), 1.25 * l_seg),
+            ("AutoFor(2)".into(), l_for),
+        ];
+        for (name, l) in rules {
+            let t = Instant::now();
+            let s = Series::fit_histogram(&hf, sizes, Scale::Fixed(l)).expect("fit");
+            let tf = secs(t);
+            let t = Instant::now();
+            let r = Convolver::new().convolve(&s, &s);
+            let tc = secs(t);
+            let t = Instant::now();
+            let b8 = r.bin_averages(&r8.grid);
+            let tv = secs(t);
+            let fit4 = s.bin_averages(&h4.grid).relative_l1_xy(&h4);
+            let cut = r.truncate(sizes).bin_averages(&r8.grid);
+            let proj = r.project(sizes, projection_scale(&m8, sizes)).bin_averages(&r8.grid);
             out(format!(
-                "| {n} | {name} | {l:.4} | {:.4} | {:.4} | {:.4} | {:.4} | {:.4} | {:.4} | {:.4} | {:.4} | {mass_err:+.2e} |",
-                b4.relative_l1_xy(&h4),
-                b4.relative_l1(&h4),
-                b8.relative_l1_xy(&h8),
-                b8.relative_l1(&h8),
-                c8.relative_l1_xy(&h8),
-                c8.relative_l1(&h8),
-                p8.relative_l1_xy(&h8),
-                p8.relative_l1(&h8),
+                "| {n} | {name} | {l:.4} | {fit4:.4} | {:.4} | {:.4} | {:.4} | {:.4} | {:.4} | {:.4} | {te:.2} | {tf:.2} | {tc:.2} | {tv:.2} | {:.2} |",
+                b8.relative_l1_xy(&r8),
+                b8.relative_l1(&r8),
+                cut.relative_l1_xy(&r8),
+                cut.relative_l1(&r8),
+                proj.relative_l1_xy(&r8),
+                proj.relative_l1(&r8),
+                te + tf + tc + tv
             ));
         }
     }
-    if !scan {
-        let text = format!(
-            "# Hermite–Fourier accuracy study\n\n`cargo run --release --example hermite_accuracy` \
-             (examples/hermite_accuracy.rs): paper Section 4 truss, N×N×N terms fitted exactly from the \
-             16,777,216 frames of 4 modules, squared (exact convolution) to 8 modules; bin averages on the \
-             paper grid (Δx = Δy = 0.05, 50 angles) compared by relative L1 with the exact 4-module \
-             histogram (\"fit 4\") and a seeded Monte Carlo histogram of 8 modules (\"8 full\": the \
-             untruncated square, 3(N−1)+1 terms a position axis; \"8 cut-to-N\": truncated back to N, as \
-             in the paper; \"8 proj-to-N\": projected onto N terms at the Auto scale of the 8-module series, \
-             `Series::project`). Mass error: relative error of the squared series' mass against 64^8.\n\n```text\n{md}```\n"
-        );
-        std::fs::write("ACCURACY-hermite.md", text).expect("write ACCURACY-hermite.md");
-    }
+    let _ = module;
+    std::fs::write(
+        "ACCURACY-hermite.md",
+        format!("# Hermite–Fourier accuracy study\n\n`cargo run --release --example hermite_accuracy` (examples/hermite_accuracy.rs). Machine: 2 cores.\n\n{md}"),
+    )
+    .expect("write ACCURACY-hermite.md");
 }

@@ -11,8 +11,9 @@
 //! `P[p, (i,j)] = h_i(x_p/L) h_j(y_p/L)` and `Θ[p, t] = (cos kθ_p | sin kθ_p)` and accumulates
 //! `Pᵀ Θ` with one matrix product (matrixmultiply), chunks in parallel (rayon).
 
-use super::evaluate::trig_into;
+use super::evaluate::{BIN_POINTS, trig_into};
 use super::functions::HermiteRecurrence;
+use super::quadrature::gauss_legendre;
 use super::series::{Series, Sizes};
 use crate::error::{Error, Result};
 use crate::histogram::Histogram;
@@ -54,6 +55,73 @@ fn resolve_scale(scale: Scale, sizes: Sizes, moment: impl FnOnce() -> f64, conte
         return Err(Error::invalid(context, "scale", format!("must be a finite positive length, got {l}")));
     }
     Ok(l)
+}
+
+/// `T[bin, n] = (1/Δ) ∫_bin h_n(x/L) dx` by Gauss–Legendre with [`BIN_POINTS`] points a bin.
+pub(crate) fn bin_average_table(
+    bins: usize,
+    width: f64,
+    centre: impl Fn(usize) -> f64,
+    l: f64,
+    n: usize,
+) -> Array2<f64> {
+    let rule = gauss_legendre(BIN_POINTS);
+    let rec = HermiteRecurrence::new(n);
+    let mut h = vec![0.0; n];
+    let mut out = Array2::zeros((bins, n));
+    let inv_l = 1.0 / l;
+    for bin in 0..bins {
+        let c = centre(bin);
+        let mut row = out.row_mut(bin);
+        for (&xi, &wq) in rule.nodes.iter().zip(&rule.weights) {
+            rec.eval_into((c + 0.5 * width * xi) * inv_l, &mut h);
+            for (r, &v) in row.iter_mut().zip(&h) {
+                *r += 0.5 * wq * v;
+            }
+        }
+    }
+    out
+}
+
+/// `(Nθ, 2K−1)`: `cos kθ_t` (k < K) then `sin kθ_t` (1 ≤ k < K) at bin centres, times
+/// `sinc(kΔθ/2)` (the exact bin average) when `averaged`.
+fn angle_table(g: &crate::grid::Grid, nk: usize, averaged: bool) -> Array2<f64> {
+    let nt = 2 * nk - 1;
+    let half = 0.5 * g.spacing.dtheta();
+    let mut trig = Array2::zeros((g.n_theta(), nt));
+    let (mut cs, mut sn) = (vec![0.0; nk], vec![0.0; nk]);
+    for t in 0..g.n_theta() {
+        trig_into(g.theta_centre(t), &mut cs, &mut sn);
+        for k in 0..nk {
+            let f = if averaged && k > 0 {
+                let z = k as f64 * half;
+                z.sin() / z
+            } else {
+                1.0
+            };
+            trig[[t, k]] = cs[k] * f;
+            if k > 0 {
+                trig[[t, nk + k - 1]] = sn[k] * f;
+            }
+        }
+    }
+    trig
+}
+
+/// `Σ_{x,y,θ bins} w · hx[x, i] · hy[y, j] · trig[θ, t]`, rows `i·ny + j`: contract θ, then y,
+/// then x (three matrix products); empty x rows are skipped.
+fn contract(w: &Array3<f64>, hx: &Array2<f64>, hy: &Array2<f64>, trig: &Array2<f64>, sizes: Sizes) -> Array2<f64> {
+    let (gx, gy, gt) = w.dim();
+    let (nx, ny, _) = sizes.shape();
+    let nt = trig.ncols();
+    let w2 = w.view().into_shape_with_order((gx * gy, gt)).expect("standard layout");
+    let t1 = w2.dot(trig).into_shape_with_order((gx, gy, nt)).expect("standard layout");
+    let mut t2 = Array3::zeros((gx, ny, nt));
+    t2.axis_iter_mut(Axis(0)).into_par_iter().enumerate().for_each(|(i, mut out)| {
+        out.assign(&hy.t().dot(&t1.index_axis(Axis(0), i)));
+    });
+    let t2 = t2.into_shape_with_order((gx, ny * nt)).expect("standard layout");
+    hx.t().dot(&t2).into_shape_with_order((nx * ny, nt)).expect("standard layout")
 }
 
 /// Frames a chunk in the batched fit (small enough for the products to stay in cache).
@@ -209,31 +277,78 @@ impl Series {
             ctx,
         )?;
         let (nx, ny, nk) = sizes.shape();
-        let nt = 2 * nk - 1;
         let xs: Vec<f64> = (0..g.nx).map(|i| g.x_centre(i) / l).collect();
         let ys: Vec<f64> = (0..g.ny).map(|j| g.y_centre(j) / l).collect();
         let hx = super::functions::hermite_table(&xs, nx); // (gx, nx)
         let hy = super::functions::hermite_table(&ys, ny); // (gy, ny)
-        let mut trig = Array2::zeros((g.n_theta(), nt));
-        let (mut cs, mut sn) = (vec![0.0; nk], vec![0.0; nk]);
-        for t in 0..g.n_theta() {
-            trig_into(g.theta_centre(t), &mut cs, &mut sn);
-            for k in 0..nk {
-                trig[[t, k]] = cs[k];
-            }
-            for k in 1..nk {
-                trig[[t, nk + k - 1]] = sn[k];
-            }
-        }
-        // (gx·gy, Nθ)·(Nθ, nt) → contract y → contract x.
-        let w2 = w.view().into_shape_with_order((g.nx * g.ny, g.n_theta())).expect("standard layout");
-        let t1 = w2.dot(&trig).into_shape_with_order((g.nx, g.ny, nt)).expect("standard layout");
-        let mut t2 = Array3::zeros((g.nx, ny, nt));
-        for (i, mut out) in t2.axis_iter_mut(Axis(0)).enumerate() {
-            out.assign(&hy.t().dot(&t1.index_axis(Axis(0), i)));
-        }
-        let t2 = t2.into_shape_with_order((g.nx, ny * nt)).expect("standard layout");
-        let acc = hx.t().dot(&t2).into_shape_with_order((nx * ny, nt)).expect("standard layout");
+        let trig = angle_table(g, nk, false);
+        let acc = contract(&w, &hx, &hy, &trig, sizes);
+        Ok(Series::from_accumulated(&acc, sizes, l, hist.log_factor))
+    }
+
+    /// Fits a series to a histogram with **bin-integrated** basis functions: each bin's mass
+    /// is taken as spread uniformly over the bin, so the weight of bin `b` multiplies the
+    /// exact bin average `(1/Δx)∫_bin h_i(x/L) dx` (Gauss–Legendre, [`BIN_POINTS`] points a
+    /// bin; exact for the polynomial-times-Gaussian integrands to far below the fit error at
+    /// the bin widths used here) and likewise in y, and the exact angular average
+    /// `cos kθ_c · sinc(kΔθ/2)` (`sin` likewise). Weights as in [`Series::fit_histogram`].
+    ///
+    /// Against the exact frame fit ([`Series::fit_frames`]) the error falls as the grid is
+    /// refined, so a fine exact histogram stands in for millions of frames at a cost
+    /// independent of the frame count: three matrix products, `O(bins · (2K−1))` for the first.
+    /// For a density smooth on the bin scale the uniform spread reproduces the `Δ²/24`
+    /// second-order term that bin centres miss; **measured on the paper's truss, though, the
+    /// frames cluster inside bins (few distinct leg lengths) and plain bin centres
+    /// ([`Series::fit_histogram`]) are 1.1–1.9× closer to the frame fit** (ACCURACY-hermite.md),
+    /// so pipelines use [`Series::fit_histogram`] on [`super::RECOMMENDED_FIT_SPACING`].
+    /// [`Scale::Auto`] uses the second moment of the spread mass (bin centres plus `Δ²/12` an
+    /// axis).
+    ///
+    /// # Errors
+    /// As [`Series::fit_frames`].
+    pub fn fit_histogram_binned(hist: &Histogram, sizes: Sizes, scale: Scale) -> Result<Series> {
+        Series::fit_histogram_rule(hist, sizes, scale, true, true)
+    }
+
+    /// Study hook: bin-integrated basis in x/y (`xy`) and/or θ (`theta`).
+    #[doc(hidden)]
+    pub fn fit_histogram_rule(hist: &Histogram, sizes: Sizes, scale: Scale, xy: bool, theta: bool) -> Result<Series> {
+        let ctx = "Hermite fit to a histogram (bin-integrated)";
+        sizes.validate(ctx)?;
+        let g = &hist.grid;
+        let w: Array3<f64> = match &hist.counts {
+            Some(c) => c.mapv(|v| v as f64),
+            None => hist.values.mapv(|v| v * g.bin_volume()),
+        };
+        let (dx, dy) = (g.spacing.dx, g.spacing.dy);
+        let l = resolve_scale(
+            scale,
+            sizes,
+            || {
+                let wxy = w.sum_axis(Axis(2));
+                let (mut s, mut m) = (0.0, 0.0);
+                for ((i, j), v) in wxy.indexed_iter() {
+                    let (x, y) = (g.x_centre(i), g.y_centre(j));
+                    s += v * (x * x + y * y);
+                    m += v;
+                }
+                s / m + (dx * dx + dy * dy) / 12.0
+            },
+            ctx,
+        )?;
+        let (nx, ny, nk) = sizes.shape();
+        let (hx, hy) = if xy {
+            (
+                bin_average_table(g.nx, dx, |i| g.x_centre(i), l, nx),
+                bin_average_table(g.ny, dy, |j| g.y_centre(j), l, ny),
+            )
+        } else {
+            let xs: Vec<f64> = (0..g.nx).map(|i| g.x_centre(i) / l).collect();
+            let ys: Vec<f64> = (0..g.ny).map(|j| g.y_centre(j) / l).collect();
+            (super::functions::hermite_table(&xs, nx), super::functions::hermite_table(&ys, ny))
+        };
+        let trig = angle_table(g, nk, theta);
+        let acc = contract(&w, &hx, &hy, &trig, sizes);
         Ok(Series::from_accumulated(&acc, sizes, l, hist.log_factor))
     }
 
@@ -345,6 +460,33 @@ mod tests {
         let f = Series::fit_weighted_frames(&fr, Some(&w), s.sizes(), Scale::Fixed(0.3)).unwrap();
         let d = (f.a() - s.a()).mapv(f64::abs).sum() + (f.b() - s.b()).mapv(f64::abs).sum();
         assert!(d < 1e-12, "{d}");
+    }
+
+    #[test]
+    fn binned_histogram_fits_approach_the_frame_fit_as_the_grid_is_refined() {
+        let chain = crate::spec::Spec::paper().chain.slice(0..3);
+        let fr = chain.frames();
+        let sizes = Sizes::cube(8);
+        let exact = Series::fit_frames(&fr, sizes, Scale::Fixed(0.12)).unwrap();
+        let dist = |s: &Series| {
+            let d = (s.a() - exact.a()).mapv(|v| v * v).sum() + (s.b() - exact.b()).mapv(|v| v * v).sum();
+            (d / (exact.a().mapv(|v| v * v).sum() + exact.b().mapv(|v| v * v).sum())).sqrt()
+        };
+        let mut last = (f64::INFINITY, f64::INFINITY);
+        for r in [1usize, 2, 4] {
+            let sp = crate::grid::Spacing { dx: 0.04, dy: 0.04, angles: 40 }.refined(r);
+            let h = crate::enumerate::enumerate(&chain, sp, &Default::default()).unwrap();
+            let b = dist(&Series::fit_histogram_binned(&h, sizes, Scale::Fixed(0.12)).unwrap());
+            let c = dist(&Series::fit_histogram(&h, sizes, Scale::Fixed(0.12)).unwrap());
+            assert!(
+                b < 0.6 * last.0 && c < 0.6 * last.1,
+                "refinement {r}: binned {b} (was {}), centre {c} (was {})",
+                last.0,
+                last.1
+            );
+            last = (b, c);
+        }
+        assert!(last.0 < 5e-3 && last.1 < 5e-3, "{last:?}");
     }
 
     #[test]

@@ -53,6 +53,7 @@ mod power;
 mod project;
 mod quadrature;
 mod reference;
+mod scale_rule;
 mod series;
 
 pub use convolve::{ConvolutionPlan, Convolver, convolution_sizes, convolve, global_convolver};
@@ -63,6 +64,7 @@ pub use functions::{HermiteRecurrence, hermite_functions, hermite_integrals, her
 pub use power::{chain, power, power_counted, power_with};
 pub use quadrature::{Rule, gauss_hermite_scaled, gauss_laguerre_scaled, gauss_legendre};
 pub use reference::convolution_reference;
+pub use scale_rule::{Moments, RECOMMENDED_FIT_SPACING, RECOMMENDED_ORDER, auto_scale_for, projection_scale};
 pub use series::{Series, Sizes};
 
 #[cfg(test)]

@@ -1,0 +1,159 @@
+//! Scale rules for pipelines: moments of SE(2) distributions under composition, and the
+//! recommended settings (measured in `ACCURACY-hermite.md`, `examples/hermite_accuracy.rs`).
+//!
+//! For independent `g1 = (t1, θ1)`, `g2 = (t2, θ2)` and `g = g1·g2 = (t1 + R(θ1) t2, θ1 + θ2)`,
+//! writing translations as complex numbers, `z = E[e^{iθ}]`, `μ = E[t]`,
+//! `v = E[conj(t) e^{iθ}]`, `s = E|t|²`:
+//!
+//! `z = z1 z2`, `μ = μ1 + z1 μ2`, `v = v1 z2 + v2`, `s = s1 + s2 + 2 Re(v1 μ2)`
+//!
+//! (`E[t1 · R(θ1) t2] = Re(E[conj(t1) e^{iθ1}] E[t2])`). So the second moment of a power of a
+//! segment, which the scale of the result must cover, follows from the segment's moments.
+
+use super::series::Sizes;
+use crate::grid::Spacing;
+use crate::histogram::Histogram;
+use crate::se2::Frame;
+use ndarray::Axis;
+use rustfft::num_complex::Complex64;
+
+/// First and second moments of a distribution on SE(2) (see the module docs).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Moments {
+    /// `E[e^{iθ}]`.
+    pub rotation: Complex64,
+    /// `E[x + i y]`.
+    pub mean: Complex64,
+    /// `E[(x − i y) e^{iθ}]`.
+    pub cross: Complex64,
+    /// `E[x² + y²]`.
+    pub second: f64,
+}
+
+impl Moments {
+    /// The identity (a point mass at the origin, θ = 0).
+    pub fn identity() -> Moments {
+        Moments {
+            rotation: Complex64::new(1.0, 0.0),
+            mean: Complex64::new(0.0, 0.0),
+            cross: Complex64::new(0.0, 0.0),
+            second: 0.0,
+        }
+    }
+
+    /// Moments of a list of frames, each of weight 1.
+    pub fn of_frames(frames: &[Frame]) -> Moments {
+        let mut m = Moments { second: 0.0, ..Moments::identity() };
+        m.rotation = Complex64::new(0.0, 0.0);
+        for f in frames {
+            let e = Complex64::new(f.c, f.s);
+            let t = Complex64::new(f.x, f.y);
+            m.rotation += e;
+            m.mean += t;
+            m.cross += t.conj() * e;
+            m.second += f.x * f.x + f.y * f.y;
+        }
+        let n = frames.len().max(1) as f64;
+        Moments { rotation: m.rotation / n, mean: m.mean / n, cross: m.cross / n, second: m.second / n }
+    }
+
+    /// Moments of a histogram, its mass at the bin centres (the second moment plus `Δ²/12` an
+    /// axis for the spread within a bin).
+    pub fn of_histogram(hist: &Histogram) -> Moments {
+        let g = &hist.grid;
+        let mut tot = 0.0;
+        let mut m = Moments { rotation: Complex64::new(0.0, 0.0), ..Moments::identity() };
+        let wth = hist.values.sum_axis(Axis(0)).sum_axis(Axis(0));
+        let wxy = hist.values.sum_axis(Axis(2));
+        for ((i, j), &v) in wxy.indexed_iter() {
+            let (x, y) = (g.x_centre(i), g.y_centre(j));
+            m.mean += v * Complex64::new(x, y);
+            m.second += v * (x * x + y * y);
+            tot += v;
+            for (k, &w) in hist.values.slice(ndarray::s![i, j, ..]).iter().enumerate() {
+                if w != 0.0 {
+                    m.cross += w * Complex64::new(x, -y) * Complex64::from_polar(1.0, g.theta_centre(k));
+                }
+            }
+        }
+        for (k, &w) in wth.iter().enumerate() {
+            m.rotation += w * Complex64::from_polar(1.0, g.theta_centre(k));
+        }
+        let s = g.spacing;
+        Moments {
+            rotation: m.rotation / tot,
+            mean: m.mean / tot,
+            cross: m.cross / tot,
+            second: m.second / tot + (s.dx * s.dx + s.dy * s.dy) / 12.0,
+        }
+    }
+
+    /// Moments of `g1·g2` for independent `g1 ~ self` (base side) and `g2 ~ distal`.
+    pub fn compose(&self, distal: &Moments) -> Moments {
+        Moments {
+            rotation: self.rotation * distal.rotation,
+            mean: self.mean + self.rotation * distal.mean,
+            cross: self.cross * distal.rotation + distal.cross,
+            second: self.second + distal.second + 2.0 * (self.cross * distal.mean).re,
+        }
+    }
+
+    /// Moments of the product of `b` independent copies (`b = 0`: the identity).
+    pub fn power(&self, b: u64) -> Moments {
+        (0..b).fold(Moments::identity(), |acc, _| acc.compose(self))
+    }
+}
+
+/// Scale of a segment's fit for a pipeline that composes `factors` copies of it and wants the
+/// result well represented by `sizes` terms at the result's scale `sqrt(factors)·L` (the scale
+/// a binary power reaches): `L = AUTO_FACTOR · sqrt(E_B[x²+y²] / N) / sqrt(factors)` with
+/// `E_B` the second moment of the `factors`-fold product ([`Moments::power`]), `N =
+/// max(nx, ny)`. For `factors = 1` this is [`super::auto_scale`].
+pub fn auto_scale_for(segment: &Moments, factors: u64, sizes: Sizes) -> f64 {
+    let b = factors.max(1);
+    super::auto_scale(segment.power(b).second, sizes) / (b as f64).sqrt()
+}
+
+/// Scale onto which a series of a composed result is best projected with `sizes` terms:
+/// [`super::auto_scale`] of the result's second moment about the origin.
+pub fn projection_scale(result: &Moments, sizes: Sizes) -> f64 {
+    super::auto_scale(result.second, sizes)
+}
+
+/// Recommended number of Hermite terms a position axis (and Fourier terms) for the segment
+/// fit in pipelines (see `ACCURACY-hermite.md`).
+pub const RECOMMENDED_ORDER: usize = 40;
+
+/// Recommended spacing of the fine exact histogram a segment is fitted from
+/// ([`super::Series::fit_histogram`]).
+pub const RECOMMENDED_FIT_SPACING: Spacing = Spacing { dx: 0.02, dy: 0.02, angles: 200 };
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::spec::Spec;
+
+    #[test]
+    fn composed_moments_match_the_frames_of_the_chain() {
+        let chain = Spec::paper().chain;
+        let m1 = Moments::of_frames(&chain.slice(0..1).frames());
+        let exact = Moments::of_frames(&chain.slice(0..3).frames());
+        let composed = m1.power(3);
+        assert!((composed.second - exact.second).abs() < 1e-12 * exact.second, "{composed:?} vs {exact:?}");
+        assert!((composed.mean - exact.mean).norm() < 1e-12);
+        assert!((composed.cross - exact.cross).norm() < 1e-12);
+        assert!((composed.rotation - exact.rotation).norm() < 1e-12);
+        // The histogram moments approach the exact ones.
+        let h = crate::enumerate::enumerate(
+            &chain.slice(0..3),
+            Spacing { dx: 0.01, dy: 0.01, angles: 100 },
+            &Default::default(),
+        )
+        .unwrap();
+        let mh = Moments::of_histogram(&h);
+        assert!((mh.second - exact.second).abs() < 1e-4 * exact.second, "{} vs {}", mh.second, exact.second);
+        assert!((mh.mean - exact.mean).norm() < 1e-3);
+        let sizes = Sizes::cube(20);
+        assert!((auto_scale_for(&m1, 1, sizes) - super::super::auto_scale(m1.second, sizes)).abs() < 1e-15);
+    }
+}
