@@ -121,6 +121,9 @@ fn main() {
     out(String::new());
     out("| N | L rule | L | fit 4 xy | 8 full xy | 8 full 3-D | 8 cut xy | 8 cut 3-D | 8 proj xy | 8 proj 3-D | enum | fit | conv | eval | total |".into());
     out("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|".into());
+    // Best rows within the 2 s budget: (full xy, description), (reduced-to-N xy, description).
+    let mut best_full: (f64, String) = (f64::INFINITY, String::new());
+    let mut best_cut: (f64, String) = (f64::INFINITY, String::new());
     let ns: Vec<usize> = if quick { vec![10, 30] } else { vec![10, 20, 30, 40, 60] };
     for &n in &ns {
         let t = Instant::now();
@@ -151,6 +154,20 @@ fn main() {
             let fit4 = s.bin_averages(&h4.grid).relative_l1_xy(&h4);
             let cut = r.truncate(sizes).bin_averages(&r8.grid);
             let proj = r.project(sizes, projection_scale(&m8, sizes)).bin_averages(&r8.grid);
+            let (fx, cx, px) = (b8.relative_l1_xy(&r8), cut.relative_l1_xy(&r8), proj.relative_l1_xy(&r8));
+            let total = te + tf + tc + tv;
+            if total <= 2.0 {
+                let what = format!("N = {n}, L rule {name} (L = {l:.4}), {total:.2} s");
+                if fx < best_full.0 {
+                    best_full = (fx, what.clone());
+                }
+                if cx < best_cut.0 {
+                    best_cut = (cx, format!("{what}, plain truncation"));
+                }
+                if px < best_cut.0 {
+                    best_cut = (px, format!("{what}, projection"));
+                }
+            }
             out(format!(
                 "| {n} | {name} | {l:.4} | {fit4:.4} | {:.4} | {:.4} | {:.4} | {:.4} | {:.4} | {:.4} | {te:.2} | {tf:.2} | {tc:.2} | {tv:.2} | {:.2} |",
                 b8.relative_l1_xy(&r8),
@@ -163,7 +180,61 @@ fn main() {
             ));
         }
     }
-    let _ = module;
+    out(String::new());
+    out(format!(
+        "Best within 2 s end to end (8 modules, xy): untruncated {:.4} ({}); reduced to N×N×N {:.4} ({}).",
+        best_full.0, best_full.1, best_cut.0, best_cut.1
+    ));
+    // Longer chains: powers of the segment.
+    out(String::new());
+    out("Powers of the 4-module segment (N×N×N fit at `auto_scale_for(segment, 2, N)` from the fine histogram) against Monte Carlo references of B modules (`Chain::repeat` of the paper module; 8: 10^9 samples, 16 and 32: 3·10^8). \"cut\": binary squaring with plain truncation to N after each product (L = `auto_scale_for(segment, B/4, N)` so the final √(B/4)·L covers the result); \"proj\": each square kept whole, then projected onto N terms at `projection_scale` of that level's moments before the next square; \"last full\": the final square left untruncated (3(N−1)+1 terms). Time: enumerate + fit + all products + final evaluation, proj path. |E t|, sqrt(E r²): the result's mean offset from the origin and RMS radius (from `Moments::power`).".into());
+    out(String::new());
+    out("| B | N | noise xy | noise 3-D | |E t| | sqrt(E r²) | cut xy | proj xy | proj 3-D | last full xy | last full 3-D | time s |".into());
+    out("|---|---|---|---|---|---|---|---|---|---|---|---|".into());
+    for b in [8usize, 16, 32] {
+        let chain = Chain::repeat(module.clone(), b);
+        let (rb, nbxy, nb3, _) =
+            if b == 8 { (r8.clone(), n8xy, n8, 0.0) } else { reference(&chain, 300_000_000, b as u64) };
+        let mult = (b / 4) as u64;
+        for n in if quick { vec![30] } else { vec![30, 40, 60] } {
+            let sizes = Sizes::cube(n);
+            let t = Instant::now();
+            let hf = enumerate(&seg, sp, &opts).expect("enumerate");
+            let m4 = Moments::of_histogram(&hf);
+            let conv = Convolver::new();
+            // proj path
+            let mut r = Series::fit_histogram(&hf, sizes, Scale::Fixed(auto_scale_for(&m4, 2, sizes))).expect("fit");
+            let mut level = 1u64;
+            let mut proj = r.clone();
+            while level < mult {
+                let full = conv.convolve(&proj, &proj);
+                level *= 2;
+                r = full;
+                proj = r.project(sizes, projection_scale(&m4.power(level), sizes));
+            }
+            let full_b = r.bin_averages(&rb.grid);
+            let tt = secs(t);
+            let proj_b = proj.bin_averages(&rb.grid);
+            // cut path
+            let mut c = Series::fit_histogram(&hf, sizes, Scale::Fixed(auto_scale_for(&m4, mult, sizes))).expect("fit");
+            let mut lv = 1;
+            while lv < mult {
+                c = conv.convolve_truncated(&c, &c, Some(sizes));
+                lv *= 2;
+            }
+            let mb = m4.power(mult);
+            out(format!(
+                "| {b} | {n} | {nbxy:.4} | {nb3:.4} | {:.3} | {:.3} | {:.4} | {:.4} | {:.4} | {:.4} | {:.4} | {tt:.2} |",
+                mb.mean.norm(),
+                mb.second.sqrt(),
+                c.bin_averages(&rb.grid).relative_l1_xy(&rb),
+                proj_b.relative_l1_xy(&rb),
+                proj_b.relative_l1(&rb),
+                full_b.relative_l1_xy(&rb),
+                full_b.relative_l1(&rb),
+            ));
+        }
+    }
     std::fs::write(
         "ACCURACY-hermite.md",
         format!("# Hermite–Fourier accuracy study\n\n`cargo run --release --example hermite_accuracy` (examples/hermite_accuracy.rs). Machine: 2 cores.\n\n{md}"),

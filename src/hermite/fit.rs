@@ -14,6 +14,7 @@
 use super::evaluate::{BIN_POINTS, trig_into};
 use super::functions::HermiteRecurrence;
 use super::quadrature::gauss_legendre;
+use super::scale_rule::Moments;
 use super::series::{Series, Sizes};
 use crate::error::{Error, Result};
 use crate::histogram::Histogram;
@@ -29,6 +30,16 @@ pub enum Scale {
     Fixed(f64),
     /// [`auto_scale`] of the data.
     Auto,
+    /// [`super::auto_scale_for`] of the data: the scale for a segment of which `factors`
+    /// copies are composed (binary powers, the result at `sqrt(factors)·L`), chosen so that
+    /// the *result* is well covered by the fitted sizes. `factors = 1` is [`Scale::Auto`].
+    /// Recommended for pipelines that truncate or project the result back to N terms
+    /// (ACCURACY-hermite.md: the 8-module square of the paper's truss with `factors = 2`,
+    /// N = 60, truncated back to N: relative L1 (xy) 0.0040).
+    AutoFor {
+        /// Number of copies of the fitted segment composed in the pipeline.
+        factors: u64,
+    },
 }
 
 /// The automatic scale rule: `L = 0.9 · sqrt(E[x² + y²] / max(nx, ny))` (weighted second
@@ -46,10 +57,11 @@ pub fn auto_scale(second_moment: f64, sizes: Sizes) -> f64 {
     0.9 * (second_moment / sizes.nx.max(sizes.ny) as f64).sqrt()
 }
 
-fn resolve_scale(scale: Scale, sizes: Sizes, moment: impl FnOnce() -> f64, context: &str) -> Result<f64> {
+fn resolve_scale(scale: Scale, sizes: Sizes, moments: impl FnOnce() -> Moments, context: &str) -> Result<f64> {
     let l = match scale {
         Scale::Fixed(l) => l,
-        Scale::Auto => auto_scale(moment(), sizes),
+        Scale::Auto => auto_scale(moments().second, sizes),
+        Scale::AutoFor { factors } => super::auto_scale_for(&moments(), factors, sizes),
     };
     if !(l.is_finite() && l > 0.0) {
         return Err(Error::invalid(context, "scale", format!("must be a finite positive length, got {l}")));
@@ -174,19 +186,7 @@ impl Series {
             return Err(Error::Mismatch(format!("{} weights for {} frames", w.len(), frames.len())));
         }
         let weight = |p: usize| weights.map_or(1.0, |w| w[p]);
-        let l = resolve_scale(
-            scale,
-            sizes,
-            || {
-                let (mut s, mut m) = (0.0, 0.0);
-                for (p, f) in frames.iter().enumerate() {
-                    s += weight(p) * (f.x * f.x + f.y * f.y);
-                    m += weight(p);
-                }
-                s / m
-            },
-            ctx,
-        )?;
+        let l = resolve_scale(scale, sizes, || Moments::of_weighted_frames(frames, weights), ctx)?;
         let (nx, ny, nk) = sizes.shape();
         let nt = 2 * nk - 1;
         let rx = HermiteRecurrence::new(nx);
@@ -261,21 +261,7 @@ impl Series {
             Some(c) => c.mapv(|v| v as f64),
             None => hist.values.mapv(|v| v * g.bin_volume()),
         };
-        let l = resolve_scale(
-            scale,
-            sizes,
-            || {
-                let wxy = w.sum_axis(Axis(2));
-                let (mut s, mut m) = (0.0, 0.0);
-                for ((i, j), v) in wxy.indexed_iter() {
-                    let (x, y) = (g.x_centre(i), g.y_centre(j));
-                    s += v * (x * x + y * y);
-                    m += v;
-                }
-                s / m
-            },
-            ctx,
-        )?;
+        let l = resolve_scale(scale, sizes, || Moments::of_histogram(hist), ctx)?;
         let (nx, ny, nk) = sizes.shape();
         let xs: Vec<f64> = (0..g.nx).map(|i| g.x_centre(i) / l).collect();
         let ys: Vec<f64> = (0..g.ny).map(|j| g.y_centre(j) / l).collect();
@@ -321,21 +307,12 @@ impl Series {
             None => hist.values.mapv(|v| v * g.bin_volume()),
         };
         let (dx, dy) = (g.spacing.dx, g.spacing.dy);
-        let l = resolve_scale(
-            scale,
-            sizes,
-            || {
-                let wxy = w.sum_axis(Axis(2));
-                let (mut s, mut m) = (0.0, 0.0);
-                for ((i, j), v) in wxy.indexed_iter() {
-                    let (x, y) = (g.x_centre(i), g.y_centre(j));
-                    s += v * (x * x + y * y);
-                    m += v;
-                }
-                s / m + (dx * dx + dy * dy) / 12.0
-            },
-            ctx,
-        )?;
+        let spread = || {
+            let mut m = Moments::of_histogram(hist);
+            m.second += (dx * dx + dy * dy) / 12.0;
+            m
+        };
+        let l = resolve_scale(scale, sizes, spread, ctx)?;
         let (nx, ny, nk) = sizes.shape();
         let (hx, hy) = if xy {
             (

@@ -12,7 +12,13 @@
 //!
 //! * **Fitting** ([`Series::fit_frames`], [`Series::fit_histogram`]; paper §3.2.3):
 //!   `a_ijk = (1/(π L² (1 + δ_k0))) Σ_p w_p h_i(x_p/L) h_j(y_p/L) cos kθ_p`, `b_ijk` likewise
-//!   with `sin`. Scale: [`Scale::Fixed`] or [`Scale::Auto`] ([`auto_scale`]).
+//!   with `sin`. Scale: [`Scale::Fixed`], [`Scale::Auto`] ([`auto_scale`]) or
+//!   [`Scale::AutoFor`] ([`auto_scale_for`], from the [`Moments`] of the composed result).
+//!   [`Series::fit_histogram_binned`] uses bin-integrated basis functions.
+//! * **Pipelines** (ACCURACY-hermite.md): enumerate the segment exactly on
+//!   [`RECOMMENDED_FIT_SPACING`], [`Series::fit_histogram`] with [`RECOMMENDED_ORDER`] terms at
+//!   [`recommended_scale`]`(count)`, compose, and bring results back to N terms with
+//!   [`reduce`] ([`Truncation::Project`] by default, [`Truncation::Plain`] as in the paper).
 //! * **Convolution** ([`convolve`], f1 on the base side, paper eq. 1): exact, result at scale
 //!   `sqrt(L1² + L2²)` with sizes [`convolution_sizes`] (`3(N−1)+1` a position axis, `K`
 //!   Fourier terms). [`Series::truncate`] is the orthogonal projection back to fewer terms,
@@ -64,7 +70,10 @@ pub use functions::{HermiteRecurrence, hermite_functions, hermite_integrals, her
 pub use power::{chain, power, power_counted, power_with};
 pub use quadrature::{Rule, gauss_hermite_scaled, gauss_laguerre_scaled, gauss_legendre};
 pub use reference::convolution_reference;
-pub use scale_rule::{Moments, RECOMMENDED_FIT_SPACING, RECOMMENDED_ORDER, auto_scale_for, projection_scale};
+pub use scale_rule::{
+    Moments, RECOMMENDED_FIT_SPACING, RECOMMENDED_ORDER, Truncation, auto_scale_for, projection_scale,
+    recommended_scale, reduce,
+};
 pub use series::{Series, Sizes};
 
 #[cfg(test)]

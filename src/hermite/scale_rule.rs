@@ -43,22 +43,30 @@ impl Moments {
 
     /// Moments of a list of frames, each of weight 1.
     pub fn of_frames(frames: &[Frame]) -> Moments {
+        Moments::of_weighted_frames(frames, None)
+    }
+
+    /// Moments of frames with optional weights (the measure `Σ w_p δ_{g_p}`, normalised).
+    pub fn of_weighted_frames(frames: &[Frame], weights: Option<&[f64]>) -> Moments {
         let mut m = Moments { second: 0.0, ..Moments::identity() };
         m.rotation = Complex64::new(0.0, 0.0);
-        for f in frames {
+        let mut tot = 0.0;
+        for (p, f) in frames.iter().enumerate() {
+            let w = weights.map_or(1.0, |w| w[p]);
+            tot += w;
             let e = Complex64::new(f.c, f.s);
             let t = Complex64::new(f.x, f.y);
-            m.rotation += e;
-            m.mean += t;
-            m.cross += t.conj() * e;
-            m.second += f.x * f.x + f.y * f.y;
+            m.rotation += w * e;
+            m.mean += w * t;
+            m.cross += w * t.conj() * e;
+            m.second += w * (f.x * f.x + f.y * f.y);
         }
-        let n = frames.len().max(1) as f64;
+        let n = tot;
         Moments { rotation: m.rotation / n, mean: m.mean / n, cross: m.cross / n, second: m.second / n }
     }
 
-    /// Moments of a histogram, its mass at the bin centres (the second moment plus `Δ²/12` an
-    /// axis for the spread within a bin).
+    /// Moments of a histogram, its mass at the bin centres (as [`super::Series::fit_histogram`]
+    /// sees it).
     pub fn of_histogram(hist: &Histogram) -> Moments {
         let g = &hist.grid;
         let mut tot = 0.0;
@@ -79,13 +87,7 @@ impl Moments {
         for (k, &w) in wth.iter().enumerate() {
             m.rotation += w * Complex64::from_polar(1.0, g.theta_centre(k));
         }
-        let s = g.spacing;
-        Moments {
-            rotation: m.rotation / tot,
-            mean: m.mean / tot,
-            cross: m.cross / tot,
-            second: m.second / tot + (s.dx * s.dx + s.dy * s.dy) / 12.0,
-        }
+        Moments { rotation: m.rotation / tot, mean: m.mean / tot, cross: m.cross / tot, second: m.second / tot }
     }
 
     /// Moments of `g1·g2` for independent `g1 ~ self` (base side) and `g2 ~ distal`.
@@ -120,12 +122,45 @@ pub fn projection_scale(result: &Moments, sizes: Sizes) -> f64 {
     super::auto_scale(result.second, sizes)
 }
 
+/// How a composed result is brought back to fewer terms (the CLI's `--truncate`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Truncation {
+    /// The paper's plain truncation at the result's own scale ([`super::Series::truncate`]).
+    Plain,
+    /// Orthogonal projection onto the sizes at [`projection_scale`] of the result's moments
+    /// ([`super::Series::project`]); the default (never worse than [`Truncation::Plain`] in the
+    /// study, and independent of the scale the segment was fitted at).
+    #[default]
+    Project,
+}
+
+/// Reduces `series` (a composed result whose distribution has moments `result`, e.g.
+/// `segment.power(b)`) to `sizes` terms by `how`.
+pub fn reduce(series: &super::Series, sizes: Sizes, how: Truncation, result: &Moments) -> super::Series {
+    match how {
+        Truncation::Plain => series.truncate(sizes),
+        Truncation::Project => series.project(sizes, projection_scale(result, sizes)),
+    }
+}
+
 /// Recommended number of Hermite terms a position axis (and Fourier terms) for the segment
-/// fit in pipelines (see `ACCURACY-hermite.md`).
-pub const RECOMMENDED_ORDER: usize = 40;
+/// fit in pipelines: on this 2-core machine the paper's 8-module square at N = 60 runs in
+/// 0.75–1.2 s end to end with relative L1 (xy) 0.0036 untruncated and 0.0040 reduced back to
+/// 60 terms; N = 40 runs in 0.23–0.29 s with 0.0040 untruncated and 0.027 reduced
+/// (ACCURACY-hermite.md). The convolution costs `O(N^4)`: N = 60 is 0.6 s a product.
+pub const RECOMMENDED_ORDER: usize = 60;
+
+/// Recommended scale rule for a segment of which `count` copies are composed:
+/// [`super::Scale::AutoFor`]` { factors: count }` (for the paper's square, `count = 2`).
+pub fn recommended_scale(count: u64) -> super::Scale {
+    super::Scale::AutoFor { factors: count.max(1) }
+}
 
 /// Recommended spacing of the fine exact histogram a segment is fitted from
-/// ([`super::Series::fit_histogram`]).
+/// ([`super::Series::fit_histogram`], bin centres): enumerating the paper's 16.7M-frame
+/// segment on it takes about 0.1 s and the fit (N = 20) is within 5·10^-3 (relative L2 of the
+/// coefficients) of the exact frame fit; its error is below the series' own truncation error
+/// for every N measured (the 8-module square reaches 0.0036 at N = 60).
 pub const RECOMMENDED_FIT_SPACING: Spacing = Spacing { dx: 0.02, dy: 0.02, angles: 200 };
 
 #[cfg(test)]
@@ -155,5 +190,22 @@ mod tests {
         assert!((mh.mean - exact.mean).norm() < 1e-3);
         let sizes = Sizes::cube(20);
         assert!((auto_scale_for(&m1, 1, sizes) - super::super::auto_scale(m1.second, sizes)).abs() < 1e-15);
+    }
+
+    #[test]
+    fn auto_for_one_factor_is_auto_and_plain_reduction_is_truncation() {
+        let fr = Spec::paper().chain.slice(0..2).frames();
+        let sizes = Sizes::cube(6);
+        let a = super::super::Series::fit_frames(&fr, sizes, super::super::Scale::Auto).unwrap();
+        let b = super::super::Series::fit_frames(&fr, sizes, recommended_scale(1)).unwrap();
+        assert_eq!(a.scale(), b.scale());
+        let c = super::super::Series::fit_frames(&fr, sizes, recommended_scale(2)).unwrap();
+        let m = Moments::of_frames(&fr);
+        assert!((c.scale() - auto_scale_for(&m, 2, sizes)).abs() < 1e-12);
+        let sq = super::super::convolve(&c, &c);
+        let small = Sizes::cube(4);
+        assert_eq!(reduce(&sq, small, Truncation::Plain, &m.power(2)), sq.truncate(small));
+        let p = reduce(&sq, small, Truncation::Project, &m.power(2));
+        assert!((p.scale() - projection_scale(&m.power(2), small)).abs() < 1e-15);
     }
 }
