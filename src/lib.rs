@@ -33,6 +33,7 @@ pub mod grid;
 pub mod hermite;
 pub mod histogram;
 pub mod manipulator;
+pub mod moments;
 pub mod output;
 pub mod progress;
 pub mod render;

@@ -11,7 +11,9 @@ use crate::convolution::{self, Kernel};
 use crate::enumerate::{EnumerateOptions, chain_grid, enumerate};
 use crate::error::Result;
 use crate::grid::Spacing;
-use crate::hermite::{Scale, Series, Sizes, auto_scale};
+use crate::hermite::{
+    Moments, RECOMMENDED_FIT_SPACING, Scale, Series, Sizes, Truncation, auto_scale, auto_scale_for, reduce,
+};
 use crate::histogram::Histogram;
 use crate::manipulator::Chain;
 use crate::progress::Progress;
@@ -35,19 +37,25 @@ pub enum Method {
         /// Seed.
         seed: u64,
     },
-    /// Hermite–Fourier series (paper §3.2): each `segment`-module segment fitted exactly from
-    /// its frames with `order` terms per axis at `scale`, powers and chains by exact
-    /// closed-form convolution, optionally truncated to `truncate` terms per axis after each
-    /// convolution (the paper truncates to N), bin averages on the grid.
+    /// Hermite–Fourier series (paper §3.2): each `segment`-module segment fitted with `order`
+    /// terms per axis at `scale` (from its exact frames, or from its exact histogram on
+    /// [`RECOMMENDED_FIT_SPACING`]), powers and chains by the exact closed-form convolution,
+    /// optionally reduced to `truncate` terms per axis after each convolution, bin averages on
+    /// the grid.
     Hermite {
         /// Modules per segment (0: [`default_segment_length`]).
         segment: usize,
         /// Terms per axis N (x, y and θ).
         order: usize,
-        /// Scale L of each segment's fit.
+        /// Scale L of each segment's fit ([`Scale::Auto`] in a pipeline means
+        /// [`Scale::AutoFor`] the chain's number of segments).
         scale: Scale,
-        /// Truncate to this many terms per axis after each convolution.
+        /// Reduce every convolution result to this many terms per axis.
         truncate: Option<usize>,
+        /// How to reduce ([`Truncation::Project`] by default; the paper's is `Plain`).
+        truncation: Truncation,
+        /// Fit each segment to its exact frames (slow past N ≈ 20) instead of its fine histogram.
+        exact_frames: bool,
     },
     /// Discrete histogram convolution of `segment`-module segments on an `refine`-times finer
     /// grid with the given splatting kernel.
@@ -80,9 +88,11 @@ impl Method {
             Method::Discrete { segment, refine, kernel } => {
                 serde_json::json!({ "segment": segment, "refine": refine, "kernel": kernel_name(kernel) })
             }
-            Method::Hermite { segment, order, scale, truncate } => {
-                serde_json::json!({ "segment": segment, "order": order, "scale": scale_json(scale), "truncate": truncate })
-            }
+            Method::Hermite { segment, order, scale, truncate, truncation, exact_frames } => serde_json::json!({
+                "segment": segment, "order": order, "scale": scale_json(scale), "truncate": truncate,
+                "truncation": format!("{truncation:?}").to_lowercase(),
+                "fit": if exact_frames { "frames" } else { "fine-histogram" },
+            }),
         }
     }
 
@@ -97,13 +107,11 @@ impl Method {
                     kernel_name(kernel)
                 )
             }
-            Method::Hermite { segment, order, scale, truncate } => format!(
-                "Hermite–Fourier series, {segment}-module segments, N = {order}, L = {}{}",
-                match scale {
-                    Scale::Fixed(l) => format!("{l}"),
-                    Scale::Auto => "auto".into(),
-                },
-                truncate.map(|t| format!(", truncated to {t}")).unwrap_or_default()
+            Method::Hermite { segment, order, scale, truncate, truncation, exact_frames } => format!(
+                "Hermite–Fourier series, {segment}-module segments, N = {order}, L = {}{}, fit to {}",
+                scale_text(scale),
+                truncate.map(|t| format!(", reduced to {t} ({truncation:?})")).unwrap_or_default(),
+                if exact_frames { "exact frames" } else { "the fine exact histogram" }
             ),
         }
     }
@@ -113,16 +121,78 @@ fn scale_json(s: Scale) -> serde_json::Value {
     match s {
         Scale::Fixed(l) => serde_json::json!(l),
         Scale::Auto => serde_json::json!("auto"),
+        Scale::AutoFor { factors } => serde_json::json!(format!("auto-for-{factors}")),
     }
 }
 
-/// The scale of a fit of `chain` with `sizes`: the fixed one, or [`auto_scale`] of the chain's
-/// exact second moment `E[x² + y²]` ([`Chain::moments`]).
+/// A scale as text for reports.
+pub fn scale_text(s: Scale) -> String {
+    match s {
+        Scale::Fixed(l) => format!("{l}"),
+        Scale::Auto => "auto".into(),
+        Scale::AutoFor { factors } => format!("auto for {factors} factors"),
+    }
+}
+
+/// The scale of a fit of `chain` with `sizes`: the fixed one, [`auto_scale`] of the chain's
+/// exact second moment `E[x² + y²]` ([`Chain::moments`]), or [`auto_scale_for`] a product of
+/// `factors` copies.
 pub fn resolve_scale(chain: &Chain, sizes: Sizes, scale: Scale) -> f64 {
     match scale {
         Scale::Fixed(l) => l,
         Scale::Auto => auto_scale(chain.moments().second, sizes),
+        Scale::AutoFor { factors } => auto_scale_for(&chain.moments(), factors, sizes),
     }
+}
+
+/// The Hermite–Fourier fit of `segment` used by the pipeline: to its exact frames, or by
+/// bin-centre quadrature to its exact histogram on [`RECOMMENDED_FIT_SPACING`] (about 100× faster
+/// at N = 60, within 0.3–0.5% of the frame fit in coefficients; `ACCURACY-hermite.md`).
+pub fn fit_segment(segment: &Chain, sizes: Sizes, scale: Scale, exact_frames: bool, limits: &Limits) -> Result<Series> {
+    if exact_frames {
+        return fit_chain(segment, sizes, scale, limits);
+    }
+    let l = resolve_scale(segment, sizes, scale);
+    let eopts = EnumerateOptions {
+        max_configurations: limits.max_configurations,
+        memory_limit: limits.memory_limit,
+        progress: limits.progress,
+    };
+    let h = enumerate(segment, RECOMMENDED_FIT_SPACING, &eopts)?;
+    Series::fit_histogram(&h, sizes, Scale::Fixed(l))
+}
+
+/// `s^b` by binary powers (≤ 2·log2 b convolutions), each product reduced to `cut` terms (when
+/// given) with `how`, using the exact moments of that partial product for the projection scale.
+pub fn power_reduced(s: &Series, m: &Moments, b: u64, cut: Option<Sizes>, how: Truncation) -> Result<Series> {
+    if b == 0 {
+        return Err(crate::Error::invalid("Hermite power", "times", "must be at least 1, got 0"));
+    }
+    let product = |x: &(Series, Moments), y: &(Series, Moments)| {
+        let mut c = crate::hermite::convolve(&x.0, &y.0).normalized();
+        let mm = x.1.compose(&y.1);
+        if let Some(sizes) = cut {
+            c = reduce(&c, sizes, how, &mm);
+        }
+        (c, mm)
+    };
+    let mut base = (s.clone(), *m);
+    let mut acc: Option<(Series, Moments)> = None;
+    let mut e = b;
+    loop {
+        if e & 1 == 1 {
+            acc = Some(match &acc {
+                None => base.clone(),
+                Some(a) => product(a, &base),
+            });
+        }
+        e >>= 1;
+        if e == 0 {
+            break;
+        }
+        base = product(&base, &base);
+    }
+    Ok(acc.expect("b ≥ 1").0)
 }
 
 /// The exact Hermite–Fourier fit of every end frame of `chain` (no binning), chunk by chunk.
@@ -265,22 +335,35 @@ pub fn workspace(chain: &Chain, spacing: Spacing, method: Method, limits: &Limit
             h.counts = None;
             (h, Method::Discrete { segment, refine, kernel }, convolutions, None)
         }
-        Method::Hermite { segment, order, scale, truncate } => {
+        Method::Hermite { segment, order, scale, truncate, truncation, exact_frames } => {
             let segment = if segment == 0 { default_segment_length(chain) } else { segment };
             let sizes = Sizes::cube(order);
+            sizes.validate("Hermite order")?;
             let cut = truncate.map(Sizes::cube);
-            let mut parts = Vec::new();
+            let runs = segment_runs(chain, segment);
+            let factors: usize = runs.iter().map(|r| r.count).sum();
+            let scale = if scale == Scale::Auto { Scale::AutoFor { factors: factors as u64 } } else { scale };
+            let mut parts: Vec<(Series, Moments)> = Vec::new();
             let mut convolutions = 0;
-            for run in segment_runs(chain, segment) {
-                let s = fit_chain(&run.segment, sizes, scale, limits)?;
+            for run in &runs {
+                let s = fit_segment(&run.segment, sizes, scale, exact_frames, limits)?;
+                let m = run.segment.moments();
                 convolutions += power_steps(run.count);
-                parts.push(crate::hermite::power(&s, run.count as u64, cut)?);
+                parts.push((power_reduced(&s, &m, run.count as u64, cut, truncation)?, m.power(run.count as u64)));
             }
-            convolutions += parts.len() - 1;
-            let series = crate::hermite::chain(&parts, cut)?;
+            let (mut series, mut moments) = parts[0].clone();
+            for (s, m) in &parts[1..] {
+                series = crate::hermite::convolve(&series, s).normalized();
+                moments = moments.compose(m);
+                if let Some(c) = cut {
+                    series = reduce(&series, c, truncation, &moments);
+                }
+                convolutions += 1;
+            }
             let grid = chain_grid(chain, spacing);
             grid.check_memory(2, limits.memory_limit, "Hermite bin averages")?;
-            (series.bin_averages(&grid), Method::Hermite { segment, order, scale, truncate }, convolutions, None)
+            let m = Method::Hermite { segment, order, scale, truncate, truncation, exact_frames };
+            (series.bin_averages(&grid), m, convolutions, None)
         }
     };
     let mut histogram = histogram;
@@ -330,6 +413,26 @@ mod tests {
             last = e;
         }
         assert!(last < 0.02, "{last}");
+    }
+
+    #[test]
+    fn power_reduced_matches_hermite_power() {
+        let chain = truss_chain(2, 2);
+        let sizes = Sizes::cube(6);
+        let s = fit_chain(&chain, sizes, Scale::Auto, &Limits::default()).unwrap();
+        let m = chain.moments();
+        for b in [1u64, 2, 3, 5] {
+            let ours = power_reduced(&s, &m, b, None, Truncation::Project).unwrap();
+            let theirs = crate::hermite::power(&s, b, None).unwrap();
+            let g =
+                crate::grid::Grid { spacing: Spacing { dx: 0.1, dy: 0.1, angles: 8 }, i0: -10, nx: 21, j0: -5, ny: 21 };
+            let (a, c) = (ours.bin_averages(&g), theirs.bin_averages(&g));
+            assert!(a.relative_l1(&c) < 1e-10, "b = {b}");
+            assert!((ours.log_mass() - theirs.log_mass()).abs() < 1e-10);
+        }
+        // With a cut, every result has the cut sizes.
+        let r = power_reduced(&s, &m, 4, Some(Sizes::cube(6)), Truncation::Project).unwrap();
+        assert_eq!(r.sizes(), Sizes::cube(6));
     }
 
     #[test]

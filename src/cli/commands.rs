@@ -225,9 +225,14 @@ pub fn method_of(a: &WorkspaceArgs, chain: &Chain) -> Method {
         MethodArg::Enumerate => Method::Enumerate,
         MethodArg::Sample => Method::Sample { samples: a.samples, seed: a.seed },
         MethodArg::Discrete => Method::Discrete { segment, refine: a.refine, kernel: a.kernel.into() },
-        MethodArg::Hermite => {
-            Method::Hermite { segment, order: a.hermite.order, scale: a.hermite.scale.0, truncate: a.hermite.truncate }
-        }
+        MethodArg::Hermite => Method::Hermite {
+            segment,
+            order: a.hermite.order,
+            scale: a.hermite.scale.0,
+            truncate: a.hermite.truncate,
+            truncation: a.hermite.truncation.into(),
+            exact_frames: a.hermite.exact_frames,
+        },
     }
 }
 

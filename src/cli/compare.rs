@@ -6,7 +6,7 @@ use super::report::Reporter;
 use anyhow::Context;
 use std::fmt::Write as _;
 use wsdensity::convolution::Kernel;
-use wsdensity::hermite::Scale;
+use wsdensity::hermite::{RECOMMENDED_ORDER, Scale, Truncation};
 use wsdensity::histogram::Histogram;
 use wsdensity::output::{AtomicFiles, prepare_dir};
 use wsdensity::segment::default_segment_length;
@@ -49,9 +49,26 @@ pub fn compare(rep: &Reporter, a: &CompareArgs) -> anyhow::Result<()> {
             methods.push(Method::Discrete { segment, refine, kernel });
         }
     }
-    methods.push(Method::Hermite { segment, order: 10, scale: Scale::Fixed(0.25), truncate: Some(10) });
-    methods.push(Method::Hermite { segment, order: 10, scale: Scale::Fixed(0.25), truncate: None });
-    methods.push(Method::Hermite { segment, order: 20, scale: Scale::Auto, truncate: None });
+    let paper = |truncate| Method::Hermite {
+        segment,
+        order: 10,
+        scale: Scale::Fixed(0.25),
+        truncate,
+        truncation: Truncation::Plain,
+        exact_frames: true,
+    };
+    methods.push(paper(Some(10)));
+    methods.push(paper(None));
+    for (order, truncate) in [(40, None), (RECOMMENDED_ORDER, None), (RECOMMENDED_ORDER, Some(RECOMMENDED_ORDER))] {
+        methods.push(Method::Hermite {
+            segment,
+            order,
+            scale: Scale::Auto,
+            truncate,
+            truncation: Truncation::Project,
+            exact_frames: false,
+        });
+    }
     if reference_method != Method::Enumerate && count.as_f64() <= 16.0 * AUTO_ENUMERATE_LIMIT {
         methods.insert(0, Method::Enumerate);
     }
@@ -147,10 +164,7 @@ fn short_label(m: Method) -> String {
         }
         Method::Hermite { order, scale, truncate, .. } => format!(
             "Hermite N={order} L={}{}",
-            match scale {
-                Scale::Fixed(l) => format!("{l}"),
-                Scale::Auto => "auto".into(),
-            },
+            wsdensity::workspace::scale_text(scale),
             truncate.map(|t| format!(" cut {t}")).unwrap_or_default()
         ),
     }

@@ -81,18 +81,45 @@ impl std::str::FromStr for ScaleArg {
     }
 }
 
+/// How a convolution result is reduced to fewer terms.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum TruncationArg {
+    /// Orthogonal projection onto N terms at the scale the result's exact moments call for.
+    Project,
+    /// The paper's: keep the first N terms at the result's own scale.
+    Plain,
+}
+
+impl From<TruncationArg> for wsdensity::hermite::Truncation {
+    fn from(t: TruncationArg) -> Self {
+        match t {
+            TruncationArg::Project => wsdensity::hermite::Truncation::Project,
+            TruncationArg::Plain => wsdensity::hermite::Truncation::Plain,
+        }
+    }
+}
+
 /// Options of the Hermite method.
 #[derive(Debug, Args, Clone, Copy)]
 pub struct HermiteOpts {
-    /// Hermite–Fourier terms per axis N (x, y and θ).
-    #[arg(long, default_value_t = 10, value_name = "N")]
+    /// Hermite–Fourier terms per axis N (x, y and θ); 60 is the measured best within ~1 s for
+    /// the paper's manipulator (the paper used 10).
+    #[arg(long, default_value_t = wsdensity::hermite::RECOMMENDED_ORDER, value_name = "N")]
     pub order: usize,
-    /// Scale L of the fit: a length, or `auto` (L = 0.9·sqrt(E[x²+y²]/N), exact moments).
+    /// Scale L of each segment's fit: a length, or `auto` (chosen from the exact moments so
+    /// that the composed result is covered by N terms).
     #[arg(long, default_value = "auto", value_name = "L|auto")]
     pub scale: ScaleArg,
-    /// Truncate every convolution result to N terms per axis (the paper does, to N).
+    /// Reduce every convolution result to N terms per axis (the paper does, to its N).
     #[arg(long, value_name = "N")]
     pub truncate: Option<usize>,
+    /// How --truncate reduces.
+    #[arg(long, value_enum, default_value_t = TruncationArg::Project)]
+    pub truncation: TruncationArg,
+    /// Fit segments to their exact frames (slow past N ≈ 20) rather than to their exact
+    /// histogram on a fine grid (dx = 0.02, 200 angles).
+    #[arg(long)]
+    pub exact_frames: bool,
 }
 
 /// Splatting kernels of the discrete convolution.

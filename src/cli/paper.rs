@@ -7,7 +7,7 @@ use anyhow::Context;
 use std::fmt::Write as _;
 use std::time::Instant;
 use wsdensity::enumerate::{EnumerateOptions, chain_grid, enumerate};
-use wsdensity::hermite::{Scale, Sizes};
+use wsdensity::hermite::{RECOMMENDED_ORDER, Scale, Sizes, Truncation};
 use wsdensity::histogram::Histogram;
 use wsdensity::output::{AtomicFiles, prepare_dir};
 use wsdensity::spec::Spec;
@@ -126,7 +126,22 @@ pub fn reproduce(rep: &Reporter, a: &WorkspaceArgs, spec: &Spec) -> anyhow::Resu
     // Our best settings, for contrast.
     let mut better = Vec::new();
     for m in [
-        Method::Hermite { segment: seg, order: 20, scale: Scale::Auto, truncate: None },
+        Method::Hermite {
+            segment: seg,
+            order: RECOMMENDED_ORDER,
+            scale: Scale::Auto,
+            truncate: None,
+            truncation: Truncation::Project,
+            exact_frames: false,
+        },
+        Method::Hermite {
+            segment: seg,
+            order: RECOMMENDED_ORDER,
+            scale: Scale::Auto,
+            truncate: Some(RECOMMENDED_ORDER),
+            truncation: Truncation::Project,
+            exact_frames: false,
+        },
         wsdensity::workspace::choose(chain),
     ] {
         let ws = workspace(chain, spec.spacing, m, &limits)?;

@@ -234,9 +234,13 @@ impl Chain {
     }
 
     /// Exact moments of the end frame over all configurations, in `O(states)` (module by
-    /// module with [`Moments::then`]), whatever the configuration count.
-    pub fn moments(&self) -> Moments {
-        self.modules.iter().fold(Moments::IDENTITY, |acc, m| acc.then(&Moments::of_module(m)))
+    /// module with [`crate::moments::Moments::compose`]), whatever the configuration count.
+    pub fn moments(&self) -> crate::moments::Moments {
+        let module = |m: &Module| {
+            let frames: Vec<Frame> = m.states.iter().map(Frame::from_pose).collect();
+            crate::moments::Moments::of_frames(&frames)
+        };
+        self.modules.iter().fold(crate::moments::Moments::identity(), |acc, m| acc.compose(&module(m)))
     }
 
     /// A box holding the position of every end frame (exact up to rounding: the bounding box of
@@ -256,58 +260,6 @@ impl Chain {
             hull = convex_hull(pts);
         }
         Bounds::of_points(hull)
-    }
-}
-
-/// First and second moments of a chain's end frame over its uniformly weighted
-/// configurations, exact (see [`Chain::moments`]).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Moments {
-    /// `E[t]`.
-    pub mean: [f64; 2],
-    /// `E[R]` as `(E[cos θ], E[sin θ])`.
-    pub rotation: [f64; 2],
-    /// `E[Rᵀ t]`.
-    pub rt: [f64; 2],
-    /// `E[|t|²]`.
-    pub second: f64,
-}
-
-impl Moments {
-    /// The moments of the identity frame.
-    pub const IDENTITY: Moments = Moments { mean: [0.0, 0.0], rotation: [1.0, 0.0], rt: [0.0, 0.0], second: 0.0 };
-
-    /// The moments of `A·B` for independent `A` (self, base side) and `B`:
-    /// `E[t] = E[tA] + E[RA]E[tB]`, `E[R] = E[RA]E[RB]`, `E[Rᵀt] = E[RB]ᵀE[RAᵀtA] + E[RBᵀtB]`,
-    /// `E|t|² = E|tA|² + E|tB|² + 2 E[RAᵀtA]·E[tB]`.
-    pub fn then(&self, b: &Moments) -> Moments {
-        let rot = |r: [f64; 2], v: [f64; 2]| [r[0] * v[0] - r[1] * v[1], r[1] * v[0] + r[0] * v[1]];
-        let rot_t = |r: [f64; 2], v: [f64; 2]| [r[0] * v[0] + r[1] * v[1], -r[1] * v[0] + r[0] * v[1]];
-        let ra_tb = rot(self.rotation, b.mean);
-        let rb_t_pa = rot_t(b.rotation, self.rt);
-        Moments {
-            mean: [self.mean[0] + ra_tb[0], self.mean[1] + ra_tb[1]],
-            rotation: rot(self.rotation, b.rotation),
-            rt: [rb_t_pa[0] + b.rt[0], rb_t_pa[1] + b.rt[1]],
-            second: self.second + b.second + 2.0 * (self.rt[0] * b.mean[0] + self.rt[1] * b.mean[1]),
-        }
-    }
-
-    /// The moments of one module's states, each equally likely.
-    pub fn of_module(m: &Module) -> Moments {
-        let n = m.len() as f64;
-        let mut out = Moments { mean: [0.0; 2], rotation: [0.0; 2], rt: [0.0; 2], second: 0.0 };
-        for p in &m.states {
-            let (s, c) = p.theta.sin_cos();
-            out.mean[0] += p.x / n;
-            out.mean[1] += p.y / n;
-            out.rotation[0] += c / n;
-            out.rotation[1] += s / n;
-            out.rt[0] += (c * p.x + s * p.y) / n;
-            out.rt[1] += (-s * p.x + c * p.y) / n;
-            out.second += (p.x * p.x + p.y * p.y) / n;
-        }
-        out
     }
 }
 
@@ -387,7 +339,7 @@ mod tests {
         let mx = f.iter().map(|f| f.x).sum::<f64>() / n;
         let ms = f.iter().map(|f| f.x * f.x + f.y * f.y).sum::<f64>() / n;
         let mc = f.iter().map(|f| f.c).sum::<f64>() / n;
-        assert!((m.mean[0] - mx).abs() < 1e-12 && (m.second - ms).abs() < 1e-12 && (m.rotation[0] - mc).abs() < 1e-12);
+        assert!((m.mean.re - mx).abs() < 1e-12 && (m.second - ms).abs() < 1e-12 && (m.rotation.re - mc).abs() < 1e-12);
     }
 
     #[test]
