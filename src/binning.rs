@@ -52,6 +52,23 @@ impl Binner {
     /// out of bounds. Written without branches or tables so that loops over it vectorise.
     #[inline(always)]
     pub fn index(&self, x: f64, y: f64, theta: f64) -> usize {
+        let (i, j, raw) = self.raw(x, y, theta);
+        // raw mod Nθ: the quotient by a float reciprocal can be one off, which the folds fix.
+        let q = (raw as f64 * self.inv_nt) as i32;
+        self.flat(i, j, raw - q * self.nt)
+    }
+
+    /// [`Binner::index`] for θ in `[−2π, 2π)` only (a sum of two wrapped angles), a little
+    /// cheaper: the reduction modulo Nθ is two folds.
+    #[inline(always)]
+    pub fn index_near(&self, x: f64, y: f64, theta: f64) -> usize {
+        let (i, j, raw) = self.raw(x, y, theta);
+        self.flat(i, j, raw - 8 * self.nt)
+    }
+
+    /// Clamped x and y indices and the truncated, offset angle coordinate.
+    #[inline(always)]
+    fn raw(&self, x: f64, y: f64, theta: f64) -> (i32, i32, i32) {
         // The offsets make every in-grid value positive, so truncation is the floor. Clamping
         // in floating point first (NaN becomes 0 through `max`) makes the unchecked conversion
         // sound and lets the compiler use vector conversions.
@@ -59,11 +76,12 @@ impl Binner {
         let fj = (y * self.inv_dy + self.off_y).max(0.0).min(self.max_j as f64);
         let ft = (theta * self.inv_dt + self.off_t).max(0.0).min(16.0 * self.nt as f64);
         // SAFETY: each value is finite and within [0, i32::MAX] after the clamps above.
-        let (i, j, raw) =
-            unsafe { (fi.to_int_unchecked::<i32>(), fj.to_int_unchecked::<i32>(), ft.to_int_unchecked::<i32>()) };
-        // raw mod Nθ: the quotient by a float reciprocal can be one off, which the folds fix.
-        let q = (raw as f64 * self.inv_nt) as i32;
-        let mut k = raw - q * self.nt;
+        unsafe { (fi.to_int_unchecked::<i32>(), fj.to_int_unchecked::<i32>(), ft.to_int_unchecked::<i32>()) }
+    }
+
+    /// The flat index from x, y indices and an angle index within one turn of `0..Nθ`.
+    #[inline(always)]
+    fn flat(&self, i: i32, j: i32, mut k: i32) -> usize {
         k += if k < 0 { self.nt } else { 0 };
         k -= if k >= self.nt { self.nt } else { 0 };
         let k = k.clamp(0, self.nt - 1);
@@ -90,6 +108,8 @@ mod tests {
             let y = -0.3 + 2.6 * next();
             let t = -16.0 * std::f64::consts::PI + 32.0 * std::f64::consts::PI * next();
             assert_eq!(Some(b.index(x, y, t)), g.locate(x, y, t), "{x} {y} {t}");
+            let t2 = t / 8.0;
+            assert_eq!(Some(b.index_near(x, y, t2)), g.locate(x, y, t2), "{x} {y} {t2}");
         }
     }
 }

@@ -208,7 +208,7 @@ fn leaf_indices(p: &Frame, leaves: &Leaves, binner: &Binner, idx: &mut [u32]) {
     for (((k, &u), &v), &t) in idx.iter_mut().zip(&leaves.x).zip(&leaves.y).zip(&leaves.t) {
         let x = px + c * u - s * v;
         let y = py + s * u + c * v;
-        *k = binner.index(x, y, pt + t) as u32;
+        *k = binner.index_near(x, y, pt + t) as u32;
     }
 }
 

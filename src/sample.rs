@@ -26,7 +26,7 @@ use crate::se2::Frame;
 use ndarray::{Array3, Axis};
 use rand::{Rng, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
-use std::f64::consts::PI;
+use std::f64::consts::{PI, TAU};
 
 /// Largest frame table of one piece (2^15 frames, 1.3 MB: fits a core's L2 cache).
 pub const PIECE_MAX: usize = 1 << 15;
@@ -267,7 +267,11 @@ fn compose_into(acc: &mut Batch, m: usize, table: &[Frame], idx: &[usize]) {
 #[inline(always)]
 fn bin_into(acc: &Batch, m: usize, binner: &Binner, bins: &mut [usize]) {
     for (s, b) in bins[..m].iter_mut().enumerate() {
-        *b = binner.index(acc.x[s], acc.y[s], acc.t[s]);
+        // Fold the angle sum (at most 16 wrapped angles) back near [−π, π] for the cheaper
+        // binner path; rounding here can only move an angle by whole turns.
+        let t = acc.t[s];
+        let t = t - TAU * (t * (1.0 / TAU) + 0.5).floor();
+        *b = binner.index_near(acc.x[s], acc.y[s], t);
     }
 }
 
