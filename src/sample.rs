@@ -277,8 +277,8 @@ fn bin_into(acc: &Batch, m: usize, binner: &Binner, bins: &mut [usize]) {
 
 fn compose_dispatch(acc: &mut Batch, m: usize, table: &[Frame], idx: &[usize]) {
     #[cfg(target_arch = "x86_64")]
-    if std::is_x86_feature_detected!("avx2") {
-        // SAFETY: AVX2 was just detected on this processor.
+    if std::is_x86_feature_detected!("avx2") && table.len() < (1 << 32) && idx[..m].iter().all(|&i| i < table.len()) {
+        // SAFETY: AVX2 was just detected; the indices were just checked.
         return unsafe { compose_avx2(acc, m, table, idx) };
     }
     compose_into(acc, m, table, idx)
@@ -293,10 +293,50 @@ fn bin_dispatch(acc: &Batch, m: usize, binner: &Binner, bins: &mut [usize]) {
     bin_into(acc, m, binner, bins)
 }
 
+/// [`compose_into`] with AVX2 gathers (four samples at a time; the same operations in the same
+/// order, no FMA, so results are bit-identical to the scalar loop).
+///
+/// # Safety
+/// AVX2 must be available, every `idx[s]` must be below `table.len()`, and `table.len()` below
+/// 2^32.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn compose_avx2(acc: &mut Batch, m: usize, table: &[Frame], idx: &[usize]) {
-    compose_into(acc, m, table, idx)
+unsafe fn compose_avx2(acc: &mut Batch, m: usize, table: &[Frame], idx: &[usize]) {
+    use std::arch::x86_64::*;
+    debug_assert!(idx[..m].iter().all(|&i| i < table.len()));
+    let base = table.as_ptr() as *const f64;
+    let mut s = 0;
+    // SAFETY: `Frame` is `repr(C)` with five f64 fields, so field f of entry i is the f64 at
+    // `base + 5i + f`; the caller guarantees i < table.len(), so every gathered address is in
+    // the table. Loads and stores of `acc` and `idx` stay below m ≤ BATCH.
+    unsafe {
+        let five = _mm256_set1_epi64x(5);
+        while s + 4 <= m {
+            let iv = _mm256_loadu_si256(idx.as_ptr().add(s) as *const __m256i);
+            let off = _mm256_mul_epu32(iv, five);
+            let qx = _mm256_i64gather_pd::<8>(base, off);
+            let qy = _mm256_i64gather_pd::<8>(base.add(1), off);
+            let qc = _mm256_i64gather_pd::<8>(base.add(2), off);
+            let qs = _mm256_i64gather_pd::<8>(base.add(3), off);
+            let qt = _mm256_i64gather_pd::<8>(base.add(4), off);
+            let u = _mm256_loadu_pd(acc.x.as_ptr().add(s));
+            let v = _mm256_loadu_pd(acc.y.as_ptr().add(s));
+            let t = _mm256_loadu_pd(acc.t.as_ptr().add(s));
+            let x = _mm256_sub_pd(_mm256_add_pd(qx, _mm256_mul_pd(qc, u)), _mm256_mul_pd(qs, v));
+            let y = _mm256_add_pd(_mm256_add_pd(qy, _mm256_mul_pd(qs, u)), _mm256_mul_pd(qc, v));
+            _mm256_storeu_pd(acc.x.as_mut_ptr().add(s), x);
+            _mm256_storeu_pd(acc.y.as_mut_ptr().add(s), y);
+            _mm256_storeu_pd(acc.t.as_mut_ptr().add(s), _mm256_add_pd(t, qt));
+            s += 4;
+        }
+    }
+    for r in s..m {
+        let q = &table[idx[r]];
+        let (u, v) = (acc.x[r], acc.y[r]);
+        acc.x[r] = q.x + q.c * u - q.s * v;
+        acc.y[r] = q.y + q.s * u + q.c * v;
+        acc.t[r] += q.theta;
+    }
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -336,6 +376,24 @@ mod tests {
             assert!(l1 < 1.3 * mc.noise_l1 && l1 > 0.7 * mc.noise_l1, "l1 {l1} vs noise {}", mc.noise_l1);
             assert!(l1_xy < 1.3 * mc.noise_l1_xy && l1_xy > 0.5 * mc.noise_l1_xy, "{l1_xy} vs {}", mc.noise_l1_xy);
         }
+    }
+
+    #[test]
+    fn vector_and_scalar_compose_agree_bitwise() {
+        let m = Module::revolute("r", 0.3, &linspace(37, -2.0, 2.0)).unwrap();
+        let table: Vec<Frame> = m.states.iter().map(Frame::from_pose).collect();
+        let n = 203;
+        let idx: Vec<usize> = (0..n).map(|i| (i * 7919) % table.len()).collect();
+        let mut a = Box::new(Batch { x: [0.0; BATCH], y: [0.0; BATCH], t: [0.0; BATCH] });
+        for s in 0..n {
+            (a.x[s], a.y[s], a.t[s]) = (s as f64 * 0.01, 1.0 - s as f64 * 0.003, s as f64 * 0.02 - 2.0);
+        }
+        let mut b = Box::new(Batch { x: a.x, y: a.y, t: a.t });
+        compose_into(&mut a, n, &table, &idx);
+        compose_dispatch(&mut b, n, &table, &idx);
+        assert_eq!(a.x[..n], b.x[..n]);
+        assert_eq!(a.y[..n], b.y[..n]);
+        assert_eq!(a.t[..n], b.t[..n]);
     }
 
     #[test]

@@ -79,7 +79,9 @@ impl Pose {
 }
 
 /// A pose with its rotation cached as `(cos θ, sin θ)`; the hot loops compose these.
+/// `repr(C)`: five `f64` in this order (the Monte Carlo kernel gathers fields by offset).
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[repr(C)]
 pub struct Frame {
     /// Translation along x.
     pub x: f64,
