@@ -73,9 +73,39 @@ pub fn expected_noise_l1<'a>(counts: impl IntoIterator<Item = &'a u64>, samples:
     s / samples as f64
 }
 
+/// One piece's frames for the hot loop: positions and rotations in 32-byte aligned entries (one
+/// per half cache line, so a random lookup touches one line) and the angles apart.
+struct Table {
+    e: Vec<Entry>,
+    t: Vec<f64>,
+}
+
+/// `(x, y, cos θ, sin θ)` of one frame.
+#[derive(Debug, Clone, Copy)]
+#[repr(C, align(32))]
+struct Entry {
+    x: f64,
+    y: f64,
+    c: f64,
+    s: f64,
+}
+
+impl Table {
+    fn new(frames: &[Frame]) -> Table {
+        Table {
+            e: frames.iter().map(|f| Entry { x: f.x, y: f.y, c: f.c, s: f.s }).collect(),
+            t: frames.iter().map(|f| f.theta).collect(),
+        }
+    }
+
+    fn len(&self) -> usize {
+        self.t.len()
+    }
+}
+
 /// Cuts a chain into pieces of at most [`PIECE_MAX`] frames each (a single module with more
 /// states forms a piece alone).
-fn pieces(chain: &Chain) -> Vec<Vec<Frame>> {
+fn pieces(chain: &Chain) -> Vec<Table> {
     let mut out = Vec::new();
     let mut start = 0;
     while start < chain.len() {
@@ -85,7 +115,7 @@ fn pieces(chain: &Chain) -> Vec<Vec<Frame>> {
             size *= chain.modules[end].len();
             end += 1;
         }
-        out.push(chain.slice(start..end).frames());
+        out.push(Table::new(&chain.slice(start..end).frames()));
         start = end;
     }
     out
@@ -109,13 +139,7 @@ fn index_bits(n: usize) -> u32 {
 /// words bit by bit (a word serves several power-of-two tables: the paper's four 4096-frame
 /// pieces take 48 bits a sample).
 #[inline(always)]
-fn draw_indices(
-    rng: &mut Xoshiro256PlusPlus,
-    widths: &[u32],
-    tables: &[Vec<Frame>],
-    idx: &mut [[usize; BATCH]],
-    m: usize,
-) {
+fn draw_indices(rng: &mut Xoshiro256PlusPlus, widths: &[u32], tables: &[Table], idx: &mut [[usize; BATCH]], m: usize) {
     let total: u32 = widths.iter().sum();
     if total <= 64 && tables.iter().all(|t| t.len().is_power_of_two()) {
         // Common case: one word a sample holds every index; fields split off in vector loops.
@@ -192,7 +216,7 @@ pub fn sample(chain: &Chain, spacing: Spacing, opts: &SampleOptions) -> Result<S
     Ok(Sampled { histogram, samples: opts.samples, noise_l1, noise_l1_xy })
 }
 
-fn sample_counts<C: Counter>(tables: &[Vec<Frame>], binner: &Binner, bins: usize, opts: &SampleOptions) -> Vec<u64> {
+fn sample_counts<C: Counter>(tables: &[Table], binner: &Binner, bins: usize, opts: &SampleOptions) -> Vec<u64> {
     crate::counter::parallel_counts::<C, _>(opts.samples.div_ceil(BLOCK), bins, |b, hist| {
         let n = BLOCK.min(opts.samples - b * BLOCK);
         let seed = opts.seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ b.wrapping_mul(0xD1B5_4A32_D192_ED03);
@@ -209,13 +233,7 @@ struct Batch {
     t: [f64; BATCH],
 }
 
-fn sample_block<C: Counter>(
-    rng: &mut Xoshiro256PlusPlus,
-    tables: &[Vec<Frame>],
-    binner: &Binner,
-    n: u64,
-    hist: &mut [C],
-) {
+fn sample_block<C: Counter>(rng: &mut Xoshiro256PlusPlus, tables: &[Table], binner: &Binner, n: u64, hist: &mut [C]) {
     let Some((last, rest)) = tables.split_last() else {
         hist[binner.index(0.0, 0.0, 0.0)].add(n);
         return;
@@ -231,10 +249,7 @@ fn sample_block<C: Counter>(
         draw_indices(rng, &widths, tables, &mut idx, m);
         // Compose from the distal end: the position of `a · b` needs only a's rotation, which
         // the table holds, so no rotation is ever multiplied.
-        for s in 0..m {
-            let f = &last[idx[tables.len() - 1][s]];
-            (acc.x[s], acc.y[s], acc.t[s]) = (f.x, f.y, f.theta);
-        }
+        load_dispatch(&mut acc, m, last, &idx[tables.len() - 1][..m]);
         for (done, (p, table)) in rest.iter().enumerate().rev().enumerate() {
             compose_dispatch(&mut acc, m, table, &idx[p][..m]);
             // The binner takes angle sums in [−16π, 16π): sixteen wrapped angles. Wrap the sum
@@ -254,13 +269,19 @@ fn sample_block<C: Counter>(
 
 /// `acc[s] ← table[idx[s]] · acc[s]` (angles summed unwrapped; see the caller).
 #[inline(always)]
-fn compose_into(acc: &mut Batch, m: usize, table: &[Frame], idx: &[usize]) {
-    for s in 0..m {
-        let q = &table[idx[s]];
+fn compose_into(acc: &mut Batch, m: usize, table: &Table, idx: &[usize]) {
+    compose_tail(acc, 0, m, table, idx)
+}
+
+/// [`compose_into`] for `s in from..m`.
+#[inline(always)]
+fn compose_tail(acc: &mut Batch, from: usize, m: usize, table: &Table, idx: &[usize]) {
+    for s in from..m {
+        let q = &table.e[idx[s]];
         let (u, v) = (acc.x[s], acc.y[s]);
         acc.x[s] = q.x + q.c * u - q.s * v;
         acc.y[s] = q.y + q.s * u + q.c * v;
-        acc.t[s] += q.theta;
+        acc.t[s] += table.t[idx[s]];
     }
 }
 
@@ -275,10 +296,62 @@ fn bin_into(acc: &Batch, m: usize, binner: &Binner, bins: &mut [usize]) {
     }
 }
 
-fn compose_dispatch(acc: &mut Batch, m: usize, table: &[Frame], idx: &[usize]) {
+/// `acc[s] ← table[idx[s]]` (position and angle).
+#[inline(always)]
+fn load_into(acc: &mut Batch, m: usize, table: &Table, idx: &[usize]) {
+    load_into_tail(acc, 0, m, table, idx)
+}
+
+fn load_dispatch(acc: &mut Batch, m: usize, table: &Table, idx: &[usize]) {
     #[cfg(target_arch = "x86_64")]
-    if std::is_x86_feature_detected!("avx2") && table.len() < (1 << 32) && idx[..m].iter().all(|&i| i < table.len()) {
-        // SAFETY: AVX2 was just detected; the indices were just checked.
+    if std::is_x86_feature_detected!("avx2") && table.len() < (1 << 61) {
+        // SAFETY: as in `compose_dispatch`.
+        return unsafe { load_avx2(acc, m, table, idx) };
+    }
+    load_into(acc, m, table, idx)
+}
+
+/// [`load_into`] with AVX2 gathers.
+///
+/// # Safety
+/// As [`compose_avx2`].
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn load_avx2(acc: &mut Batch, m: usize, table: &Table, idx: &[usize]) {
+    use std::arch::x86_64::*;
+    debug_assert!(idx[..m].iter().all(|&i| i < table.len()));
+    let base = table.e.as_ptr() as *const f64;
+    let angles = table.t.as_ptr();
+    let mut s = 0;
+    // SAFETY: as in `compose_avx2`.
+    unsafe {
+        while s + 4 <= m {
+            let iv = _mm256_loadu_si256(idx.as_ptr().add(s) as *const __m256i);
+            let off = _mm256_slli_epi64::<2>(iv);
+            _mm256_storeu_pd(acc.x.as_mut_ptr().add(s), _mm256_i64gather_pd::<8>(base, off));
+            _mm256_storeu_pd(acc.y.as_mut_ptr().add(s), _mm256_i64gather_pd::<8>(base.add(1), off));
+            _mm256_storeu_pd(acc.t.as_mut_ptr().add(s), _mm256_i64gather_pd::<8>(angles, iv));
+            s += 4;
+        }
+    }
+    load_into_tail(acc, s, m, table, idx);
+}
+
+/// `acc[s] ← table[idx[s]]` for `s in from..m`.
+#[inline(always)]
+fn load_into_tail(acc: &mut Batch, from: usize, m: usize, table: &Table, idx: &[usize]) {
+    for s in from..m {
+        let f = &table.e[idx[s]];
+        (acc.x[s], acc.y[s], acc.t[s]) = (f.x, f.y, table.t[idx[s]]);
+    }
+}
+
+fn compose_dispatch(acc: &mut Batch, m: usize, table: &Table, idx: &[usize]) {
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx2") && table.len() < (1 << 61) {
+        // SAFETY: AVX2 was just detected. Every index comes from `draw_indices`, which makes
+        // them below the table length by construction (a mask of log2(len) bits for a
+        // power-of-two length, multiply-shift `(r·len) >> 32 < len` otherwise).
         return unsafe { compose_avx2(acc, m, table, idx) };
     }
     compose_into(acc, m, table, idx)
@@ -298,27 +371,28 @@ fn bin_dispatch(acc: &Batch, m: usize, binner: &Binner, bins: &mut [usize]) {
 ///
 /// # Safety
 /// AVX2 must be available, every `idx[s]` must be below `table.len()`, and `table.len()` below
-/// 2^32.
+/// 2^61.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn compose_avx2(acc: &mut Batch, m: usize, table: &[Frame], idx: &[usize]) {
+unsafe fn compose_avx2(acc: &mut Batch, m: usize, table: &Table, idx: &[usize]) {
     use std::arch::x86_64::*;
     debug_assert!(idx[..m].iter().all(|&i| i < table.len()));
-    let base = table.as_ptr() as *const f64;
+    let base = table.e.as_ptr() as *const f64;
+    let angles = table.t.as_ptr();
     let mut s = 0;
-    // SAFETY: `Frame` is `repr(C)` with five f64 fields, so field f of entry i is the f64 at
-    // `base + 5i + f`; the caller guarantees i < table.len(), so every gathered address is in
-    // the table. Loads and stores of `acc` and `idx` stay below m ≤ BATCH.
+    // SAFETY: `Entry` is `repr(C)` with four f64 fields (32 bytes), so field f of entry i is the
+    // f64 at `base + 4i + f` and angle i at `angles + i`; the caller guarantees
+    // i < table.len(), so every gathered address is in the table. Loads and stores of `acc`
+    // and `idx` stay below m ≤ BATCH.
     unsafe {
-        let five = _mm256_set1_epi64x(5);
         while s + 4 <= m {
             let iv = _mm256_loadu_si256(idx.as_ptr().add(s) as *const __m256i);
-            let off = _mm256_mul_epu32(iv, five);
+            let off = _mm256_slli_epi64::<2>(iv);
             let qx = _mm256_i64gather_pd::<8>(base, off);
             let qy = _mm256_i64gather_pd::<8>(base.add(1), off);
             let qc = _mm256_i64gather_pd::<8>(base.add(2), off);
             let qs = _mm256_i64gather_pd::<8>(base.add(3), off);
-            let qt = _mm256_i64gather_pd::<8>(base.add(4), off);
+            let qt = _mm256_i64gather_pd::<8>(angles, iv);
             let u = _mm256_loadu_pd(acc.x.as_ptr().add(s));
             let v = _mm256_loadu_pd(acc.y.as_ptr().add(s));
             let t = _mm256_loadu_pd(acc.t.as_ptr().add(s));
@@ -330,13 +404,7 @@ unsafe fn compose_avx2(acc: &mut Batch, m: usize, table: &[Frame], idx: &[usize]
             s += 4;
         }
     }
-    for r in s..m {
-        let q = &table[idx[r]];
-        let (u, v) = (acc.x[r], acc.y[r]);
-        acc.x[r] = q.x + q.c * u - q.s * v;
-        acc.y[r] = q.y + q.s * u + q.c * v;
-        acc.t[r] += q.theta;
-    }
+    compose_tail(acc, s, m, table, idx);
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -381,7 +449,8 @@ mod tests {
     #[test]
     fn vector_and_scalar_compose_agree_bitwise() {
         let m = Module::revolute("r", 0.3, &linspace(37, -2.0, 2.0)).unwrap();
-        let table: Vec<Frame> = m.states.iter().map(Frame::from_pose).collect();
+        let frames: Vec<Frame> = m.states.iter().map(Frame::from_pose).collect();
+        let table = Table::new(&frames);
         let n = 203;
         let idx: Vec<usize> = (0..n).map(|i| (i * 7919) % table.len()).collect();
         let mut a = Box::new(Batch { x: [0.0; BATCH], y: [0.0; BATCH], t: [0.0; BATCH] });
