@@ -276,12 +276,12 @@ fn compose_into(acc: &mut Batch, m: usize, table: &Table, idx: &[usize]) {
 /// [`compose_into`] for `s in from..m`.
 #[inline(always)]
 fn compose_tail(acc: &mut Batch, from: usize, m: usize, table: &Table, idx: &[usize]) {
-    for s in from..m {
-        let q = &table.e[idx[s]];
+    for (s, &i) in idx.iter().enumerate().take(m).skip(from) {
+        let q = &table.e[i];
         let (u, v) = (acc.x[s], acc.y[s]);
         acc.x[s] = q.x + q.c * u - q.s * v;
         acc.y[s] = q.y + q.s * u + q.c * v;
-        acc.t[s] += table.t[idx[s]];
+        acc.t[s] += table.t[i];
     }
 }
 
@@ -340,9 +340,9 @@ unsafe fn load_avx2(acc: &mut Batch, m: usize, table: &Table, idx: &[usize]) {
 /// `acc[s] ← table[idx[s]]` for `s in from..m`.
 #[inline(always)]
 fn load_into_tail(acc: &mut Batch, from: usize, m: usize, table: &Table, idx: &[usize]) {
-    for s in from..m {
-        let f = &table.e[idx[s]];
-        (acc.x[s], acc.y[s], acc.t[s]) = (f.x, f.y, table.t[idx[s]]);
+    for (s, &i) in idx.iter().enumerate().take(m).skip(from) {
+        let f = &table.e[i];
+        (acc.x[s], acc.y[s], acc.t[s]) = (f.x, f.y, table.t[i]);
     }
 }
 
