@@ -144,6 +144,24 @@ fn histogram_convolve_and_power() {
     assert_eq!(a["configurations"], "4096");
     assert!((a["mass"].as_f64().unwrap() - 4096.0).abs() < 1e-8);
     assert_eq!(a["grid"], b["grid"]);
+    // `diff` measures the distance of the convolution from the exact whole.
+    wsd().args(["-q", "enumerate"]).arg(&spec).arg("--out").arg(p("exact")).assert().success();
+    let out = wsd().arg("diff").arg(p("hh")).arg(p("exact")).output().unwrap();
+    assert!(out.status.success());
+    let text = String::from_utf8_lossy(&out.stdout);
+    let l1: f64 = text
+        .lines()
+        .find(|l| l.starts_with("relative L1, xy"))
+        .unwrap()
+        .split(':')
+        .nth(1)
+        .unwrap()
+        .trim()
+        .trim_end_matches('%')
+        .parse()
+        .unwrap();
+    // Sparse binary halves on a coarse grid: far from exact, but finite and measured.
+    assert!(l1 > 0.0 && l1 < 60.0, "{text}");
     // Mismatched grids: a clear error naming both spacings.
     let other = tmp.path().join("other.toml");
     std::fs::write(&other, std::fs::read_to_string(&half).unwrap().replace("angles = 24", "angles = 36")).unwrap();
@@ -152,6 +170,8 @@ fn histogram_convolve_and_power() {
         fails(&["convolve", p("h").to_str().unwrap(), p("o").to_str().unwrap(), "--out", p("bad").to_str().unwrap()]);
     assert!(err.contains("Nθ = 24") && err.contains("Nθ = 36"), "{err}");
     assert!(!p("bad/density.npy").exists());
+    let err = fails(&["diff", p("h").to_str().unwrap(), p("o").to_str().unwrap()]);
+    assert!(err.contains("Nθ = 36"), "{err}");
 }
 
 #[test]

@@ -1,7 +1,9 @@
 //! One function per subcommand: typed options in, library calls, a report out.
 
 use super::report::Reporter;
-use super::{ConvolveArgs, EnumerateArgs, InfoArgs, MethodArg, PowerArgs, SampleArgs, SpecArg, WorkspaceArgs};
+use super::{
+    ConvolveArgs, DiffArgs, EnumerateArgs, InfoArgs, MethodArg, PowerArgs, SampleArgs, SpecArg, WorkspaceArgs,
+};
 use anyhow::Context;
 use std::path::Path;
 use std::time::Instant;
@@ -387,5 +389,24 @@ pub fn power(rep: &Reporter, a: &PowerArgs) -> anyhow::Result<()> {
     };
     write_result(&a.out, &o)?;
     rep.say(format!("wrote {}", a.out.display()));
+    Ok(())
+}
+
+/// Prints the distance of one result from another (always, even with `--quiet`: it is the output).
+pub fn diff(a: &DiffArgs) -> anyhow::Result<()> {
+    let (est, me) = read_histogram(&a.estimate)?;
+    let (reference, mr) = read_histogram(&a.reference)?;
+    wsdensity::convolution::check_compatible(&est.grid, &reference.grid)
+        .with_context(|| format!("cannot compare {} with {}", a.estimate.display(), a.reference.display()))?;
+    println!("estimate:  {} ({}, {})", a.estimate.display(), me.spec, me.method);
+    println!("reference: {} ({}, {})", a.reference.display(), mr.spec, mr.method);
+    println!("relative L1, xy-marginal: {:.4}%", 100.0 * est.relative_l1_xy(&reference));
+    println!("relative L1, 3-D:         {:.4}%", 100.0 * est.relative_l1(&reference));
+    let ratio = (est.log_mass() - reference.log_mass()).exp_m1();
+    println!("mass: {:.6e} (reference {:.6e}, ratio − 1 = {ratio:+.3e})", est.mass(), reference.mass());
+    println!(
+        "negative mass: {:.3e} of the total",
+        est.negative_value_mass() / est.value_mass().abs().max(f64::MIN_POSITIVE)
+    );
     Ok(())
 }

@@ -46,6 +46,9 @@ pub enum Command {
     Fit(FitArgs),
     /// Evaluate a series file on a grid (bin averages): density.npy, density.json, pictures.
     Evaluate(EvaluateArgs),
+    /// Relative L1 distance of one result from another (xy-marginal and 3-D), mass and
+    /// negative mass: how far an estimate is from a reference.
+    Diff(DiffArgs),
 }
 
 /// Workspace methods on the command line.
@@ -217,6 +220,15 @@ pub struct FitArgs {
     pub max_configurations: f64,
 }
 
+/// `diff`.
+#[derive(Debug, Args)]
+pub struct DiffArgs {
+    /// The estimate: a result directory (or its density.json).
+    pub estimate: PathBuf,
+    /// The reference: a result directory (or its density.json) on the same spacing.
+    pub reference: PathBuf,
+}
+
 /// `evaluate`.
 #[derive(Debug, Args)]
 pub struct EvaluateArgs {
@@ -347,5 +359,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Power(a) => commands::power(&rep, &a),
         Command::Fit(a) => series::fit(&rep, &a),
         Command::Evaluate(a) => series::evaluate(&rep, &a),
+        Command::Diff(a) => commands::diff(&a),
     }
 }
