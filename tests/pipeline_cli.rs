@@ -202,3 +202,33 @@ fn bad_series_files_are_named() {
         fails(&["power", f.to_str().unwrap(), "--times", "2", "--out", tmp.path().join("x.json").to_str().unwrap()]);
     assert!(err.contains("nan.json"), "{err}");
 }
+
+#[test]
+fn paper_reproduction_writes_figures_and_report() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("paper");
+    wsd()
+        .args(["-q", "workspace", "--method", "hermite", "--paper", "--samples", "2000000", "--out"])
+        .arg(&out)
+        .assert()
+        .success();
+    for f in [
+        "fig6-histogram-4.png",
+        "fig7-series-4.png",
+        "fig8-convolution.png",
+        "fig9-truncated.png",
+        "fig10-reference-8.png",
+        "report.md",
+    ] {
+        assert!(out.join(f).is_file(), "{f} missing");
+    }
+    let report = std::fs::read_to_string(out.join("report.md")).unwrap();
+    // The paper's settings are poor and the report says by how much (a percentage per stage).
+    for stage in ["| 7 |", "| 8 |", "| 9 |"] {
+        let line =
+            report.lines().find(|l| l.starts_with(stage)).unwrap_or_else(|| panic!("{stage} row missing:\n{report}"));
+        let pct: f64 = line.split('|').nth(5).unwrap().trim().trim_end_matches('%').parse().unwrap();
+        assert!(pct > 10.0, "the paper's N = 10 is far from the density: {line}");
+    }
+    assert!(report.contains("N = 60"), "{report}");
+}
