@@ -62,8 +62,12 @@ pub enum Method {
     Discrete {
         /// Modules per segment (0: [`default_segment_length`]).
         segment: usize,
-        /// Refinement factor R ≥ 1.
+        /// Refinement factor R ≥ 1 in x and y.
         refine: usize,
+        /// Refinement factor in θ (0: the same as `refine`). An odd factor nests the fine
+        /// angle bins exactly in the coarse ones; even factors split straddling bins by a
+        /// linear reconstruction, which suits smooth densities but not spiky ones.
+        refine_theta: usize,
         /// Splatting kernel.
         kernel: Kernel,
     },
@@ -85,9 +89,10 @@ impl Method {
         match *self {
             Method::Enumerate => serde_json::json!({}),
             Method::Sample { samples, seed } => serde_json::json!({ "samples": samples, "seed": seed }),
-            Method::Discrete { segment, refine, kernel } => {
-                serde_json::json!({ "segment": segment, "refine": refine, "kernel": kernel_name(kernel) })
-            }
+            Method::Discrete { segment, refine, refine_theta, kernel } => serde_json::json!({
+                "segment": segment, "refine": refine, "refine_theta": theta_factor(refine, refine_theta),
+                "kernel": kernel_name(kernel)
+            }),
             Method::Hermite { segment, order, scale, truncate, truncation, exact_frames } => serde_json::json!({
                 "segment": segment, "order": order, "scale": scale_json(scale), "truncate": truncate,
                 "truncation": format!("{truncation:?}").to_lowercase(),
@@ -101,9 +106,11 @@ impl Method {
         match *self {
             Method::Enumerate => "exact enumeration".into(),
             Method::Sample { samples, seed } => format!("Monte Carlo, {samples} samples, seed {seed}"),
-            Method::Discrete { segment, refine, kernel } => {
+            Method::Discrete { segment, refine, refine_theta, kernel } => {
+                let rt = theta_factor(refine, refine_theta);
                 format!(
-                    "discrete convolution, {segment}-module segments, refine R = {refine}, {} kernel",
+                    "discrete convolution, {segment}-module segments, refine R = {refine}{}, {} kernel",
+                    if rt == refine { String::new() } else { format!(" (θ: {rt})") },
                     kernel_name(kernel)
                 )
             }
@@ -225,6 +232,11 @@ pub fn fit_chain(chain: &Chain, sizes: Sizes, scale: Scale, limits: &Limits) -> 
     Ok(total.expect("a chain has at least one frame"))
 }
 
+/// The θ refinement in force: `refine_theta`, or `refine` when it is 0.
+pub fn theta_factor(refine: usize, refine_theta: usize) -> usize {
+    if refine_theta == 0 { refine } else { refine_theta }
+}
+
 /// The kernel's name on the command line.
 pub fn kernel_name(k: Kernel) -> &'static str {
     match k {
@@ -236,9 +248,10 @@ pub fn kernel_name(k: Kernel) -> &'static str {
 /// The method [`workspace`] uses when the user names none:
 /// 1. exact enumeration when the chain has at most [`AUTO_ENUMERATE_LIMIT`] configurations;
 /// 2. otherwise discrete convolution with the moment-corrected kernel, which the comparison on
-///    the paper's manipulator (`BENCHMARKS-discrete.md`) shows most accurate per second: R = 2
-///    (0.10% relative L1 of the xy-marginal in about half a second a convolution) when the
-///    chain needs at most two convolutions, R = 1 (0.28%, 0.05 s a convolution) otherwise.
+///    the paper's manipulator (`docs/compare-paper.md`) shows most accurate per second: R = 2
+///    in x and y with R = 3 in θ (0.08% relative L1 of the xy-marginal, 0.34% in 3-D, about a
+///    second) when the chain needs at most two convolutions, R = 1 (0.28%, 0.05 s a
+///    convolution) otherwise.
 pub fn choose(chain: &Chain) -> Method {
     if chain.configurations().as_f64() <= AUTO_ENUMERATE_LIMIT {
         return Method::Enumerate;
@@ -247,7 +260,8 @@ pub fn choose(chain: &Chain) -> Method {
     let convolutions: usize = segment_runs(chain, segment).iter().map(|r| power_steps(r.count)).sum::<usize>()
         + segment_runs(chain, segment).len()
         - 1;
-    Method::Discrete { segment, refine: if convolutions <= 2 { 2 } else { 1 }, kernel: Kernel::MomentCorrected }
+    let (refine, refine_theta) = if convolutions <= 2 { (2, 3) } else { (1, 1) };
+    Method::Discrete { segment, refine, refine_theta, kernel: Kernel::MomentCorrected }
 }
 
 /// Convolutions used by binary powering to the power `b`.
@@ -313,12 +327,13 @@ pub fn workspace(chain: &Chain, spacing: Spacing, method: Method, limits: &Limit
             )?;
             (s.histogram, method, 0, Some((s.noise_l1, s.noise_l1_xy)))
         }
-        Method::Discrete { segment, refine, kernel } => {
+        Method::Discrete { segment, refine, refine_theta, kernel } => {
             let segment = if segment == 0 { default_segment_length(chain) } else { segment };
             if refine == 0 {
                 return Err(crate::Error::invalid("discrete convolution", "refine", "must be at least 1, got 0"));
             }
-            let fine = spacing.refined(refine);
+            let rt = theta_factor(refine, refine_theta);
+            let fine = Spacing { angles: spacing.angles * rt, ..spacing.refined(refine) };
             let copts = convolution::Options { kernel, memory_limit: limits.memory_limit, threads: 0 };
             let mut parts = Vec::new();
             let mut convolutions = 0;
@@ -329,11 +344,15 @@ pub fn workspace(chain: &Chain, spacing: Spacing, method: Method, limits: &Limit
             }
             convolutions += parts.len() - 1;
             let fine_result = convolution::chain(&parts, &copts)?;
-            let mut h = if refine == 1 { fine_result } else { convolution::coarsen(&fine_result, refine)? };
+            let mut h = if refine == 1 && rt == 1 {
+                fine_result
+            } else {
+                convolution::coarsen_axes(&fine_result, refine, refine, rt)?
+            };
             // Coarsening multiplies the fine spacing back; make it bit-identical to the request.
             h.grid.spacing = spacing;
             h.counts = None;
-            (h, Method::Discrete { segment, refine, kernel }, convolutions, None)
+            (h, Method::Discrete { segment, refine, refine_theta: rt, kernel }, convolutions, None)
         }
         Method::Hermite { segment, order, scale, truncate, truncation, exact_frames } => {
             let segment = if segment == 0 { default_segment_length(chain) } else { segment };
@@ -392,6 +411,23 @@ mod tests {
     }
 
     #[test]
+    fn odd_theta_refinement_helps_spiky_densities() {
+        // A binary truss chain (8 modules, 2^24 frames): its density is spiky in θ. Splitting
+        // straddling angle bins (even factor) is worse in 3-D than nesting them exactly (odd).
+        let chain = truss_chain(2, 8);
+        let spacing = Spacing::default();
+        let exact = workspace(&chain, spacing, Method::Enumerate, &Limits::default()).unwrap().histogram;
+        let err = |refine_theta| {
+            let m = Method::Discrete { segment: 4, refine: 2, refine_theta, kernel: Kernel::Bilinear };
+            let ws = workspace(&chain, spacing, m, &Limits::default()).unwrap();
+            assert!((ws.histogram.mass() / exact.mass() - 1.0).abs() < 1e-12);
+            ws.histogram.relative_l1(&exact)
+        };
+        let (even, odd) = (err(2), err(3));
+        assert!(odd < even, "3-D error with θ refined 3×: {odd}, 2×: {even}");
+    }
+
+    #[test]
     fn power_steps_counts() {
         assert_eq!([1, 2, 3, 4, 5, 8, 1024].map(power_steps), [0, 1, 2, 2, 3, 3, 10]);
     }
@@ -404,7 +440,7 @@ mod tests {
         assert_eq!(exact.histogram.counts.as_ref().unwrap().sum(), 27u64.pow(4));
         let mut last = f64::INFINITY;
         for refine in [1, 3] {
-            let m = Method::Discrete { segment: 2, refine, kernel: Kernel::Bilinear };
+            let m = Method::Discrete { segment: 2, refine, refine_theta: 0, kernel: Kernel::Bilinear };
             let d = workspace(&chain, spacing, m, &Limits::default()).unwrap();
             assert_eq!(d.convolutions, 1);
             assert!((d.histogram.mass() / exact.histogram.mass() - 1.0).abs() < 1e-12);
@@ -440,7 +476,7 @@ mod tests {
         assert_eq!(choose(&truss_chain(4, 4)), Method::Enumerate);
         assert_eq!(
             choose(&truss_chain(4, 8)),
-            Method::Discrete { segment: 4, refine: 2, kernel: Kernel::MomentCorrected }
+            Method::Discrete { segment: 4, refine: 2, refine_theta: 3, kernel: Kernel::MomentCorrected }
         );
         assert!(matches!(choose(&truss_chain(4, 32)), Method::Discrete { refine: 1, .. }));
     }

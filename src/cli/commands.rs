@@ -226,7 +226,12 @@ pub fn method_of(a: &WorkspaceArgs, chain: &Chain) -> Method {
         MethodArg::Auto => choose(chain),
         MethodArg::Enumerate => Method::Enumerate,
         MethodArg::Sample => Method::Sample { samples: a.samples, seed: a.seed },
-        MethodArg::Discrete => Method::Discrete { segment, refine: a.refine, kernel: a.kernel.into() },
+        MethodArg::Discrete => Method::Discrete {
+            segment,
+            refine: a.refine,
+            refine_theta: a.refine_theta.unwrap_or(0),
+            kernel: a.kernel.into(),
+        },
         MethodArg::Hermite => Method::Hermite {
             segment,
             order: a.hermite.order,

@@ -46,9 +46,10 @@ pub fn compare(rep: &Reporter, a: &CompareArgs) -> anyhow::Result<()> {
     let mut methods = vec![Method::Sample { samples: 10_000_000, seed: a.seed + 1 }];
     for kernel in [Kernel::Bilinear, Kernel::MomentCorrected] {
         for refine in [1, 2] {
-            methods.push(Method::Discrete { segment, refine, kernel });
+            methods.push(Method::Discrete { segment, refine, refine_theta: 0, kernel });
         }
     }
+    methods.push(Method::Discrete { segment, refine: 2, refine_theta: 3, kernel: Kernel::MomentCorrected });
     let paper = |truncate| Method::Hermite {
         segment,
         order: 10,
@@ -159,8 +160,10 @@ fn short_label(m: Method) -> String {
     match m {
         Method::Enumerate => "exact".into(),
         Method::Sample { samples, .. } => format!("Monte Carlo {samples:.0e}"),
-        Method::Discrete { refine, kernel, .. } => {
-            format!("discrete {} R={refine}", wsdensity::workspace::kernel_name(kernel))
+        Method::Discrete { refine, refine_theta, kernel, .. } => {
+            let rt = wsdensity::workspace::theta_factor(refine, refine_theta);
+            let theta = if rt == refine { String::new() } else { format!("/{rt}") };
+            format!("discrete {} R={refine}{theta}", wsdensity::workspace::kernel_name(kernel))
         }
         Method::Hermite { order, scale, truncate, .. } => format!(
             "Hermite N={order} L={}{}",

@@ -161,6 +161,10 @@ pub struct WorkspaceArgs {
     /// Discrete: convolve on an R-times finer grid (Δ/R, R·Nθ) and coarsen the result.
     #[arg(long, default_value_t = 1, value_name = "R")]
     pub refine: usize,
+    /// Discrete: refinement in θ (default: R). Odd factors nest angle bins exactly, which
+    /// matters for spiky densities (binary manipulators); `auto` uses R = 2 with 3 here.
+    #[arg(long, value_name = "R")]
+    pub refine_theta: Option<usize>,
     /// Discrete: splatting kernel.
     #[arg(long, value_enum, default_value_t = KernelArg::MomentCorrected)]
     pub kernel: KernelArg,
