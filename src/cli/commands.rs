@@ -7,11 +7,10 @@ use super::{
 use anyhow::Context;
 use std::path::Path;
 use std::time::Instant;
-use wsdensity::enumerate::{EnumerateOptions, chain_grid, check_enumerable};
+use wsdensity::enumerate::{chain_grid, check_enumerable};
 use wsdensity::histogram::Histogram;
 use wsdensity::manipulator::{Chain, Count};
 use wsdensity::output::{AtomicFiles, Metadata, prepare_dir, read_histogram, write_density, write_metadata};
-use wsdensity::sample::SampleOptions;
 use wsdensity::spec::Spec;
 use wsdensity::workspace::{Limits as WsLimits, Method, choose};
 
@@ -133,90 +132,18 @@ pub fn write_result(dir: &Path, o: &Outcome) -> anyhow::Result<()> {
 
 pub fn enumerate(rep: &Reporter, a: &EnumerateArgs) -> anyhow::Result<()> {
     let spec = load_spec(&a.spec)?;
-    let count = spec.chain.configurations();
-    rep.say(format!("enumerating {} configurations of {}", count, spec.name));
-    let start = Instant::now();
-    let hist = rep
-        .with_progress("enumerating", |p| {
-            let opts = EnumerateOptions {
-                max_configurations: a.max_configurations,
-                memory_limit: a.limits.memory_limit << 20,
-                progress: Some(p),
-            };
-            wsdensity::enumerate::enumerate(&spec.chain, spec.spacing, &opts)
-        })
-        .with_context(|| format!("{}: cannot enumerate", spec.source))?;
-    let seconds = start.elapsed().as_secs_f64();
-    rep.say(format!(
-        "{:.3} s ({:.3e} frames/s); grid {} × {} × {}; mass {:.6e}",
-        seconds,
-        count.as_f64() / seconds,
-        hist.grid.nx,
-        hist.grid.ny,
-        hist.grid.n_theta(),
-        hist.mass()
-    ));
-    let settings = serde_json::json!({ "max_configurations": a.max_configurations });
-    write_result(
-        &a.out,
-        &Outcome {
-            name: spec.name.clone(),
-            count,
-            hist: &hist,
-            method: "enumerate",
-            settings,
-            samples: None,
-            noise: None,
-            seconds,
-        },
-    )?;
-    rep.say(format!("wrote {}/{{density.npy, density.json, xy.png, theta.png}}", a.out.display()));
-    Ok(())
+    let limits = WsLimits {
+        max_configurations: a.max_configurations,
+        memory_limit: a.limits.memory_limit << 20,
+        progress: None,
+    };
+    run_method(rep, &spec, Method::Enumerate, limits, &a.out)
 }
 
 pub fn sample(rep: &Reporter, a: &SampleArgs) -> anyhow::Result<()> {
     let spec = load_spec(&a.spec)?;
-    rep.say(format!(
-        "sampling {} of {} configurations of {} (seed {})",
-        a.samples,
-        spec.chain.configurations(),
-        spec.name,
-        a.seed
-    ));
-    let start = Instant::now();
-    let s = rep
-        .with_progress("sampling", |p| {
-            let opts = SampleOptions {
-                samples: a.samples,
-                seed: a.seed,
-                memory_limit: a.limits.memory_limit << 20,
-                progress: Some(p),
-            };
-            wsdensity::sample::sample(&spec.chain, spec.spacing, &opts)
-        })
-        .with_context(|| format!("{}: cannot sample", spec.source))?;
-    let seconds = start.elapsed().as_secs_f64();
-    rep.say(format!(
-        "{:.3} s ({:.3e} samples/s); expected relative L1 noise: {:.3}% (3-D), {:.3}% (xy-marginal)",
-        seconds,
-        a.samples as f64 / seconds,
-        100.0 * s.noise_l1,
-        100.0 * s.noise_l1_xy
-    ));
-    let settings = serde_json::json!({ "seed": a.seed });
-    let o = Outcome {
-        name: spec.name.clone(),
-        count: spec.chain.configurations(),
-        hist: &s.histogram,
-        method: "sample",
-        settings,
-        samples: Some(a.samples),
-        noise: Some((s.noise_l1, s.noise_l1_xy)),
-        seconds,
-    };
-    write_result(&a.out, &o)?;
-    rep.say(format!("wrote {}/{{density.npy, density.json, xy.png, theta.png}}", a.out.display()));
-    Ok(())
+    let limits = WsLimits { memory_limit: a.limits.memory_limit << 20, ..WsLimits::default() };
+    run_method(rep, &spec, Method::Sample { samples: a.samples, seed: a.seed }, limits, &a.out)
 }
 
 /// The method the arguments ask for (`auto` resolved by [`wsdensity::workspace::choose`]).
@@ -248,31 +175,41 @@ pub fn workspace(rep: &Reporter, a: &WorkspaceArgs) -> anyhow::Result<()> {
     if a.paper {
         return super::paper::reproduce(rep, a, &spec);
     }
-    let count = spec.chain.configurations();
     let method = method_of(a, &spec.chain);
     if a.method == MethodArg::Auto {
-        rep.say(format!(
-            "{}: {} configurations; chose {} (see `wsdensity workspace --help`)",
-            spec.name,
-            count,
-            method.describe()
-        ));
+        rep.say(format!("chose {} (the rule: `wsdensity workspace --help`)", method.describe()));
     }
+    let limits = WsLimits {
+        max_configurations: a.max_configurations,
+        memory_limit: a.limits.memory_limit << 20,
+        progress: None,
+    };
+    run_method(rep, &spec, method, limits, &a.out)
+}
+
+/// Computes the workspace of `spec` by `method` (with a progress bar), reports it and writes
+/// the result directory `out`.
+fn run_method(rep: &Reporter, spec: &Spec, method: Method, limits: WsLimits, out: &Path) -> anyhow::Result<()> {
+    let count = spec.chain.configurations();
+    rep.say(format!("{}: {} configurations; {}", spec.name, count, method.describe()));
     let ws = rep
         .with_progress(method.name(), |p| {
-            let limits = WsLimits {
-                max_configurations: a.max_configurations,
-                memory_limit: a.limits.memory_limit << 20,
-                progress: Some(p),
-            };
-            wsdensity::workspace::workspace(&spec.chain, spec.spacing, method, &limits)
+            wsdensity::workspace::workspace(
+                &spec.chain,
+                spec.spacing,
+                method,
+                &WsLimits { progress: Some(p), ..limits },
+            )
         })
         .with_context(|| format!("{}: cannot compute the workspace", spec.source))?;
+    let rate = match ws.method {
+        Method::Enumerate => format!(" ({:.3e} frames/s)", count.as_f64() / ws.seconds),
+        Method::Sample { samples, .. } => format!(" ({:.3e} samples/s)", samples as f64 / ws.seconds),
+        _ => format!(", {} convolution(s)", ws.convolutions),
+    };
     rep.say(format!(
-        "{}: {:.3} s, {} convolution(s); grid {} × {} × {}; mass {:.6e} (configurations {:.6e})",
-        ws.method.describe(),
+        "{:.3} s{rate}; grid {} × {} × {}; mass {:.6e} (configurations {:.6e})",
         ws.seconds,
-        ws.convolutions,
         ws.histogram.grid.nx,
         ws.histogram.grid.ny,
         ws.histogram.grid.n_theta(),
@@ -295,8 +232,8 @@ pub fn workspace(rep: &Reporter, a: &WorkspaceArgs) -> anyhow::Result<()> {
         noise: ws.noise,
         seconds: ws.seconds,
     };
-    write_result(&a.out, &o)?;
-    rep.say(format!("wrote {}/{{density.npy, density.json, xy.png, theta.png}}", a.out.display()));
+    write_result(out, &o)?;
+    rep.say(format!("wrote {}/{{density.npy, density.json, xy.png, theta.png}}", out.display()));
     Ok(())
 }
 

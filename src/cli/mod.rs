@@ -54,8 +54,10 @@ pub enum Command {
 /// Workspace methods on the command line.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum MethodArg {
-    /// Exact enumeration when the chain has at most 2^30 configurations, else the most
-    /// accurate convolution settings within about a second (prints what it chose).
+    /// Exact enumeration when the chain has at most 2^30 configurations, else discrete
+    /// convolution with the moment-corrected kernel, R = 2 in x, y and 3 in θ when at most two
+    /// convolutions are needed, R = 1 otherwise: the most accurate settings within about a
+    /// second in `wsdensity compare` on the paper's manipulator (prints what it chose).
     Auto,
     /// Exact brute-force enumeration.
     Enumerate,
