@@ -15,13 +15,23 @@
 //!   ([`grid`]).
 //! - **Truss modules, links**: see [`manipulator`] and [`manipulator::truss`].
 //!
+//! - **Hermite–Fourier series** `ρ = Σ h_i(x/L) h_j(y/L)[a_ijk cos kθ + b_ijk sin kθ]` with
+//!   orthonormal Hermite functions evaluated only by their recurrence ([`hermite`]); series on
+//!   grids are written as bin averages.
+//! - **Convolution** `(ρ1 * ρ2)(g) = ∫ ρ1(h) ρ2(h⁻¹g) dμ(h)`, `ρ1` on the base side (paper eq. 1).
+//!
 //! ## Pipeline
-//! A [`spec::Spec`] (TOML) describes a [`manipulator::Chain`]; [`enumerate::enumerate`] bins
+//! A [`spec::Spec`] (TOML) describes a [`manipulator::Chain`]. [`enumerate::enumerate`] bins
 //! every end frame exactly, [`sample::sample`] draws seeded Monte Carlo configurations,
-//! [`output`] writes `density.npy` / `density.json` and [`render`] the pictures.
-//! [`convolution`] convolves segment histograms (discrete convolution on SE(2), FFT in x and y)
-//! and chains them ([`convolution::power`], [`convolution::chain`]).
-//! [`hermite`] fits Hermite–Fourier series and convolves them exactly (paper §3.2).
+//! [`hermite`] fits series and convolves them in closed form, [`convolution`] convolves
+//! histograms; [`workspace::workspace`] runs any of them end to end on a chain cut into
+//! [`segment`]s (and [`workspace::choose`] picks one), [`output`] writes `density.npy` /
+//! `density.json` and [`render`] the pictures.
+//!
+//! ## Errors
+//! Bad data (spec files, series files, grids too large for memory) gives an [`Error`] naming
+//! the file, the field and the value; caller bugs (mismatched shapes passed to a function that
+//! documents the requirement) panic, listed under `# Panics`.
 #![deny(missing_docs)]
 
 pub mod binning;

@@ -63,7 +63,7 @@ impl Moments {
         Moments { rotation: m.rotation / n, mean: m.mean / n, cross: m.cross / n, second: m.second / n }
     }
 
-    /// Moments of a histogram, its mass at the bin centres (as [`super::Series::fit_histogram`]
+    /// Moments of a histogram, its mass at the bin centres (as [`crate::hermite::Series::fit_histogram`]
     /// sees it).
     pub fn of_histogram(hist: &Histogram) -> Moments {
         let g = &hist.grid;

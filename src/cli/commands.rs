@@ -84,6 +84,7 @@ pub fn info(rep: &Reporter, a: &InfoArgs) -> anyhow::Result<()> {
         Ok(()) => rep.say("exact enumeration: possible (`wsdensity enumerate`)"),
         Err(e) => rep.say(format!("exact enumeration: not by default: {e}")),
     }
+    rep.say(format!("`wsdensity workspace` would use: {}", choose(chain).describe()));
     Ok(())
 }
 
