@@ -394,7 +394,7 @@ pub fn workspace(chain: &Chain, spacing: Spacing, method: Method, limits: &Limit
             grid: target,
             values,
             log_factor: histogram.log_factor,
-            counts: histogram.counts.take().filter(|_| false),
+            counts: None, // exact counts belong to the grid they were made on
         };
     }
     Ok(Workspace { histogram, method, seconds: start.elapsed().as_secs_f64(), convolutions, noise })
