@@ -2,10 +2,12 @@
 //!
 //! `i = floor(x·(1/Δx) + 1/2) − i0`, with the reciprocal precomputed (this is the rule of
 //! [`crate::grid::bin_index`], which uses the same arithmetic). Angles: the caller supplies
-//! θ in `[−16π, 16π)` (a sum of up to sixteen wrapped angles); `k = floor(θ/Δθ + 1/2) mod Nθ`
-//! is found by truncating the positive `θ/Δθ + 1/2 + 8Nθ` and reducing it modulo `Nθ`.
+//! any finite θ, folded by whole turns first ([`Binner::index`]), or θ in `[−2π, 2π)` as is
+//! ([`Binner::index_near`]); `k = floor(θ/Δθ + 1/2) mod Nθ` is found by truncating the positive
+//! `θ/Δθ + 1/2 + 8Nθ` and folding once.
 
 use crate::grid::Grid;
+use std::f64::consts::TAU;
 
 /// Precomputed constants turning a frame into a flat bin index on one grid.
 #[derive(Debug, Clone)]
@@ -20,7 +22,6 @@ pub struct Binner {
     max_j: i32,
     ny: i32,
     nt: i32,
-    inv_nt: f64,
 }
 
 impl Binner {
@@ -42,20 +43,18 @@ impl Binner {
             max_j: grid.ny as i32 - 1,
             ny: grid.ny as i32,
             nt: nt as i32,
-            inv_nt: 1.0 / nt as f64,
         }
     }
 
-    /// The flat index of `(x, y, θ)` with θ in `[−16π, 16π)` (a sum of up to 16 wrapped angles), for
-    /// a position known to lie inside the grid. Positions outside are clamped to the border
-    /// bins and angles outside the range to the first or last angle bin: the result is never
-    /// out of bounds. Written without branches or tables so that loops over it vectorise.
+    /// The flat index of `(x, y, θ)` for any finite θ (e.g. an unwrapped sum of many angles),
+    /// for a position known to lie inside the grid. Positions outside are clamped to the border
+    /// bins: the result is never out of bounds. θ is first folded by whole turns to within
+    /// `[−π, π]` (rounding there only matters for frames on a bin edge), then binned as by
+    /// [`Binner::index_near`]. Written without branches or tables so that loops vectorise.
     #[inline(always)]
     pub fn index(&self, x: f64, y: f64, theta: f64) -> usize {
-        let (i, j, raw) = self.raw(x, y, theta);
-        // raw mod Nθ: the quotient by a float reciprocal can be one off, which the folds fix.
-        let q = (raw as f64 * self.inv_nt) as i32;
-        self.flat(i, j, raw - q * self.nt)
+        let t = theta - TAU * (theta * (1.0 / TAU) + 0.5).floor();
+        self.index_near(x, y, t)
     }
 
     /// [`Binner::index`] for θ in `[−2π, 2π)` only (a sum of two wrapped angles), a little

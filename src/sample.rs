@@ -26,7 +26,7 @@ use crate::se2::Frame;
 use ndarray::{Array3, Axis};
 use rand::{Rng, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
-use std::f64::consts::{PI, TAU};
+use std::f64::consts::PI;
 
 /// Largest frame table of one piece (2^15 frames, 1.3 MB: fits a core's L2 cache).
 pub const PIECE_MAX: usize = 1 << 15;
@@ -249,16 +249,10 @@ fn sample_block<C: Counter>(rng: &mut Xoshiro256PlusPlus, tables: &[Table], binn
         draw_indices(rng, &widths, tables, &mut idx, m);
         // Compose from the distal end: the position of `a · b` needs only a's rotation, which
         // the table holds, so no rotation is ever multiplied.
-        load_dispatch(&mut acc, m, last, &idx[tables.len() - 1][..m]);
-        for (done, (p, table)) in rest.iter().enumerate().rev().enumerate() {
-            compose_dispatch(&mut acc, m, table, &idx[p][..m]);
-            // The binner takes angle sums in [−16π, 16π): sixteen wrapped angles. Wrap the sum
-            // back to [−π, π) before more could accumulate.
-            if (done + 1) % 15 == 0 {
-                for t in &mut acc.t[..m] {
-                    *t = crate::se2::wrap_angle(*t);
-                }
-            }
+        compose_dispatch::<true>(&mut acc, m, last, &idx[tables.len() - 1][..m]);
+        // Angles are summed unwrapped; the binner folds them by whole turns.
+        for (p, table) in rest.iter().enumerate().rev() {
+            compose_dispatch::<false>(&mut acc, m, table, &idx[p][..m]);
         }
         bin_dispatch(&acc, m, binner, &mut bins[..m]);
         for &b in &bins[..m] {
@@ -267,94 +261,45 @@ fn sample_block<C: Counter>(rng: &mut Xoshiro256PlusPlus, tables: &[Table], binn
     }
 }
 
-/// `acc[s] ← table[idx[s]] · acc[s]` (angles summed unwrapped; see the caller).
+/// `acc[s] ← table[idx[s]] · acc[s]` (angles summed unwrapped; see the caller), or with
+/// `LOAD` simply `acc[s] ← table[idx[s]]` (the first, distal piece).
 #[inline(always)]
-fn compose_into(acc: &mut Batch, m: usize, table: &Table, idx: &[usize]) {
-    compose_tail(acc, 0, m, table, idx)
+fn compose_into<const LOAD: bool>(acc: &mut Batch, m: usize, table: &Table, idx: &[usize]) {
+    compose_tail::<LOAD>(acc, 0, m, table, idx)
 }
 
 /// [`compose_into`] for `s in from..m`.
 #[inline(always)]
-fn compose_tail(acc: &mut Batch, from: usize, m: usize, table: &Table, idx: &[usize]) {
+fn compose_tail<const LOAD: bool>(acc: &mut Batch, from: usize, m: usize, table: &Table, idx: &[usize]) {
     for (s, &i) in idx.iter().enumerate().take(m).skip(from) {
         let q = &table.e[i];
-        let (u, v) = (acc.x[s], acc.y[s]);
-        acc.x[s] = q.x + q.c * u - q.s * v;
-        acc.y[s] = q.y + q.s * u + q.c * v;
-        acc.t[s] += table.t[i];
+        if LOAD {
+            (acc.x[s], acc.y[s], acc.t[s]) = (q.x, q.y, table.t[i]);
+        } else {
+            let (u, v) = (acc.x[s], acc.y[s]);
+            acc.x[s] = q.x + q.c * u - q.s * v;
+            acc.y[s] = q.y + q.s * u + q.c * v;
+            acc.t[s] += table.t[i];
+        }
     }
 }
 
 #[inline(always)]
 fn bin_into(acc: &Batch, m: usize, binner: &Binner, bins: &mut [usize]) {
     for (s, b) in bins[..m].iter_mut().enumerate() {
-        // Fold the angle sum (at most 16 wrapped angles) back near [−π, π] for the cheaper
-        // binner path; rounding here can only move an angle by whole turns.
-        let t = acc.t[s];
-        let t = t - TAU * (t * (1.0 / TAU) + 0.5).floor();
-        *b = binner.index_near(acc.x[s], acc.y[s], t);
+        *b = binner.index(acc.x[s], acc.y[s], acc.t[s]);
     }
 }
 
-/// `acc[s] ← table[idx[s]]` (position and angle).
-#[inline(always)]
-fn load_into(acc: &mut Batch, m: usize, table: &Table, idx: &[usize]) {
-    load_into_tail(acc, 0, m, table, idx)
-}
-
-fn load_dispatch(acc: &mut Batch, m: usize, table: &Table, idx: &[usize]) {
-    #[cfg(target_arch = "x86_64")]
-    if std::is_x86_feature_detected!("avx2") && table.len() < (1 << 61) {
-        // SAFETY: as in `compose_dispatch`.
-        return unsafe { load_avx2(acc, m, table, idx) };
-    }
-    load_into(acc, m, table, idx)
-}
-
-/// [`load_into`] with AVX2 gathers.
-///
-/// # Safety
-/// As [`compose_avx2`].
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn load_avx2(acc: &mut Batch, m: usize, table: &Table, idx: &[usize]) {
-    use std::arch::x86_64::*;
-    debug_assert!(idx[..m].iter().all(|&i| i < table.len()));
-    let base = table.e.as_ptr() as *const f64;
-    let angles = table.t.as_ptr();
-    let mut s = 0;
-    // SAFETY: as in `compose_avx2`.
-    unsafe {
-        while s + 4 <= m {
-            let iv = _mm256_loadu_si256(idx.as_ptr().add(s) as *const __m256i);
-            let off = _mm256_slli_epi64::<2>(iv);
-            _mm256_storeu_pd(acc.x.as_mut_ptr().add(s), _mm256_i64gather_pd::<8>(base, off));
-            _mm256_storeu_pd(acc.y.as_mut_ptr().add(s), _mm256_i64gather_pd::<8>(base.add(1), off));
-            _mm256_storeu_pd(acc.t.as_mut_ptr().add(s), _mm256_i64gather_pd::<8>(angles, iv));
-            s += 4;
-        }
-    }
-    load_into_tail(acc, s, m, table, idx);
-}
-
-/// `acc[s] ← table[idx[s]]` for `s in from..m`.
-#[inline(always)]
-fn load_into_tail(acc: &mut Batch, from: usize, m: usize, table: &Table, idx: &[usize]) {
-    for (s, &i) in idx.iter().enumerate().take(m).skip(from) {
-        let f = &table.e[i];
-        (acc.x[s], acc.y[s], acc.t[s]) = (f.x, f.y, table.t[i]);
-    }
-}
-
-fn compose_dispatch(acc: &mut Batch, m: usize, table: &Table, idx: &[usize]) {
+fn compose_dispatch<const LOAD: bool>(acc: &mut Batch, m: usize, table: &Table, idx: &[usize]) {
     #[cfg(target_arch = "x86_64")]
     if std::is_x86_feature_detected!("avx2") && table.len() < (1 << 61) {
         // SAFETY: AVX2 was just detected. Every index comes from `draw_indices`, which makes
         // them below the table length by construction (a mask of log2(len) bits for a
         // power-of-two length, multiply-shift `(r·len) >> 32 < len` otherwise).
-        return unsafe { compose_avx2(acc, m, table, idx) };
+        return unsafe { compose_avx2::<LOAD>(acc, m, table, idx) };
     }
-    compose_into(acc, m, table, idx)
+    compose_into::<LOAD>(acc, m, table, idx)
 }
 
 fn bin_dispatch(acc: &Batch, m: usize, binner: &Binner, bins: &mut [usize]) {
@@ -374,7 +319,7 @@ fn bin_dispatch(acc: &Batch, m: usize, binner: &Binner, bins: &mut [usize]) {
 /// 2^61.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn compose_avx2(acc: &mut Batch, m: usize, table: &Table, idx: &[usize]) {
+unsafe fn compose_avx2<const LOAD: bool>(acc: &mut Batch, m: usize, table: &Table, idx: &[usize]) {
     use std::arch::x86_64::*;
     debug_assert!(idx[..m].iter().all(|&i| i < table.len()));
     let base = table.e.as_ptr() as *const f64;
@@ -390,9 +335,16 @@ unsafe fn compose_avx2(acc: &mut Batch, m: usize, table: &Table, idx: &[usize]) 
             let off = _mm256_slli_epi64::<2>(iv);
             let qx = _mm256_i64gather_pd::<8>(base, off);
             let qy = _mm256_i64gather_pd::<8>(base.add(1), off);
+            let qt = _mm256_i64gather_pd::<8>(angles, iv);
+            if LOAD {
+                _mm256_storeu_pd(acc.x.as_mut_ptr().add(s), qx);
+                _mm256_storeu_pd(acc.y.as_mut_ptr().add(s), qy);
+                _mm256_storeu_pd(acc.t.as_mut_ptr().add(s), qt);
+                s += 4;
+                continue;
+            }
             let qc = _mm256_i64gather_pd::<8>(base.add(2), off);
             let qs = _mm256_i64gather_pd::<8>(base.add(3), off);
-            let qt = _mm256_i64gather_pd::<8>(angles, iv);
             let u = _mm256_loadu_pd(acc.x.as_ptr().add(s));
             let v = _mm256_loadu_pd(acc.y.as_ptr().add(s));
             let t = _mm256_loadu_pd(acc.t.as_ptr().add(s));
@@ -404,7 +356,7 @@ unsafe fn compose_avx2(acc: &mut Batch, m: usize, table: &Table, idx: &[usize]) 
             s += 4;
         }
     }
-    compose_tail(acc, s, m, table, idx);
+    compose_tail::<LOAD>(acc, s, m, table, idx);
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -458,18 +410,24 @@ mod tests {
             (a.x[s], a.y[s], a.t[s]) = (s as f64 * 0.01, 1.0 - s as f64 * 0.003, s as f64 * 0.02 - 2.0);
         }
         let mut b = Box::new(Batch { x: a.x, y: a.y, t: a.t });
-        compose_into(&mut a, n, &table, &idx);
-        compose_dispatch(&mut b, n, &table, &idx);
-        assert_eq!(a.x[..n], b.x[..n]);
-        assert_eq!(a.y[..n], b.y[..n]);
-        assert_eq!(a.t[..n], b.t[..n]);
+        let (mut c, mut d) = (Box::new(Batch { x: a.x, y: a.y, t: a.t }), Box::new(Batch { x: a.x, y: a.y, t: a.t }));
+        compose_into::<false>(&mut a, n, &table, &idx);
+        compose_dispatch::<false>(&mut b, n, &table, &idx);
+        compose_into::<true>(&mut c, n, &table, &idx);
+        compose_dispatch::<true>(&mut d, n, &table, &idx);
+        for (p, q) in [(&a, &b), (&c, &d)] {
+            assert_eq!(p.x[..n], q.x[..n]);
+            assert_eq!(p.y[..n], q.y[..n]);
+            assert_eq!(p.t[..n], q.t[..n]);
+        }
+        assert_eq!(c.x[5], table.e[idx[5]].x);
     }
 
     #[test]
     fn many_pieces_wrap_angles_correctly() {
         // 17 pure rotations with 182 states each: every module is a piece of its own, so the
-        // angle sum passes the periodic re-wrapping. Compare the θ-marginal with a direct
-        // simulation (independent generator) within the sampling noise of both.
+        // unwrapped angle sum leaves [−16π, 16π) and the binner must fold it. Compare the
+        // θ-marginal with a direct simulation (independent generator) within both noises.
         let m = Arc::new(Module::revolute("r", 0.0, &linspace(182, 2.9, 3.1)).unwrap());
         let chain = Chain::new(vec![m.clone(); 17]);
         assert_eq!(pieces(&chain).len(), 17);

@@ -257,9 +257,8 @@ pub fn choose(chain: &Chain) -> Method {
         return Method::Enumerate;
     }
     let segment = default_segment_length(chain);
-    let convolutions: usize = segment_runs(chain, segment).iter().map(|r| power_steps(r.count)).sum::<usize>()
-        + segment_runs(chain, segment).len()
-        - 1;
+    let runs = segment_runs(chain, segment);
+    let convolutions = runs.iter().map(|r| power_steps(r.count)).sum::<usize>() + runs.len() - 1;
     let (refine, refine_theta) = if convolutions <= 2 { (2, 3) } else { (1, 1) };
     Method::Discrete { segment, refine, refine_theta, kernel: Kernel::MomentCorrected }
 }

@@ -244,15 +244,6 @@ fn count_of(meta: &Metadata) -> Count {
     Count { exact, ln: meta.log10_configurations * std::f64::consts::LN_10 }
 }
 
-fn product_count(a: Count, b: Count) -> Count {
-    Count { exact: a.exact.zip(b.exact).and_then(|(x, y)| x.checked_mul(y)), ln: a.ln + b.ln }
-}
-
-fn power_count(a: Count, times: usize) -> Count {
-    let exact = a.exact.and_then(|x| u32::try_from(times).ok().and_then(|t| x.checked_pow(t)));
-    Count { exact, ln: a.ln * times as f64 }
-}
-
 pub fn convolve(rep: &Reporter, a: &ConvolveArgs) -> anyhow::Result<()> {
     match (super::series::is_series_file(&a.a), super::series::is_series_file(&a.b)) {
         (true, true) => return super::series::convolve(rep, a),
@@ -265,11 +256,7 @@ pub fn convolve(rep: &Reporter, a: &ConvolveArgs) -> anyhow::Result<()> {
     }
     let (ha, ma) = read_histogram(&a.a)?;
     let (hb, mb) = read_histogram(&a.b)?;
-    let opts = wsdensity::convolution::Options {
-        kernel: a.kernel.into(),
-        memory_limit: a.limits.memory_limit << 20,
-        threads: 0,
-    };
+    let opts = a.opts.convolution();
     let start = Instant::now();
     let h = wsdensity::convolution::convolve(&ha, &hb, &opts)
         .with_context(|| format!("cannot convolve {} with {}", a.a.display(), a.b.display()))?;
@@ -283,7 +270,7 @@ pub fn convolve(rep: &Reporter, a: &ConvolveArgs) -> anyhow::Result<()> {
     ));
     let o = Outcome {
         name: format!("({}) * ({})", ma.spec, mb.spec),
-        count: product_count(count_of(&ma), count_of(&mb)),
+        count: count_of(&ma).times(&count_of(&mb)),
         hist: &h,
         method: "discrete-convolve",
         settings: serde_json::json!({ "kernel": wsdensity::workspace::kernel_name(opts.kernel), "a": a.a, "b": a.b }),
@@ -291,8 +278,8 @@ pub fn convolve(rep: &Reporter, a: &ConvolveArgs) -> anyhow::Result<()> {
         noise: None,
         seconds,
     };
-    write_result(&a.out, &o)?;
-    rep.say(format!("wrote {}", a.out.display()));
+    write_result(&a.opts.out, &o)?;
+    rep.say(format!("wrote {}", a.opts.out.display()));
     Ok(())
 }
 
@@ -304,11 +291,7 @@ pub fn power(rep: &Reporter, a: &PowerArgs) -> anyhow::Result<()> {
         return super::series::power(rep, a);
     }
     let (ha, ma) = read_histogram(&a.a)?;
-    let opts = wsdensity::convolution::Options {
-        kernel: a.kernel.into(),
-        memory_limit: a.limits.memory_limit << 20,
-        threads: 0,
-    };
+    let opts = a.opts.convolution();
     let start = Instant::now();
     let h = wsdensity::convolution::power(&ha, a.times, &opts)
         .with_context(|| format!("cannot power {}", a.a.display()))?;
@@ -322,7 +305,7 @@ pub fn power(rep: &Reporter, a: &PowerArgs) -> anyhow::Result<()> {
     ));
     let o = Outcome {
         name: format!("({})^{}", ma.spec, a.times),
-        count: power_count(count_of(&ma), a.times),
+        count: count_of(&ma).pow(a.times),
         hist: &h,
         method: "discrete-power",
         settings: serde_json::json!({ "kernel": wsdensity::workspace::kernel_name(opts.kernel), "times": a.times, "a": a.a }),
@@ -330,8 +313,8 @@ pub fn power(rep: &Reporter, a: &PowerArgs) -> anyhow::Result<()> {
         noise: None,
         seconds,
     };
-    write_result(&a.out, &o)?;
-    rep.say(format!("wrote {}", a.out.display()));
+    write_result(&a.opts.out, &o)?;
+    rep.say(format!("wrote {}", a.opts.out.display()));
     Ok(())
 }
 

@@ -256,34 +256,9 @@ pub struct EvaluateArgs {
     pub limits: Limits,
 }
 
-/// `convolve`.
+/// Options shared by `convolve` and `power`.
 #[derive(Debug, Args)]
-pub struct ConvolveArgs {
-    /// Base-side factor: a series file, or a result directory (or its density.json).
-    pub a: PathBuf,
-    /// Distal factor, of the same kind.
-    pub b: PathBuf,
-    /// Output: a series file for series, a directory for histograms.
-    #[arg(long, short, value_name = "PATH")]
-    pub out: PathBuf,
-    /// Series: truncate the result to N terms per axis.
-    #[arg(long, value_name = "N")]
-    pub truncate: Option<usize>,
-    /// Splatting kernel for histograms.
-    #[arg(long, value_enum, default_value_t = KernelArg::Bilinear)]
-    pub kernel: KernelArg,
-    #[command(flatten)]
-    pub limits: Limits,
-}
-
-/// `power`.
-#[derive(Debug, Args)]
-pub struct PowerArgs {
-    /// The density: a series file, or a result directory (or its density.json).
-    pub a: PathBuf,
-    /// How many copies to chain (B ≥ 1).
-    #[arg(long, value_name = "B")]
-    pub times: usize,
+pub struct ProductOpts {
     /// Output: a series file for series, a directory for histograms.
     #[arg(long, short, value_name = "PATH")]
     pub out: PathBuf,
@@ -295,6 +270,40 @@ pub struct PowerArgs {
     pub kernel: KernelArg,
     #[command(flatten)]
     pub limits: Limits,
+}
+
+impl ProductOpts {
+    /// The discrete-convolution options these arguments ask for.
+    pub fn convolution(&self) -> wsdensity::convolution::Options {
+        wsdensity::convolution::Options {
+            kernel: self.kernel.into(),
+            memory_limit: self.limits.memory_limit << 20,
+            threads: 0,
+        }
+    }
+}
+
+/// `convolve`.
+#[derive(Debug, Args)]
+pub struct ConvolveArgs {
+    /// Base-side factor: a series file, or a result directory (or its density.json).
+    pub a: PathBuf,
+    /// Distal factor, of the same kind.
+    pub b: PathBuf,
+    #[command(flatten)]
+    pub opts: ProductOpts,
+}
+
+/// `power`.
+#[derive(Debug, Args)]
+pub struct PowerArgs {
+    /// The density: a series file, or a result directory (or its density.json).
+    pub a: PathBuf,
+    /// How many copies to chain (B ≥ 1).
+    #[arg(long, value_name = "B")]
+    pub times: usize,
+    #[command(flatten)]
+    pub opts: ProductOpts,
 }
 
 /// Options shared by the commands that read a spec.

@@ -127,21 +127,19 @@ pub fn convolve(rep: &Reporter, a: &ConvolveArgs) -> anyhow::Result<()> {
     let fb = read_series_file(&a.b)?;
     let start = Instant::now();
     let mut c = wsdensity::hermite::convolve(&fa.series, &fb.series);
-    if let Some(s) = cut(a.truncate)? {
+    if let Some(s) = cut(a.opts.truncate)? {
         c = c.truncate(s);
     }
     let seconds = start.elapsed().as_secs_f64();
-    let count = count_of(&fa.provenance)
-        .zip(count_of(&fb.provenance))
-        .map(|(x, y)| Count { exact: x.exact.zip(y.exact).and_then(|(p, q)| p.checked_mul(q)), ln: x.ln + y.ln });
+    let count = count_of(&fa.provenance).zip(count_of(&fb.provenance)).map(|(x, y)| x.times(&y));
     let (cc, l10) = count_json(count);
     let sz = c.sizes();
     let prov = json!({
-        "operation": "convolve", "a": a.a, "b": a.b, "truncate": a.truncate,
+        "operation": "convolve", "a": a.a, "b": a.b, "truncate": a.opts.truncate,
         "spec": format!("({}) * ({})", fa.provenance.get("spec").and_then(|s| s.as_str()).unwrap_or("?"), fb.provenance.get("spec").and_then(|s| s.as_str()).unwrap_or("?")),
         "configurations": cc, "log10_configurations": l10, "seconds": seconds, "tool_version": env!("CARGO_PKG_VERSION"),
     });
-    write_series(&a.out, &c, &prov)?;
+    write_series(&a.opts.out, &c, &prov)?;
     rep.say(format!(
         "convolved in {seconds:.4} s: {}×{}×{} terms at L = {:.6}; mass {:.6e}; wrote {}",
         sz.nx,
@@ -149,7 +147,7 @@ pub fn convolve(rep: &Reporter, a: &ConvolveArgs) -> anyhow::Result<()> {
         sz.nk,
         c.scale(),
         c.mass(),
-        a.out.display()
+        a.opts.out.display()
     ));
     Ok(())
 }
@@ -157,20 +155,17 @@ pub fn convolve(rep: &Reporter, a: &ConvolveArgs) -> anyhow::Result<()> {
 pub fn power(rep: &Reporter, a: &PowerArgs) -> anyhow::Result<()> {
     let fa = read_series_file(&a.a)?;
     let start = Instant::now();
-    let c = wsdensity::hermite::power(&fa.series, a.times as u64, cut(a.truncate)?)?;
+    let c = wsdensity::hermite::power(&fa.series, a.times as u64, cut(a.opts.truncate)?)?;
     let seconds = start.elapsed().as_secs_f64();
-    let count = count_of(&fa.provenance).map(|x| Count {
-        exact: x.exact.and_then(|p| u32::try_from(a.times).ok().and_then(|t| p.checked_pow(t))),
-        ln: x.ln * a.times as f64,
-    });
+    let count = count_of(&fa.provenance).map(|x| x.pow(a.times));
     let (cc, l10) = count_json(count);
     let sz = c.sizes();
     let prov = json!({
-        "operation": "power", "a": a.a, "times": a.times, "truncate": a.truncate,
+        "operation": "power", "a": a.a, "times": a.times, "truncate": a.opts.truncate,
         "spec": format!("({})^{}", fa.provenance.get("spec").and_then(|s| s.as_str()).unwrap_or("?"), a.times),
         "configurations": cc, "log10_configurations": l10, "seconds": seconds, "tool_version": env!("CARGO_PKG_VERSION"),
     });
-    write_series(&a.out, &c, &prov)?;
+    write_series(&a.opts.out, &c, &prov)?;
     rep.say(format!(
         "{} convolution(s) in {seconds:.4} s: {}×{}×{} terms at L = {:.6}; log mass {:.4}; wrote {}",
         power_steps(a.times),
@@ -179,7 +174,7 @@ pub fn power(rep: &Reporter, a: &PowerArgs) -> anyhow::Result<()> {
         sz.nk,
         c.scale(),
         c.log_mass(),
-        a.out.display()
+        a.opts.out.display()
     ));
     Ok(())
 }

@@ -151,6 +151,17 @@ impl Count {
         self.ln / std::f64::consts::LN_10
     }
 
+    /// The count of a chain made of a chain with this count followed by one with `other`.
+    pub fn times(&self, other: &Count) -> Count {
+        Count { exact: self.exact.zip(other.exact).and_then(|(a, b)| a.checked_mul(b)), ln: self.ln + other.ln }
+    }
+
+    /// The count of `b` copies of a chain with this count in series.
+    pub fn pow(&self, b: usize) -> Count {
+        let exact = self.exact.and_then(|a| u32::try_from(b).ok().and_then(|b| a.checked_pow(b)));
+        Count { exact, ln: self.ln * b as f64 }
+    }
+
     /// The count as `f64` (infinite past 1.8e308).
     pub fn as_f64(&self) -> f64 {
         match self.exact {
@@ -349,5 +360,9 @@ mod tests {
         assert!(c.exact.is_none());
         assert!((c.log10() - 200.0 * 2f64.log10()).abs() < 1e-9);
         assert!(Module::prismatic("p", &[]).is_err());
+        let two = Chain::repeat(Module::prismatic("p", &[0.1, 0.2]).unwrap(), 1).configurations();
+        assert_eq!(two.pow(10).exact, Some(1024));
+        assert_eq!(two.times(&two.pow(3)).exact, Some(16));
+        assert!(two.pow(200).exact.is_none() && (two.pow(200).ln - c.ln).abs() < 1e-9);
     }
 }
