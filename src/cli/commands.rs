@@ -1,26 +1,17 @@
-//! One function per subcommand: typed options in, library calls, a report out.
+//! The histogram commands (`info`, `enumerate`, `sample`, `workspace`, the histogram forms of
+//! `convolve` and `power`, `diff`): typed options in, library calls, a report out.
 
 use super::report::Reporter;
-use super::{
-    ConvolveArgs, DiffArgs, EnumerateArgs, InfoArgs, MethodArg, PowerArgs, SampleArgs, SpecArg, WorkspaceArgs,
-};
+use super::result::{CountRecord, Outcome, ProductSettings, load_spec, settings_json, write_result};
+use super::{ConvolveArgs, DiffArgs, EnumerateArgs, InfoArgs, MethodArg, PowerArgs, SampleArgs, WorkspaceArgs};
 use anyhow::Context;
 use std::path::Path;
 use std::time::Instant;
 use wsdensity::enumerate::{chain_grid, check_enumerable};
-use wsdensity::histogram::Histogram;
-use wsdensity::manipulator::{Chain, Count};
-use wsdensity::output::{AtomicFiles, Metadata, prepare_dir, read_histogram, write_density, write_metadata};
+use wsdensity::manipulator::Chain;
+use wsdensity::output::read_histogram;
 use wsdensity::spec::Spec;
-use wsdensity::workspace::{Limits as WsLimits, Method, choose};
-
-/// Loads the spec named on the command line, or the built-in paper manipulator.
-pub fn load_spec(arg: &SpecArg) -> anyhow::Result<Spec> {
-    Ok(match &arg.spec {
-        Some(p) => Spec::from_file(p)?,
-        None => Spec::paper(),
-    })
-}
+use wsdensity::workspace::{Limits, Method, choose};
 
 fn mib(bytes: u64) -> f64 {
     bytes as f64 / 1048576.0
@@ -88,119 +79,34 @@ pub fn info(rep: &Reporter, a: &InfoArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// What a computing command hands to [`write_result`].
-pub struct Outcome<'a> {
-    /// Name recorded as `spec`.
-    pub name: String,
-    /// Configuration count.
-    pub count: Count,
-    pub hist: &'a Histogram,
-    pub method: &'a str,
-    pub settings: serde_json::Value,
-    pub samples: Option<u64>,
-    pub noise: Option<(f64, f64)>,
-    pub seconds: f64,
-}
-
-/// Writes density.npy, density.json and the pictures into `dir`, all or nothing.
-pub fn write_result(dir: &Path, o: &Outcome) -> anyhow::Result<()> {
-    prepare_dir(dir).with_context(|| format!("cannot use output directory {}", dir.display()))?;
-    let mut hist = o.hist.clone();
-    hist.absorb_factor();
-    let count = o.count;
-    let meta = Metadata {
-        grid: hist.grid.into(),
-        configurations: count.exact.map(|n| n.to_string()),
-        log10_configurations: count.log10(),
-        method: o.method.to_string(),
-        settings: o.settings.clone(),
-        samples: o.samples,
-        noise_l1: o.noise.map(|n| n.0),
-        noise_l1_xy: o.noise.map(|n| n.1),
-        mass: hist.mass(),
-        log_factor: hist.log_factor,
-        seconds: o.seconds,
-        spec: o.name.clone(),
-        tool_version: env!("CARGO_PKG_VERSION").to_string(),
-    };
-    let mut files = AtomicFiles::new();
-    write_density(&mut files, dir, &hist)?;
-    write_metadata(&mut files, dir, &meta)?;
-    wsdensity::output::write_pictures(&mut files, dir, &hist, &format!("{} — {}", o.name, o.method))?;
-    files.commit()?;
-    Ok(())
-}
-
 pub fn enumerate(rep: &Reporter, a: &EnumerateArgs) -> anyhow::Result<()> {
     let spec = load_spec(&a.spec)?;
-    let limits = WsLimits {
-        max_configurations: a.max_configurations,
-        memory_limit: a.limits.memory_limit << 20,
-        progress: None,
-    };
-    run_method(rep, &spec, Method::Enumerate, limits, &a.out)
+    run_method(rep, &spec, Method::Enumerate, a.limits(), &a.out)
 }
 
 pub fn sample(rep: &Reporter, a: &SampleArgs) -> anyhow::Result<()> {
     let spec = load_spec(&a.spec)?;
-    let limits = WsLimits { memory_limit: a.limits.memory_limit << 20, ..WsLimits::default() };
+    let limits = (&a.memory).into();
     run_method(rep, &spec, Method::Sample { samples: a.samples, seed: a.seed }, limits, &a.out)
-}
-
-/// The method the arguments ask for (`auto` resolved by [`wsdensity::workspace::choose`]).
-pub fn method_of(a: &WorkspaceArgs, chain: &Chain) -> Method {
-    let segment = a.segment.unwrap_or(0);
-    match a.method {
-        MethodArg::Auto => choose(chain),
-        MethodArg::Enumerate => Method::Enumerate,
-        MethodArg::Sample => Method::Sample { samples: a.samples, seed: a.seed },
-        MethodArg::Discrete => Method::Discrete {
-            segment,
-            refine: a.refine,
-            refine_theta: a.refine_theta.unwrap_or(0),
-            kernel: a.kernel.into(),
-        },
-        MethodArg::Hermite => Method::Hermite {
-            segment,
-            order: a.hermite.order,
-            scale: a.hermite.scale.0,
-            truncate: a.hermite.truncate,
-            truncation: a.hermite.truncation.into(),
-            exact_frames: a.hermite.exact_frames,
-        },
-    }
 }
 
 pub fn workspace(rep: &Reporter, a: &WorkspaceArgs) -> anyhow::Result<()> {
     let spec = load_spec(&a.spec)?;
-    if a.paper {
-        return super::paper::reproduce(rep, a, &spec);
-    }
-    let method = method_of(a, &spec.chain);
+    let method = a.method(&spec.chain);
     if a.method == MethodArg::Auto {
         rep.say(format!("chose {} (the rule: `wsdensity workspace --help`)", method.describe()));
     }
-    let limits = WsLimits {
-        max_configurations: a.max_configurations,
-        memory_limit: a.limits.memory_limit << 20,
-        progress: None,
-    };
-    run_method(rep, &spec, method, limits, &a.out)
+    run_method(rep, &spec, method, a.limits(), &a.out)
 }
 
 /// Computes the workspace of `spec` by `method` (with a progress bar), reports it and writes
 /// the result directory `out`.
-fn run_method(rep: &Reporter, spec: &Spec, method: Method, limits: WsLimits, out: &Path) -> anyhow::Result<()> {
+fn run_method(rep: &Reporter, spec: &Spec, method: Method, limits: Limits, out: &Path) -> anyhow::Result<()> {
     let count = spec.chain.configurations();
     rep.say(format!("{}: {} configurations; {}", spec.name, count, method.describe()));
     let ws = rep
         .with_progress(method.name(), |p| {
-            wsdensity::workspace::workspace(
-                &spec.chain,
-                spec.spacing,
-                method,
-                &WsLimits { progress: Some(p), ..limits },
-            )
+            wsdensity::workspace::workspace(&spec.chain, spec.spacing, method, &Limits { progress: Some(p), ..limits })
         })
         .with_context(|| format!("{}: cannot compute the workspace", spec.source))?;
     let rate = match ws.method {
@@ -238,22 +144,7 @@ fn run_method(rep: &Reporter, spec: &Spec, method: Method, limits: WsLimits, out
     Ok(())
 }
 
-/// The configuration count recorded in a result's metadata.
-fn count_of(meta: &Metadata) -> Count {
-    let exact = meta.configurations.as_ref().and_then(|s| s.parse::<u128>().ok());
-    Count { exact, ln: meta.log10_configurations * std::f64::consts::LN_10 }
-}
-
 pub fn convolve(rep: &Reporter, a: &ConvolveArgs) -> anyhow::Result<()> {
-    match (super::series::is_series_file(&a.a), super::series::is_series_file(&a.b)) {
-        (true, true) => return super::series::convolve(rep, a),
-        (false, false) => {}
-        _ => anyhow::bail!(
-            "cannot convolve a series file with a histogram: {} and {} must both be series files or both result directories",
-            a.a.display(),
-            a.b.display()
-        ),
-    }
     let (ha, ma) = read_histogram(&a.a)?;
     let (hb, mb) = read_histogram(&a.b)?;
     let opts = a.opts.convolution();
@@ -270,10 +161,14 @@ pub fn convolve(rep: &Reporter, a: &ConvolveArgs) -> anyhow::Result<()> {
     ));
     let o = Outcome {
         name: format!("({}) * ({})", ma.spec, mb.spec),
-        count: count_of(&ma).times(&count_of(&mb)),
+        count: CountRecord::of_metadata(&ma).times(&CountRecord::of_metadata(&mb)),
         hist: &h,
         method: "discrete-convolve",
-        settings: serde_json::json!({ "kernel": wsdensity::workspace::kernel_name(opts.kernel), "a": a.a, "b": a.b }),
+        settings: settings_json(&ProductSettings::Convolve {
+            kernel: wsdensity::workspace::kernel_name(opts.kernel),
+            a: &a.a,
+            b: &a.b,
+        }),
         samples: None,
         noise: None,
         seconds,
@@ -284,12 +179,6 @@ pub fn convolve(rep: &Reporter, a: &ConvolveArgs) -> anyhow::Result<()> {
 }
 
 pub fn power(rep: &Reporter, a: &PowerArgs) -> anyhow::Result<()> {
-    if a.times == 0 {
-        anyhow::bail!("--times must be at least 1, got 0");
-    }
-    if super::series::is_series_file(&a.a) {
-        return super::series::power(rep, a);
-    }
     let (ha, ma) = read_histogram(&a.a)?;
     let opts = a.opts.convolution();
     let start = Instant::now();
@@ -305,10 +194,14 @@ pub fn power(rep: &Reporter, a: &PowerArgs) -> anyhow::Result<()> {
     ));
     let o = Outcome {
         name: format!("({})^{}", ma.spec, a.times),
-        count: count_of(&ma).pow(a.times),
+        count: CountRecord::of_metadata(&ma).pow(a.times),
         hist: &h,
         method: "discrete-power",
-        settings: serde_json::json!({ "kernel": wsdensity::workspace::kernel_name(opts.kernel), "times": a.times, "a": a.a }),
+        settings: settings_json(&ProductSettings::Power {
+            kernel: wsdensity::workspace::kernel_name(opts.kernel),
+            times: a.times,
+            a: &a.a,
+        }),
         samples: None,
         noise: None,
         seconds,

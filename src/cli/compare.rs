@@ -1,16 +1,22 @@
 //! `wsdensity compare`: every method at a few settings against one reference.
 
 use super::CompareArgs;
-use super::commands::load_spec;
 use super::report::Reporter;
+use super::result::{CountRecord, load_spec};
 use anyhow::Context;
 use std::fmt::Write as _;
 use wsdensity::convolution::Kernel;
+use wsdensity::grid::Grid;
 use wsdensity::hermite::{RECOMMENDED_ORDER, Scale, Truncation};
 use wsdensity::histogram::Histogram;
+use wsdensity::manipulator::Chain;
 use wsdensity::output::{AtomicFiles, prepare_dir};
 use wsdensity::segment::default_segment_length;
-use wsdensity::workspace::{AUTO_ENUMERATE_LIMIT, Limits, Method, workspace};
+use wsdensity::spec::Spec;
+use wsdensity::workspace::{AUTO_ENUMERATE_LIMIT, Limits, Method, Workspace, workspace};
+
+/// One picture panel: label, xy-marginal, grid, log factor.
+type Panel = (String, ndarray::Array2<f64>, Grid, f64);
 
 /// One row of the comparison.
 #[derive(Debug, serde::Serialize)]
@@ -24,26 +30,82 @@ struct Row {
     negative_mass: f64,
 }
 
+/// The reference every method is measured against.
+struct Reference {
+    method: Method,
+    result: Workspace,
+    /// Its own expected relative L1 noise (xy-marginal), for Monte Carlo.
+    noise_xy: Option<f64>,
+}
+
+/// Everything `compare.json` records.
+#[derive(Debug, serde::Serialize)]
+struct CompareJson<'a> {
+    spec: &'a str,
+    #[serde(flatten)]
+    count: CountRecord,
+    reference: ReferenceJson,
+    rows: &'a [Row],
+}
+
+/// The reference as `compare.json` records it.
+#[derive(Debug, serde::Serialize)]
+struct ReferenceJson {
+    method: &'static str,
+    settings: serde_json::Value,
+    seconds: f64,
+    noise_l1_xy: Option<f64>,
+}
+
+/// `wsdensity compare`: the reference, every method against it, the report.
 pub fn compare(rep: &Reporter, a: &CompareArgs) -> anyhow::Result<()> {
     let spec = load_spec(&a.spec)?;
     prepare_dir(&a.out).with_context(|| format!("cannot use output directory {}", a.out.display()))?;
-    let chain = &spec.chain;
-    let limits = Limits { memory_limit: a.limits.memory_limit << 20, ..Limits::default() };
-    let count = chain.configurations();
-    let reference_method = if count.as_f64() <= 16.0 * AUTO_ENUMERATE_LIMIT {
+    let limits: Limits = (&a.memory).into();
+    let reference = compute_reference(rep, a, &spec, limits)?;
+    let methods = methods_to_compare(&spec.chain, reference.method, a.seed);
+    let (rows, panels) = run_methods(rep, &spec, &methods, &reference, limits);
+    let md = markdown(a, &spec, &reference, &rows);
+    let json = CompareJson {
+        spec: &spec.name,
+        count: CountRecord::of(Some(spec.chain.configurations())),
+        reference: ReferenceJson {
+            method: reference.method.name(),
+            settings: reference.method.settings(),
+            seconds: reference.result.seconds,
+            noise_l1_xy: reference.noise_xy,
+        },
+        rows: &rows,
+    };
+    write_files(a, &spec, &md, &json, &panels)?;
+    rep.say(format!("wrote {}/{{compare.md, compare.json, compare.png}}", a.out.display()));
+    Ok(())
+}
+
+/// Exact enumeration when the chain is small enough, Monte Carlo otherwise.
+fn compute_reference(rep: &Reporter, a: &CompareArgs, spec: &Spec, limits: Limits) -> anyhow::Result<Reference> {
+    let count = spec.chain.configurations();
+    let method = if count.as_f64() <= 16.0 * AUTO_ENUMERATE_LIMIT {
         Method::Enumerate
     } else {
         Method::Sample { samples: a.samples, seed: a.seed }
     };
-    rep.say(format!("{}: {} configurations; reference: {}", spec.name, count, reference_method.describe()));
-    let reference = rep
+    rep.say(format!("{}: {} configurations; reference: {}", spec.name, count, method.describe()));
+    let result = rep
         .with_progress("reference", |p| {
-            workspace(chain, spec.spacing, reference_method, &Limits { progress: Some(p), ..limits })
+            workspace(&spec.chain, spec.spacing, method, &Limits { progress: Some(p), ..limits })
         })
         .with_context(|| format!("{}: cannot compute the reference", spec.source))?;
-    let ref_noise = reference.noise.map(|n| n.1);
+    let noise_xy = result.noise.map(|n| n.1);
+    Ok(Reference { method, result, noise_xy })
+}
+
+/// The methods and settings compared: Monte Carlo, the discrete kernels at R = 1 and 2, the
+/// paper's Hermite settings and ours (exact enumeration first when it is affordable and not
+/// already the reference).
+fn methods_to_compare(chain: &Chain, reference: Method, seed: u64) -> Vec<Method> {
     let segment = default_segment_length(chain);
-    let mut methods = vec![Method::Sample { samples: 10_000_000, seed: a.seed + 1 }];
+    let mut methods = vec![Method::Sample { samples: 10_000_000, seed: seed + 1 }];
     for kernel in [Kernel::Bilinear, Kernel::MomentCorrected] {
         for refine in [1, 2] {
             methods.push(Method::Discrete { segment, refine, refine_theta: 0, kernel });
@@ -70,22 +132,30 @@ pub fn compare(rep: &Reporter, a: &CompareArgs) -> anyhow::Result<()> {
             exact_frames: false,
         });
     }
-    if reference_method != Method::Enumerate && count.as_f64() <= 16.0 * AUTO_ENUMERATE_LIMIT {
+    if reference != Method::Enumerate && chain.configurations().as_f64() <= 16.0 * AUTO_ENUMERATE_LIMIT {
         methods.insert(0, Method::Enumerate);
     }
+    methods
+}
+
+/// Runs every method (skipping, with a message, those that fail: e.g. over the memory limit);
+/// returns the table rows and the picture panels (the reference's first).
+fn run_methods(
+    rep: &Reporter,
+    spec: &Spec,
+    methods: &[Method],
+    reference: &Reference,
+    limits: Limits,
+) -> (Vec<Row>, Vec<Panel>) {
+    let ref_h = &reference.result.histogram;
     let mut rows = Vec::new();
-    let mut panels = vec![(
-        format!("reference: {}", reference_method.name()),
-        reference.histogram.xy_marginal(),
-        reference.histogram.grid,
-        reference.histogram.log_factor,
-    )];
-    let ref_h = &reference.histogram;
-    for m in methods {
+    let mut panels =
+        vec![(format!("reference: {}", reference.method.name()), ref_h.xy_marginal(), ref_h.grid, ref_h.log_factor)];
+    for &m in methods {
         let label = m.describe();
-        let ws = match rep
-            .with_progress(m.name(), |p| workspace(chain, spec.spacing, m, &Limits { progress: Some(p), ..limits }))
-        {
+        let ws = match rep.with_progress(m.name(), |p| {
+            workspace(&spec.chain, spec.spacing, m, &Limits { progress: Some(p), ..limits })
+        }) {
             Ok(ws) => ws,
             Err(e) => {
                 rep.say(format!("  {label}: skipped ({e})"));
@@ -102,23 +172,30 @@ pub fn compare(rep: &Reporter, a: &CompareArgs) -> anyhow::Result<()> {
         panels.push((short_label(m), ws.histogram.xy_marginal(), ws.histogram.grid, ws.histogram.log_factor));
         rows.push(row);
     }
+    (rows, panels)
+}
+
+/// `compare.md`.
+fn markdown(a: &CompareArgs, spec: &Spec, reference: &Reference, rows: &[Row]) -> String {
     let mut md = String::new();
     let _ = writeln!(md, "# Method comparison: {}\n", spec.name);
     let _ = writeln!(
         md,
-        "Configurations: {count}. Grid: dx = {}, dy = {}, {} angles. Reference: {} ({:.2} s){}.\n",
+        "Configurations: {}. Grid: dx = {}, dy = {}, {} angles. Reference: {} ({:.2} s){}.\n",
+        spec.chain.configurations(),
         spec.spacing.dx,
         spec.spacing.dy,
         spec.spacing.angles,
-        reference_method.describe(),
-        reference.seconds,
-        ref_noise
+        reference.method.describe(),
+        reference.result.seconds,
+        reference
+            .noise_xy
             .map(|n| format!(", whose own expected relative L1 noise is {:.3}% (xy-marginal)", 100.0 * n))
             .unwrap_or_default()
     );
     let _ = writeln!(md, "| method | settings | seconds | mass | rel. L1 xy | rel. L1 3-D | negative mass |");
     let _ = writeln!(md, "|---|---|---|---|---|---|---|");
-    for r in &rows {
+    for r in rows {
         let _ = writeln!(
             md,
             "| {} | `{}` | {:.3} | {:.6e} | {:.3}% | {:.3}% | {:.2e} |",
@@ -138,21 +215,20 @@ pub fn compare(rep: &Reporter, a: &CompareArgs) -> anyhow::Result<()> {
         a.samples,
         a.seed
     );
-    let json = serde_json::json!({
-        "spec": spec.name,
-        "configurations": count.exact.map(|n| n.to_string()),
-        "log10_configurations": count.log10(),
-        "reference": { "method": reference_method.name(), "settings": reference_method.settings(), "seconds": reference.seconds, "noise_l1_xy": ref_noise },
-        "rows": rows,
-    });
+    md
+}
+
+/// Writes compare.md, compare.json and compare.png, all or nothing.
+fn write_files(a: &CompareArgs, spec: &Spec, md: &str, json: &CompareJson, panels: &[Panel]) -> anyhow::Result<()> {
+    // Through a JSON value: keys sorted, as every JSON file the tool writes.
+    let json = serde_json::to_value(json)?;
     let mut files = AtomicFiles::new();
     files.write(&a.out.join("compare.md"), md.as_bytes())?;
     files.write(&a.out.join("compare.json"), format!("{}\n", serde_json::to_string_pretty(&json)?).as_bytes())?;
     let png = a.out.join("compare.png");
     let tmp = files.reserve(&png);
-    wsdensity::render::side_by_side(&tmp, &panels, &format!("{}: xy-marginals", spec.name))?;
+    wsdensity::render::side_by_side(&tmp, panels, &format!("{}: xy-marginals", spec.name))?;
     files.commit()?;
-    rep.say(format!("wrote {}/{{compare.md, compare.json, compare.png}}", a.out.display()));
     Ok(())
 }
 

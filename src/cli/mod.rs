@@ -1,365 +1,18 @@
-//! Argument definitions and the dispatch to each subcommand.
+//! The command line: [`args`] parses and converts arguments once into typed options, each
+//! command module calls the library, [`result`] writes what they computed.
+//!
+//! Dependencies flow one way: `args` and `result` are used by the command modules
+//! (`commands`, `series`, `compare`, `paper`); no command module uses another.
 
+mod args;
 mod commands;
 mod compare;
 mod paper;
 mod report;
+mod result;
 mod series;
 
-use clap::{Args, Parser, Subcommand};
-use std::path::PathBuf;
-
-/// Workspace densities of discretely actuated manipulators on SE(2).
-///
-/// Every SPEC argument is optional: without it the paper's Section 4 manipulator (8 truss
-/// modules, 4^24 ≈ 2.8e14 configurations) is used. Spec format: see examples/*.toml.
-#[derive(Debug, Parser)]
-#[command(name = "wsdensity", version, about, long_about = None, propagate_version = true)]
-pub struct Cli {
-    /// Print nothing but errors.
-    #[arg(long, short, global = true)]
-    pub quiet: bool,
-    /// The subcommand.
-    #[command(subcommand)]
-    pub command: Command,
-}
-
-/// Subcommands.
-#[derive(Debug, Subcommand)]
-pub enum Command {
-    /// Describe a manipulator: states per module, configuration count, grid extent, memory.
-    Info(InfoArgs),
-    /// Exact workspace histogram by brute-force enumeration of every configuration.
-    Enumerate(EnumerateArgs),
-    /// Monte Carlo workspace histogram from uniformly random configurations.
-    Sample(SampleArgs),
-    /// The whole pipeline: a workspace by the method named (or chosen for you).
-    Workspace(WorkspaceArgs),
-    /// Every method at a few settings against a reference: compare.md, compare.json, compare.png.
-    Compare(CompareArgs),
-    /// Convolve two densities, base-side factor first: two series files, or two histogram
-    /// result directories.
-    Convolve(ConvolveArgs),
-    /// A density convolved with itself B times (binary powers, O(log B) convolutions).
-    Power(PowerArgs),
-    /// Fit a Hermite–Fourier series to every frame of the spec's chain (exact, no binning).
-    Fit(FitArgs),
-    /// Evaluate a series file on a grid (bin averages): density.npy, density.json, pictures.
-    Evaluate(EvaluateArgs),
-    /// Relative L1 distance of one result from another (xy-marginal and 3-D), mass and
-    /// negative mass: how far an estimate is from a reference.
-    Diff(DiffArgs),
-}
-
-/// Workspace methods on the command line.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum MethodArg {
-    /// Exact enumeration when the chain has at most 2^30 configurations, else discrete
-    /// convolution with the moment-corrected kernel, R = 2 in x, y and 3 in θ when at most two
-    /// convolutions are needed, R = 1 otherwise: the most accurate settings within about a
-    /// second in `wsdensity compare` on the paper's manipulator (prints what it chose).
-    Auto,
-    /// Exact brute-force enumeration.
-    Enumerate,
-    /// Monte Carlo sampling (--samples, --seed).
-    Sample,
-    /// Discrete histogram convolution of enumerated segments (--segment, --refine, --kernel).
-    Discrete,
-    /// Hermite–Fourier series of segments convolved in closed form (--order, --scale, --truncate).
-    Hermite,
-}
-
-/// `--scale`: a positive length or `auto`.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ScaleArg(pub wsdensity::hermite::Scale);
-
-impl std::str::FromStr for ScaleArg {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
-        if s.eq_ignore_ascii_case("auto") {
-            return Ok(ScaleArg(wsdensity::hermite::Scale::Auto));
-        }
-        match s.parse::<f64>() {
-            Ok(l) if l.is_finite() && l > 0.0 => Ok(ScaleArg(wsdensity::hermite::Scale::Fixed(l))),
-            _ => Err(format!("expected a positive length or `auto`, got `{s}`")),
-        }
-    }
-}
-
-/// How a convolution result is reduced to fewer terms.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum TruncationArg {
-    /// Orthogonal projection onto N terms at the scale the result's exact moments call for.
-    Project,
-    /// The paper's: keep the first N terms at the result's own scale.
-    Plain,
-}
-
-impl From<TruncationArg> for wsdensity::hermite::Truncation {
-    fn from(t: TruncationArg) -> Self {
-        match t {
-            TruncationArg::Project => wsdensity::hermite::Truncation::Project,
-            TruncationArg::Plain => wsdensity::hermite::Truncation::Plain,
-        }
-    }
-}
-
-/// Options of the Hermite method.
-#[derive(Debug, Args, Clone, Copy)]
-pub struct HermiteOpts {
-    /// Hermite–Fourier terms per axis N (x, y and θ); 60 is the measured best within ~1 s for
-    /// the paper's manipulator (the paper used 10).
-    #[arg(long, default_value_t = wsdensity::hermite::RECOMMENDED_ORDER, value_name = "N")]
-    pub order: usize,
-    /// Scale L of each segment's fit: a length, or `auto` (chosen from the exact moments so
-    /// that the composed result is covered by N terms).
-    #[arg(long, default_value = "auto", value_name = "L|auto")]
-    pub scale: ScaleArg,
-    /// Reduce every convolution result to N terms per axis (the paper does, to its N).
-    #[arg(long, value_name = "N")]
-    pub truncate: Option<usize>,
-    /// How --truncate reduces.
-    #[arg(long, value_enum, default_value_t = TruncationArg::Project)]
-    pub truncation: TruncationArg,
-    /// Fit segments to their exact frames (slow past N ≈ 20) rather than to their exact
-    /// histogram on a fine grid (dx = 0.02, 200 angles).
-    #[arg(long)]
-    pub exact_frames: bool,
-}
-
-/// Splatting kernels of the discrete convolution.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum KernelArg {
-    /// Bilinear, mass-conserving, non-negative weights (the paper's bin-centre model).
-    Bilinear,
-    /// 3×3 stencil whose moments cancel the bin-centre blur (more accurate; tiny negative weights).
-    MomentCorrected,
-}
-
-impl From<KernelArg> for wsdensity::convolution::Kernel {
-    fn from(k: KernelArg) -> Self {
-        match k {
-            KernelArg::Bilinear => wsdensity::convolution::Kernel::Bilinear,
-            KernelArg::MomentCorrected => wsdensity::convolution::Kernel::MomentCorrected,
-        }
-    }
-}
-
-/// `workspace`.
-#[derive(Debug, Args)]
-pub struct WorkspaceArgs {
-    #[command(flatten)]
-    pub spec: SpecArg,
-    /// Output directory: density.npy, density.json, xy.png, theta.png.
-    #[arg(long, short, value_name = "DIR")]
-    pub out: PathBuf,
-    /// Method.
-    #[arg(long, value_enum, default_value_t = MethodArg::Auto)]
-    pub method: MethodArg,
-    /// Modules per segment for the convolution methods (default: the largest ≤ half the chain
-    /// with at most 2^24 configurations).
-    #[arg(long, value_name = "S")]
-    pub segment: Option<usize>,
-    /// Discrete: convolve on an R-times finer grid (Δ/R, R·Nθ) and coarsen the result.
-    #[arg(long, default_value_t = 1, value_name = "R")]
-    pub refine: usize,
-    /// Discrete: refinement in θ (default: R). Odd factors nest angle bins exactly, which
-    /// matters for spiky densities (binary manipulators); `auto` uses R = 2 with 3 here.
-    #[arg(long, value_name = "R")]
-    pub refine_theta: Option<usize>,
-    /// Discrete: splatting kernel.
-    #[arg(long, value_enum, default_value_t = KernelArg::MomentCorrected)]
-    pub kernel: KernelArg,
-    #[command(flatten)]
-    pub hermite: HermiteOpts,
-    /// Hermite: reproduce the paper's Figs. 6–10 (N = 10, L = 0.25, 4-module segments) with a
-    /// report of each stage's error against a Monte Carlo reference (--samples).
-    #[arg(long)]
-    pub paper: bool,
-    /// Monte Carlo samples (the sample method, and the reference of --paper).
-    #[arg(long, short = 'n', default_value_t = 100_000_000)]
-    pub samples: u64,
-    /// Monte Carlo seed.
-    #[arg(long, default_value_t = 1)]
-    pub seed: u64,
-    /// Enumeration refuses chains (or segments) with more configurations.
-    #[arg(long, default_value_t = wsdensity::enumerate::DEFAULT_MAX_CONFIGURATIONS, value_name = "N")]
-    pub max_configurations: f64,
-    #[command(flatten)]
-    pub limits: Limits,
-}
-
-/// `compare`.
-#[derive(Debug, Args)]
-pub struct CompareArgs {
-    #[command(flatten)]
-    pub spec: SpecArg,
-    /// Output directory: compare.md, compare.json, compare.png.
-    #[arg(long, short, value_name = "DIR")]
-    pub out: PathBuf,
-    /// Monte Carlo samples of the reference (used when the chain is too large to enumerate).
-    #[arg(long, short = 'n', default_value_t = 1_000_000_000)]
-    pub samples: u64,
-    /// Seed of the reference.
-    #[arg(long, default_value_t = 12345)]
-    pub seed: u64,
-    #[command(flatten)]
-    pub limits: Limits,
-}
-
-/// `fit`.
-#[derive(Debug, Args)]
-pub struct FitArgs {
-    #[command(flatten)]
-    pub spec: SpecArg,
-    /// Terms per axis N.
-    #[arg(long, default_value_t = 10, value_name = "N")]
-    pub order: usize,
-    /// Scale L: a length or `auto` (L = 0.9·sqrt(E[x²+y²]/N)).
-    #[arg(long, default_value = "auto", value_name = "L|auto")]
-    pub scale: ScaleArg,
-    /// Output series file (JSON).
-    #[arg(long, short, value_name = "FILE")]
-    pub out: PathBuf,
-    /// Refuse chains with more configurations than this.
-    #[arg(long, default_value_t = wsdensity::enumerate::DEFAULT_MAX_CONFIGURATIONS, value_name = "N")]
-    pub max_configurations: f64,
-}
-
-/// `diff`.
-#[derive(Debug, Args)]
-pub struct DiffArgs {
-    /// The estimate: a result directory (or its density.json).
-    pub estimate: PathBuf,
-    /// The reference: a result directory (or its density.json) on the same spacing.
-    pub reference: PathBuf,
-}
-
-/// `evaluate`.
-#[derive(Debug, Args)]
-pub struct EvaluateArgs {
-    /// The series file.
-    pub series: PathBuf,
-    /// Evaluate on the grid of this result (a directory or its density.json).
-    #[arg(long, value_name = "DENSITY_JSON")]
-    pub like: Option<PathBuf>,
-    /// Without --like: bin width in x and y.
-    #[arg(long, default_value_t = 0.05)]
-    pub dx: f64,
-    /// Without --like: angle bins.
-    #[arg(long, default_value_t = 50)]
-    pub angles: usize,
-    /// Output directory.
-    #[arg(long, short, value_name = "DIR")]
-    pub out: PathBuf,
-    #[command(flatten)]
-    pub limits: Limits,
-}
-
-/// Options shared by `convolve` and `power`.
-#[derive(Debug, Args)]
-pub struct ProductOpts {
-    /// Output: a series file for series, a directory for histograms.
-    #[arg(long, short, value_name = "PATH")]
-    pub out: PathBuf,
-    /// Series: truncate every convolution result to N terms per axis.
-    #[arg(long, value_name = "N")]
-    pub truncate: Option<usize>,
-    /// Splatting kernel for histograms.
-    #[arg(long, value_enum, default_value_t = KernelArg::Bilinear)]
-    pub kernel: KernelArg,
-    #[command(flatten)]
-    pub limits: Limits,
-}
-
-impl ProductOpts {
-    /// The discrete-convolution options these arguments ask for.
-    pub fn convolution(&self) -> wsdensity::convolution::Options {
-        wsdensity::convolution::Options {
-            kernel: self.kernel.into(),
-            memory_limit: self.limits.memory_limit << 20,
-            threads: 0,
-        }
-    }
-}
-
-/// `convolve`.
-#[derive(Debug, Args)]
-pub struct ConvolveArgs {
-    /// Base-side factor: a series file, or a result directory (or its density.json).
-    pub a: PathBuf,
-    /// Distal factor, of the same kind.
-    pub b: PathBuf,
-    #[command(flatten)]
-    pub opts: ProductOpts,
-}
-
-/// `power`.
-#[derive(Debug, Args)]
-pub struct PowerArgs {
-    /// The density: a series file, or a result directory (or its density.json).
-    pub a: PathBuf,
-    /// How many copies to chain (B ≥ 1).
-    #[arg(long, value_name = "B")]
-    pub times: usize,
-    #[command(flatten)]
-    pub opts: ProductOpts,
-}
-
-/// Options shared by the commands that read a spec.
-#[derive(Debug, Args)]
-pub struct SpecArg {
-    /// Manipulator spec (TOML). Default: the paper's Section 4 manipulator (built in).
-    pub spec: Option<PathBuf>,
-}
-
-/// Limits shared by the computing commands.
-#[derive(Debug, Args, Clone, Copy)]
-pub struct Limits {
-    /// Refuse any grid-sized array set larger than this many MiB.
-    #[arg(long, default_value_t = 4096, value_name = "MIB")]
-    pub memory_limit: u64,
-}
-
-/// `info`.
-#[derive(Debug, Args)]
-pub struct InfoArgs {
-    #[command(flatten)]
-    pub spec: SpecArg,
-}
-
-/// `enumerate`.
-#[derive(Debug, Args)]
-pub struct EnumerateArgs {
-    #[command(flatten)]
-    pub spec: SpecArg,
-    /// Output directory (created if missing): density.npy, density.json, xy.png, theta.png.
-    #[arg(long, short, value_name = "DIR")]
-    pub out: PathBuf,
-    /// Refuse chains with more configurations than this (default 2^34 ≈ 1.7e10, ~30 s).
-    #[arg(long, default_value_t = wsdensity::enumerate::DEFAULT_MAX_CONFIGURATIONS, value_name = "N")]
-    pub max_configurations: f64,
-    #[command(flatten)]
-    pub limits: Limits,
-}
-
-/// `sample`.
-#[derive(Debug, Args)]
-pub struct SampleArgs {
-    #[command(flatten)]
-    pub spec: SpecArg,
-    /// Output directory (created if missing): density.npy, density.json, xy.png, theta.png.
-    #[arg(long, short, value_name = "DIR")]
-    pub out: PathBuf,
-    /// Number of random configurations.
-    #[arg(long, short = 'n', default_value_t = 100_000_000, value_name = "N")]
-    pub samples: u64,
-    /// Seed of the random generator (results depend on seed and sample count only).
-    #[arg(long, default_value_t = 1)]
-    pub seed: u64,
-    #[command(flatten)]
-    pub limits: Limits,
-}
+pub use args::*;
 
 /// Runs the parsed command.
 pub fn run(cli: Cli) -> anyhow::Result<()> {
@@ -368,10 +21,25 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Info(a) => commands::info(&rep, &a),
         Command::Enumerate(a) => commands::enumerate(&rep, &a),
         Command::Sample(a) => commands::sample(&rep, &a),
+        Command::Workspace(a) if a.paper => paper::reproduce(&rep, &a),
         Command::Workspace(a) => commands::workspace(&rep, &a),
         Command::Compare(a) => compare::compare(&rep, &a),
-        Command::Convolve(a) => commands::convolve(&rep, &a),
-        Command::Power(a) => commands::power(&rep, &a),
+        Command::Convolve(a) => match (Input::of(&a.a), Input::of(&a.b)) {
+            (Input::Series, Input::Series) => series::convolve(&rep, &a),
+            (Input::Histogram, Input::Histogram) => commands::convolve(&rep, &a),
+            _ => anyhow::bail!(
+                "cannot convolve a series file with a histogram: {} and {} must both be series files or both result directories",
+                a.a.display(),
+                a.b.display()
+            ),
+        },
+        Command::Power(a) => {
+            anyhow::ensure!(a.times > 0, "--times must be at least 1, got 0");
+            match Input::of(&a.a) {
+                Input::Series => series::power(&rep, &a),
+                Input::Histogram => commands::power(&rep, &a),
+            }
+        }
         Command::Fit(a) => series::fit(&rep, &a),
         Command::Evaluate(a) => series::evaluate(&rep, &a),
         Command::Diff(a) => commands::diff(&a),

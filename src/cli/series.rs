@@ -1,39 +1,18 @@
 //! Series-file commands: `fit`, `evaluate`, and the series forms of `convolve` and `power`.
 
-use super::commands::{Outcome, load_spec, write_result};
 use super::report::Reporter;
+use super::result::{
+    EvaluateSettings, Outcome, ProvenanceSummary, SeriesOperation, SeriesProvenance, load_spec, settings_json,
+    write_result,
+};
 use super::{ConvolveArgs, EvaluateArgs, FitArgs, PowerArgs};
 use anyhow::Context;
-use serde_json::json;
-use std::path::Path;
 use std::time::Instant;
 use wsdensity::grid::{Grid, Spacing};
 use wsdensity::hermite::{Series, Sizes, read_series_file, write_series};
 use wsdensity::manipulator::Count;
 use wsdensity::output::read_histogram;
 use wsdensity::workspace::{Limits, fit_chain, power_steps, resolve_scale};
-
-/// True when `path` names a series file: a `.json` file other than a result's `density.json`
-/// (its contents are validated by the series reader, which names what is wrong).
-pub fn is_series_file(path: &Path) -> bool {
-    path.extension().is_some_and(|e| e == "json")
-        && path.file_name().is_some_and(|n| n != "density.json")
-        && !path.is_dir()
-}
-
-/// The configuration count a series file records in its provenance, if any.
-fn count_of(prov: &serde_json::Value) -> Option<Count> {
-    let log10 = prov.get("log10_configurations")?.as_f64()?;
-    let exact = prov.get("configurations").and_then(|c| c.as_str()).and_then(|s| s.parse::<u128>().ok());
-    Some(Count { exact, ln: log10 * std::f64::consts::LN_10 })
-}
-
-fn count_json(c: Option<Count>) -> (serde_json::Value, serde_json::Value) {
-    match c {
-        Some(c) => (json!(c.exact.map(|n| n.to_string())), json!(c.log10())),
-        None => (serde_json::Value::Null, serde_json::Value::Null),
-    }
-}
 
 pub fn fit(rep: &Reporter, a: &FitArgs) -> anyhow::Result<()> {
     let spec = load_spec(&a.spec)?;
@@ -45,18 +24,17 @@ pub fn fit(rep: &Reporter, a: &FitArgs) -> anyhow::Result<()> {
     let start = Instant::now();
     let series = rep
         .with_progress("fitting", |p| {
-            let limits = Limits { max_configurations: a.max_configurations, progress: Some(p), ..Limits::default() };
-            fit_chain(&spec.chain, sizes, a.scale.0, &limits)
+            fit_chain(&spec.chain, sizes, a.scale.0, &Limits { progress: Some(p), ..a.limits() })
         })
         .with_context(|| format!("{}: cannot fit", spec.source))?;
     let seconds = start.elapsed().as_secs_f64();
-    let (c, l10) = count_json(Some(count));
-    let prov = json!({
-        "operation": "fit-frames", "spec": spec.name, "order": a.order, "scale": l,
-        "configurations": c, "log10_configurations": l10, "seconds": seconds,
-        "tool_version": env!("CARGO_PKG_VERSION"),
-    });
-    write_series(&a.out, &series, &prov)?;
+    let prov = SeriesProvenance::new(
+        SeriesOperation::Fit { order: a.order, scale: l },
+        spec.name.clone(),
+        Some(count),
+        seconds,
+    );
+    write_series(&a.out, &series, &prov.to_json())?;
     rep.say(format!(
         "{seconds:.3} s; series mass {:.6e} (configurations {:.6e}); wrote {}",
         series.mass(),
@@ -83,11 +61,12 @@ pub fn evaluate(rep: &Reporter, a: &EvaluateArgs) -> anyhow::Result<()> {
         Some(p) => read_histogram(p)?.0.grid,
         None => default_grid(&file.series, a.dx, a.angles)?,
     };
-    grid.check_memory(2, a.limits.memory_limit << 20, "series evaluation")?;
+    grid.check_memory(2, a.memory.bytes(), "series evaluation")?;
     let start = Instant::now();
     let hist = file.series.bin_averages(&grid);
     let seconds = start.elapsed().as_secs_f64();
-    let count = count_of(&file.provenance).unwrap_or(Count { exact: None, ln: file.series.log_mass() });
+    let summary = ProvenanceSummary::of(&file.provenance);
+    let count = summary.count.count().unwrap_or(Count { exact: None, ln: file.series.log_mass() });
     rep.say(format!(
         "bin averages on {} × {} × {} bins in {seconds:.3} s; mass on the grid {:.6e} (series mass {:.6e})",
         grid.nx,
@@ -96,13 +75,12 @@ pub fn evaluate(rep: &Reporter, a: &EvaluateArgs) -> anyhow::Result<()> {
         hist.mass(),
         file.series.mass()
     ));
-    let name = file.provenance.get("spec").and_then(|s| s.as_str()).unwrap_or("series").to_string();
     let o = Outcome {
-        name,
+        name: summary.spec.unwrap_or_else(|| "series".to_string()),
         count,
         hist: &hist,
         method: "hermite-evaluate",
-        settings: json!({ "series": a.series, "provenance": file.provenance }),
+        settings: settings_json(&EvaluateSettings { series: &a.series, provenance: &file.provenance }),
         samples: None,
         noise: None,
         seconds,
@@ -131,15 +109,16 @@ pub fn convolve(rep: &Reporter, a: &ConvolveArgs) -> anyhow::Result<()> {
         c = c.truncate(s);
     }
     let seconds = start.elapsed().as_secs_f64();
-    let count = count_of(&fa.provenance).zip(count_of(&fb.provenance)).map(|(x, y)| x.times(&y));
-    let (cc, l10) = count_json(count);
+    let (pa, pb) = (ProvenanceSummary::of(&fa.provenance), ProvenanceSummary::of(&fb.provenance));
+    let count = pa.count.count().zip(pb.count.count()).map(|(x, y)| x.times(&y));
     let sz = c.sizes();
-    let prov = json!({
-        "operation": "convolve", "a": a.a, "b": a.b, "truncate": a.opts.truncate,
-        "spec": format!("({}) * ({})", fa.provenance.get("spec").and_then(|s| s.as_str()).unwrap_or("?"), fb.provenance.get("spec").and_then(|s| s.as_str()).unwrap_or("?")),
-        "configurations": cc, "log10_configurations": l10, "seconds": seconds, "tool_version": env!("CARGO_PKG_VERSION"),
-    });
-    write_series(&a.opts.out, &c, &prov)?;
+    let prov = SeriesProvenance::new(
+        SeriesOperation::Convolve { a: a.a.clone(), b: a.b.clone(), truncate: a.opts.truncate },
+        format!("({}) * ({})", pa.spec.as_deref().unwrap_or("?"), pb.spec.as_deref().unwrap_or("?")),
+        count,
+        seconds,
+    );
+    write_series(&a.opts.out, &c, &prov.to_json())?;
     rep.say(format!(
         "convolved in {seconds:.4} s: {}×{}×{} terms at L = {:.6}; mass {:.6e}; wrote {}",
         sz.nx,
@@ -157,15 +136,16 @@ pub fn power(rep: &Reporter, a: &PowerArgs) -> anyhow::Result<()> {
     let start = Instant::now();
     let c = wsdensity::hermite::power(&fa.series, a.times as u64, cut(a.opts.truncate)?)?;
     let seconds = start.elapsed().as_secs_f64();
-    let count = count_of(&fa.provenance).map(|x| x.pow(a.times));
-    let (cc, l10) = count_json(count);
+    let pa = ProvenanceSummary::of(&fa.provenance);
+    let count = pa.count.count().map(|x| x.pow(a.times));
     let sz = c.sizes();
-    let prov = json!({
-        "operation": "power", "a": a.a, "times": a.times, "truncate": a.opts.truncate,
-        "spec": format!("({})^{}", fa.provenance.get("spec").and_then(|s| s.as_str()).unwrap_or("?"), a.times),
-        "configurations": cc, "log10_configurations": l10, "seconds": seconds, "tool_version": env!("CARGO_PKG_VERSION"),
-    });
-    write_series(&a.opts.out, &c, &prov)?;
+    let prov = SeriesProvenance::new(
+        SeriesOperation::Power { a: a.a.clone(), times: a.times, truncate: a.opts.truncate },
+        format!("({})^{}", pa.spec.as_deref().unwrap_or("?"), a.times),
+        count,
+        seconds,
+    );
+    write_series(&a.opts.out, &c, &prov.to_json())?;
     rep.say(format!(
         "{} convolution(s) in {seconds:.4} s: {}×{}×{} terms at L = {:.6}; log mass {:.4}; wrote {}",
         power_steps(a.times),
