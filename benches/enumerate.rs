@@ -1,5 +1,5 @@
 //! Benchmark of exact enumeration and Monte Carlo sampling (plain harness: prints a table and
-//! writes it to `BENCHMARKS-enumerate.md`). Run: `cargo bench --bench enumerate`.
+//! writes it to `docs/BENCHMARKS-enumerate.md`). Run: `cargo bench --bench enumerate`.
 
 use std::time::Instant;
 use wsdensity::enumerate::{EnumerateOptions, enumerate};
@@ -61,5 +61,5 @@ fn main() {
         rows.join("\n")
     );
     println!("{table}");
-    std::fs::write(concat!(env!("CARGO_MANIFEST_DIR"), "/BENCHMARKS-enumerate.md"), table).unwrap();
+    std::fs::write(concat!(env!("CARGO_MANIFEST_DIR"), "/docs/BENCHMARKS-enumerate.md"), table).unwrap();
 }

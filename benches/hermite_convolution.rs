@@ -1,6 +1,6 @@
 //! Times one exact Hermite–Fourier convolution for N = 6 … 60 (K = N), fits the exponent of
 //! t ∝ N^p, times the frame fit of the paper's 4-module truss (16.7M frames, N = 10), and writes
-//! the table to `BENCHMARKS-hermite.md`.
+//! the table to `docs/BENCHMARKS-hermite.md`.
 //!
 //! `cargo bench --bench hermite_convolution` (seeded; plain harness, no criterion).
 //! `-- --quick` skips N = 60 and the frame fit.
@@ -88,7 +88,7 @@ fn main() {
          `f * f` of a seeded random series with N×N×N terms (K = N), median of repeated runs with a\n\
          prepared `ConvolutionPlan` (plan time listed separately; the Laguerre–Gauss blocks it needs are\n\
          cached process-wide, so the first plan of a run pays for them). Algorithm: the Laguerre–Gauss\n\
-         variant, O(N^4) (see `src/hermite/convolve.rs`).\n\n",
+         variant, O(N^4) (see `src/hermite/convolver.rs`).\n\n",
     );
     md += &format!("Machine: {threads} rayon threads (shared 2-core machine).\n\n");
     md +=
@@ -117,8 +117,9 @@ fn main() {
     md += &format!("\nFitted exponent over N ≥ 14: t ∝ N^{slope:.2}.\n");
     md += &fit_line;
     if !quick {
-        std::fs::write("BENCHMARKS-hermite.md", md).expect("write BENCHMARKS-hermite.md");
-        println!("wrote BENCHMARKS-hermite.md");
+        std::fs::write(concat!(env!("CARGO_MANIFEST_DIR"), "/docs/BENCHMARKS-hermite.md"), md)
+            .expect("write docs/BENCHMARKS-hermite.md");
+        println!("wrote docs/BENCHMARKS-hermite.md");
     } else {
         print!("{md}");
     }

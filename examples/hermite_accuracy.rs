@@ -1,5 +1,5 @@
 //! Accuracy study of the Hermite–Fourier pipeline on the paper's example (Section 4), writing
-//! `ACCURACY-hermite.md`.
+//! `docs/ACCURACY-hermite.md`.
 //!
 //! Pipeline timed stage by stage, as the CLI would run it: exact enumeration of the 4-module
 //! segment on a fine grid, [`Series::fit_histogram`] (bin-centre quadrature) with N×N×N terms,
@@ -236,8 +236,8 @@ fn main() {
         }
     }
     std::fs::write(
-        "ACCURACY-hermite.md",
+        concat!(env!("CARGO_MANIFEST_DIR"), "/docs/ACCURACY-hermite.md"),
         format!("# Hermite–Fourier accuracy study\n\n`cargo run --release --example hermite_accuracy` (examples/hermite_accuracy.rs). Machine: 2 cores.\n\n{md}"),
     )
-    .expect("write ACCURACY-hermite.md");
+    .expect("write docs/ACCURACY-hermite.md");
 }

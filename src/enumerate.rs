@@ -44,12 +44,6 @@ impl Default for EnumerateOptions<'_> {
     }
 }
 
-/// The grid with the given spacing that holds every end frame of `chain` (one bin of padding
-/// on each side absorbs rounding).
-pub fn chain_grid(chain: &Chain, spacing: Spacing) -> Grid {
-    Grid::covering(spacing, &chain.position_bounds(), 1)
-}
-
 /// Checks the configuration count against a limit.
 ///
 /// # Errors
@@ -96,7 +90,7 @@ struct Leaves {
     t: Vec<f64>,
 }
 
-/// Exact histogram of every end frame of `chain` on [`chain_grid`]`(chain, spacing)`, with
+/// Exact histogram of every end frame of `chain` on [`Chain::grid`]`(spacing)`, with
 /// exact integer counts kept in [`Histogram::counts`].
 ///
 /// # Errors
@@ -104,7 +98,7 @@ struct Leaves {
 /// when the per-thread histograms would not fit in `opts.memory_limit`.
 pub fn enumerate(chain: &Chain, spacing: Spacing, opts: &EnumerateOptions) -> Result<Histogram> {
     check_enumerable(chain, opts.max_configurations)?;
-    let grid = chain_grid(chain, spacing);
+    let grid = chain.grid(spacing);
     let threads = rayon::current_num_threads() as u64;
     // Per-thread u32 or u64 counters plus the f64 result (8 bytes a bin each at most).
     grid.check_memory(threads + 2, opts.memory_limit, "exact enumeration")?;

@@ -1,4 +1,4 @@
-//! Centred SE(2) bins (CONVENTIONS.md, "Grids and bins").
+//! Centred SE(2) bins ([conventions, "Grids and bins"](../docs/conventions.md#grids-and-bins)).
 //!
 //! Bin centres sit on integer multiples of the spacing: `x_i = i·Δx`, `y_j = j·Δy`,
 //! `θ_k = k·Δθ` with `Δθ = 2π / Nθ`. A frame goes to bin `i = floor(x/Δx + 1/2)` (same for y)

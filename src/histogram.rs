@@ -1,4 +1,4 @@
-//! Densities on a finite SE(2) grid (CONVENTIONS.md, "Density and units").
+//! Densities on a finite SE(2) grid ([conventions, "Density and units"](../docs/conventions.md#density-and-units)).
 //!
 //! A histogram stores bin values `v` and a log factor `λ`; the density in each bin (frames per
 //! unit volume `dx dy dθ`) is `v · e^λ`. For ordinary chains `λ = 0` and `v` is the density
@@ -126,7 +126,7 @@ impl Histogram {
     }
 
     /// Relative L1 distance of the xy-marginals, `Σ|est − ref| / Σ|ref|` over the union of both
-    /// grids (CONVENTIONS.md, "Accuracy figures"); `self` is the estimate.
+    /// grids ([conventions, "Accuracy measures"](../docs/conventions.md#accuracy-measures)); `self` is the estimate.
     ///
     /// # Panics
     /// When the spacings differ.

@@ -45,6 +45,7 @@ pub mod histogram;
 pub mod manipulator;
 pub mod moments;
 pub mod output;
+pub mod powers;
 pub mod progress;
 pub mod render;
 pub mod sample;

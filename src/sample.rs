@@ -16,7 +16,6 @@
 
 use crate::binning::Binner;
 use crate::counter::Counter;
-use crate::enumerate::chain_grid;
 use crate::error::{Error, Result};
 use crate::grid::Spacing;
 use crate::histogram::Histogram;
@@ -181,7 +180,7 @@ fn draw_indices(rng: &mut Xoshiro256PlusPlus, widths: &[u32], tables: &[Table], 
 const BATCH: usize = 512;
 
 /// Draws `opts.samples` uniformly random configurations of `chain` and bins their end frames
-/// on [`chain_grid`]`(chain, spacing)`.
+/// on [`Chain::grid`]`(spacing)`.
 ///
 /// # Errors
 /// [`Error::InvalidValue`] for zero samples, [`Error::TooMuchMemory`] past the memory limit.
@@ -189,7 +188,7 @@ pub fn sample(chain: &Chain, spacing: Spacing, opts: &SampleOptions) -> Result<S
     if opts.samples == 0 {
         return Err(Error::invalid("sample", "samples", "must be at least 1, got 0"));
     }
-    let grid = chain_grid(chain, spacing);
+    let grid = chain.grid(spacing);
     let threads = rayon::current_num_threads() as u64;
     grid.check_memory(threads + 2, opts.memory_limit, "Monte Carlo sampling")?;
     let tables = pieces(chain);

@@ -2,7 +2,7 @@
 //!
 //! An element `g = (x, y, θ)` is the homogeneous matrix
 //! `[[cos θ, −sin θ, x], [sin θ, cos θ, y], [0, 0, 1]]`, and the product is
-//! `g1·g2 = (t1 + R(θ1) t2, θ1 + θ2)` (CONVENTIONS.md). Angles are reported wrapped to `[−π, π)`.
+//! `g1·g2 = (t1 + R(θ1) t2, θ1 + θ2)` ([conventions](../docs/conventions.md#se2-and-chains)). Angles are reported wrapped to `[−π, π)`.
 //!
 //! We use a small own type rather than `nalgebra::Isometry2`: the kernels of this crate need
 //! the raw `(x, y, θ)` triple (θ is a histogram axis, not only a rotation), serde support for

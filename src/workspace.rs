@@ -8,21 +8,22 @@
 //! [`choose`] picks a method for the user (the rule is in its docs).
 
 use crate::convolution::{self, Kernel};
-use crate::enumerate::{EnumerateOptions, chain_grid, enumerate};
+use crate::enumerate::{EnumerateOptions, enumerate};
 use crate::error::Result;
 use crate::grid::Spacing;
-use crate::hermite::{
-    Moments, RECOMMENDED_FIT_SPACING, Scale, Series, Sizes, Truncation, auto_scale, auto_scale_for, reduce,
-};
+use crate::hermite::{Moments, Scale, Series, Sizes, Truncation, fit_segment, power_reduced};
 use crate::histogram::Histogram;
 use crate::manipulator::Chain;
 use crate::progress::Progress;
 use crate::sample::{SampleOptions, sample};
-use crate::segment::{default_segment_length, segment_runs};
+use crate::segment::{Run, default_segment_length, segment_runs};
+use serde::Serialize;
 use std::time::Instant;
 
+pub use crate::powers::power_steps;
+
 /// Chains up to this many configurations are enumerated by [`choose`] (2^30: about a second on
-/// two cores, `BENCHMARKS-enumerate.md`).
+/// two cores, [the enumeration benchmark](../docs/BENCHMARKS-enumerate.md)).
 pub const AUTO_ENUMERATE_LIMIT: f64 = 1_073_741_824.0;
 
 /// How to compute a workspace.
@@ -39,12 +40,12 @@ pub enum Method {
     },
     /// Hermite–Fourier series (paper §3.2): each `segment`-module segment fitted with `order`
     /// terms per axis at `scale` (from its exact frames, or from its exact histogram on
-    /// [`RECOMMENDED_FIT_SPACING`]), powers and chains by the exact closed-form convolution,
+    /// [`crate::hermite::RECOMMENDED_FIT_SPACING`]), powers and chains by the exact closed-form convolution,
     /// optionally reduced to `truncate` terms per axis after each convolution, bin averages on
     /// the grid.
     Hermite {
-        /// Modules per segment (0: [`default_segment_length`]).
-        segment: usize,
+        /// Modules per segment (`None`: [`default_segment_length`]).
+        segment: Option<usize>,
         /// Terms per axis N (x, y and θ).
         order: usize,
         /// Scale L of each segment's fit ([`Scale::Auto`] in a pipeline means
@@ -60,14 +61,14 @@ pub enum Method {
     /// Discrete histogram convolution of `segment`-module segments on an `refine`-times finer
     /// grid with the given splatting kernel.
     Discrete {
-        /// Modules per segment (0: [`default_segment_length`]).
-        segment: usize,
+        /// Modules per segment (`None`: [`default_segment_length`]).
+        segment: Option<usize>,
         /// Refinement factor R ≥ 1 in x and y.
         refine: usize,
-        /// Refinement factor in θ (0: the same as `refine`). An odd factor nests the fine
+        /// Refinement factor in θ (`None`: the same as `refine`). An odd factor nests the fine
         /// angle bins exactly in the coarse ones; even factors split straddling bins by a
         /// linear reconstruction, which suits smooth densities but not spiky ones.
-        refine_theta: usize,
+        refine_theta: Option<usize>,
         /// Splatting kernel.
         kernel: Kernel,
     },
@@ -84,21 +85,9 @@ impl Method {
         }
     }
 
-    /// The settings as JSON for `density.json`.
+    /// The settings as JSON for `density.json` (see [`Settings`]).
     pub fn settings(&self) -> serde_json::Value {
-        match *self {
-            Method::Enumerate => serde_json::json!({}),
-            Method::Sample { samples, seed } => serde_json::json!({ "samples": samples, "seed": seed }),
-            Method::Discrete { segment, refine, refine_theta, kernel } => serde_json::json!({
-                "segment": segment, "refine": refine, "refine_theta": theta_factor(refine, refine_theta),
-                "kernel": kernel_name(kernel)
-            }),
-            Method::Hermite { segment, order, scale, truncate, truncation, exact_frames } => serde_json::json!({
-                "segment": segment, "order": order, "scale": scale_json(scale), "truncate": truncate,
-                "truncation": format!("{truncation:?}").to_lowercase(),
-                "fit": if exact_frames { "frames" } else { "fine-histogram" },
-            }),
-        }
+        serde_json::to_value(Settings::of(self)).expect("settings serialise")
     }
 
     /// One line describing the method and its settings.
@@ -109,13 +98,15 @@ impl Method {
             Method::Discrete { segment, refine, refine_theta, kernel } => {
                 let rt = theta_factor(refine, refine_theta);
                 format!(
-                    "discrete convolution, {segment}-module segments, refine R = {refine}{}, {} kernel",
+                    "discrete convolution, {} segments, refine R = {refine}{}, {} kernel",
+                    segment_text(segment),
                     if rt == refine { String::new() } else { format!(" (θ: {rt})") },
                     kernel_name(kernel)
                 )
             }
             Method::Hermite { segment, order, scale, truncate, truncation, exact_frames } => format!(
-                "Hermite–Fourier series, {segment}-module segments, N = {order}, L = {}{}, fit to {}",
+                "Hermite–Fourier series, {} segments, N = {order}, L = {}{}, fit to {}",
+                segment_text(segment),
                 scale_text(scale),
                 truncate.map(|t| format!(", reduced to {t} ({truncation:?})")).unwrap_or_default(),
                 if exact_frames { "exact frames" } else { "the fine exact histogram" }
@@ -124,11 +115,77 @@ impl Method {
     }
 }
 
-fn scale_json(s: Scale) -> serde_json::Value {
-    match s {
-        Scale::Fixed(l) => serde_json::json!(l),
-        Scale::Auto => serde_json::json!("auto"),
-        Scale::AutoFor { factors } => serde_json::json!(format!("auto-for-{factors}")),
+/// A segment length as text: `4-module`, or `default-length` before it is resolved.
+fn segment_text(segment: Option<usize>) -> String {
+    segment.map_or_else(|| "default-length".to_string(), |s| format!("{s}-module"))
+}
+
+/// A method's settings as recorded in `density.json` and `compare.json`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(untagged)]
+pub enum Settings {
+    /// Exact enumeration: no settings (`{}`).
+    Enumerate {},
+    /// Monte Carlo.
+    Sample {
+        /// Samples.
+        samples: u64,
+        /// Seed.
+        seed: u64,
+    },
+    /// Discrete convolution.
+    Discrete {
+        /// Modules per segment (`null` before it is resolved).
+        segment: Option<usize>,
+        /// Refinement in x and y.
+        refine: usize,
+        /// Refinement in θ in force.
+        refine_theta: usize,
+        /// Kernel name ([`kernel_name`]).
+        kernel: &'static str,
+    },
+    /// Hermite–Fourier series.
+    Hermite {
+        /// Modules per segment (`null` before it is resolved).
+        segment: Option<usize>,
+        /// Terms per axis.
+        order: usize,
+        /// The scale: a length, `"auto"` or `"auto-for-B"`.
+        scale: serde_json::Value,
+        /// Terms per axis after each product, if reduced.
+        truncate: Option<usize>,
+        /// `plain` or `project`.
+        truncation: String,
+        /// `frames` or `fine-histogram`.
+        fit: &'static str,
+    },
+}
+
+impl Settings {
+    /// The settings of `method`.
+    pub fn of(method: &Method) -> Settings {
+        match *method {
+            Method::Enumerate => Settings::Enumerate {},
+            Method::Sample { samples, seed } => Settings::Sample { samples, seed },
+            Method::Discrete { segment, refine, refine_theta, kernel } => Settings::Discrete {
+                segment,
+                refine,
+                refine_theta: theta_factor(refine, refine_theta),
+                kernel: kernel_name(kernel),
+            },
+            Method::Hermite { segment, order, scale, truncate, truncation, exact_frames } => Settings::Hermite {
+                segment,
+                order,
+                scale: match scale {
+                    Scale::Fixed(l) => serde_json::json!(l),
+                    Scale::Auto => "auto".into(),
+                    Scale::AutoFor { factors } => format!("auto-for-{factors}").into(),
+                },
+                truncate,
+                truncation: format!("{truncation:?}").to_lowercase(),
+                fit: if exact_frames { "frames" } else { "fine-histogram" },
+            },
+        }
     }
 }
 
@@ -141,100 +198,9 @@ pub fn scale_text(s: Scale) -> String {
     }
 }
 
-/// The scale of a fit of `chain` with `sizes`: the fixed one, [`auto_scale`] of the chain's
-/// exact second moment `E[x² + y²]` ([`Chain::moments`]), or [`auto_scale_for`] a product of
-/// `factors` copies.
-pub fn resolve_scale(chain: &Chain, sizes: Sizes, scale: Scale) -> f64 {
-    match scale {
-        Scale::Fixed(l) => l,
-        Scale::Auto => auto_scale(chain.moments().second, sizes),
-        Scale::AutoFor { factors } => auto_scale_for(&chain.moments(), factors, sizes),
-    }
-}
-
-/// The Hermite–Fourier fit of `segment` used by the pipeline: to its exact frames, or by
-/// bin-centre quadrature to its exact histogram on [`RECOMMENDED_FIT_SPACING`] (about 100× faster
-/// at N = 60, within 0.3–0.5% of the frame fit in coefficients; `ACCURACY-hermite.md`).
-pub fn fit_segment(segment: &Chain, sizes: Sizes, scale: Scale, exact_frames: bool, limits: &Limits) -> Result<Series> {
-    if exact_frames {
-        return fit_chain(segment, sizes, scale, limits);
-    }
-    let l = resolve_scale(segment, sizes, scale);
-    let eopts = EnumerateOptions {
-        max_configurations: limits.max_configurations,
-        memory_limit: limits.memory_limit,
-        progress: limits.progress,
-    };
-    let h = enumerate(segment, RECOMMENDED_FIT_SPACING, &eopts)?;
-    Series::fit_histogram(&h, sizes, Scale::Fixed(l))
-}
-
-/// `s^b` by binary powers (≤ 2·log2 b convolutions), each product reduced to `cut` terms (when
-/// given) with `how`, using the exact moments of that partial product for the projection scale.
-pub fn power_reduced(s: &Series, m: &Moments, b: u64, cut: Option<Sizes>, how: Truncation) -> Result<Series> {
-    if b == 0 {
-        return Err(crate::Error::invalid("Hermite power", "times", "must be at least 1, got 0"));
-    }
-    let product = |x: &(Series, Moments), y: &(Series, Moments)| {
-        let mut c = crate::hermite::convolve(&x.0, &y.0).normalized();
-        let mm = x.1.compose(&y.1);
-        if let Some(sizes) = cut {
-            c = reduce(&c, sizes, how, &mm);
-        }
-        (c, mm)
-    };
-    let mut base = (s.clone(), *m);
-    let mut acc: Option<(Series, Moments)> = None;
-    let mut e = b;
-    loop {
-        if e & 1 == 1 {
-            acc = Some(match &acc {
-                None => base.clone(),
-                Some(a) => product(a, &base),
-            });
-        }
-        e >>= 1;
-        if e == 0 {
-            break;
-        }
-        base = product(&base, &base);
-    }
-    Ok(acc.expect("b ≥ 1").0)
-}
-
-/// The exact Hermite–Fourier fit of every end frame of `chain` (no binning), chunk by chunk.
-///
-/// # Errors
-/// Too many configurations to enumerate; a bad scale or sizes.
-pub fn fit_chain(chain: &Chain, sizes: Sizes, scale: Scale, limits: &Limits) -> Result<Series> {
-    crate::enumerate::check_enumerable(chain, limits.max_configurations)?;
-    let l = resolve_scale(chain, sizes, scale);
-    let mut total: Option<Series> = None;
-    let mut err = None;
-    crate::enumerate::for_each_frame_chunk(chain, 1 << 21, limits.progress, |frames| {
-        if err.is_some() {
-            return;
-        }
-        match Series::fit_frames(frames, sizes, Scale::Fixed(l)) {
-            Ok(s) => match &mut total {
-                None => total = Some(s),
-                Some(t) => {
-                    *t.a_mut() += s.a();
-                    *t.b_mut() += s.b();
-                }
-            },
-            Err(e) => err = Some(e),
-        }
-    });
-    if let Some(e) = err {
-        return Err(e);
-    }
-    Ok(total.expect("a chain has at least one frame"))
-}
-
-/// The θ refinement in force: `refine_theta`, or `refine` when it is 0.
-pub fn theta_factor(refine: usize, refine_theta: usize) -> usize {
-    if refine_theta == 0 { refine } else { refine_theta }
+/// The θ refinement in force: `refine_theta`, or `refine` when it is `None`.
+pub fn theta_factor(refine: usize, refine_theta: Option<usize>) -> usize {
+    refine_theta.unwrap_or(refine)
 }
 
 /// The kernel's name on the command line.
@@ -248,10 +214,9 @@ pub fn kernel_name(k: Kernel) -> &'static str {
 /// The method [`workspace`] uses when the user names none:
 /// 1. exact enumeration when the chain has at most [`AUTO_ENUMERATE_LIMIT`] configurations;
 /// 2. otherwise discrete convolution with the moment-corrected kernel, which the comparison on
-///    the paper's manipulator (`docs/compare-paper.md`) shows most accurate per second: R = 2
-///    in x and y with R = 3 in θ (0.08% relative L1 of the xy-marginal, 0.34% in 3-D, about a
-///    second) when the chain needs at most two convolutions, R = 1 (0.28%, 0.05 s a
-///    convolution) otherwise.
+///    the paper's manipulator ([compare-paper.md](../docs/compare-paper.md), where the measured
+///    errors and times are) shows most accurate per second: R = 2 in x and y with R = 3 in θ
+///    (about a second) when the chain needs at most two convolutions, R = 1 otherwise.
 pub fn choose(chain: &Chain) -> Method {
     if chain.configurations().as_f64() <= AUTO_ENUMERATE_LIMIT {
         return Method::Enumerate;
@@ -260,12 +225,12 @@ pub fn choose(chain: &Chain) -> Method {
     let runs = segment_runs(chain, segment);
     let convolutions = runs.iter().map(|r| power_steps(r.count)).sum::<usize>() + runs.len() - 1;
     let (refine, refine_theta) = if convolutions <= 2 { (2, 3) } else { (1, 1) };
-    Method::Discrete { segment, refine, refine_theta, kernel: Kernel::MomentCorrected }
-}
-
-/// Convolutions used by binary powering to the power `b`.
-pub fn power_steps(b: usize) -> usize {
-    if b <= 1 { 0 } else { (usize::BITS - 1 - b.leading_zeros()) as usize + b.count_ones() as usize - 1 }
+    Method::Discrete {
+        segment: Some(segment),
+        refine,
+        refine_theta: Some(refine_theta),
+        kernel: Kernel::MomentCorrected,
+    }
 }
 
 /// Limits and feedback for [`workspace`].
@@ -277,6 +242,16 @@ pub struct Limits<'a> {
     pub memory_limit: u64,
     /// Progress of the current phase.
     pub progress: Option<&'a Progress>,
+}
+
+impl<'a> From<&Limits<'a>> for EnumerateOptions<'a> {
+    fn from(l: &Limits<'a>) -> Self {
+        EnumerateOptions {
+            max_configurations: l.max_configurations,
+            memory_limit: l.memory_limit,
+            progress: l.progress,
+        }
+    }
 }
 
 impl Default for Limits<'_> {
@@ -304,6 +279,15 @@ pub struct Workspace {
     pub noise: Option<(f64, f64)>,
 }
 
+/// What one method computed: the density, the method with its defaults resolved, the
+/// number of convolutions and (Monte Carlo) the expected noise.
+struct Computed {
+    histogram: Histogram,
+    method: Method,
+    convolutions: usize,
+    noise: Option<(f64, f64)>,
+}
+
 /// Computes the workspace of `chain` on grids of `spacing` by `method`.
 ///
 /// # Errors
@@ -311,92 +295,158 @@ pub struct Workspace {
 /// the convolution methods), memory limits, mismatched grids.
 pub fn workspace(chain: &Chain, spacing: Spacing, method: Method, limits: &Limits) -> Result<Workspace> {
     let start = Instant::now();
-    let eopts = EnumerateOptions {
-        max_configurations: limits.max_configurations,
-        memory_limit: limits.memory_limit,
-        progress: limits.progress,
-    };
-    let (histogram, method, convolutions, noise) = match method {
-        Method::Enumerate => (enumerate(chain, spacing, &eopts)?, method, 0, None),
-        Method::Sample { samples, seed } => {
-            let s = sample(
-                chain,
-                spacing,
-                &SampleOptions { samples, seed, memory_limit: limits.memory_limit, progress: limits.progress },
-            )?;
-            (s.histogram, method, 0, Some((s.noise_l1, s.noise_l1_xy)))
+    let c = match method {
+        Method::Enumerate => {
+            Computed { histogram: enumerate(chain, spacing, &limits.into())?, method, convolutions: 0, noise: None }
         }
+        Method::Sample { samples, seed } => by_sampling(chain, spacing, samples, seed, limits)?,
         Method::Discrete { segment, refine, refine_theta, kernel } => {
-            let segment = if segment == 0 { default_segment_length(chain) } else { segment };
-            if refine == 0 {
-                return Err(crate::Error::invalid("discrete convolution", "refine", "must be at least 1, got 0"));
-            }
-            let rt = theta_factor(refine, refine_theta);
-            let fine = Spacing { angles: spacing.angles * rt, ..spacing.refined(refine) };
-            let copts = convolution::Options { kernel, memory_limit: limits.memory_limit, threads: 0 };
-            let mut parts = Vec::new();
-            let mut convolutions = 0;
-            for run in segment_runs(chain, segment) {
-                let h = enumerate(&run.segment, fine, &eopts)?;
-                convolutions += power_steps(run.count);
-                parts.push(convolution::power(&h, run.count, &copts)?);
-            }
-            convolutions += parts.len() - 1;
-            let fine_result = convolution::chain(&parts, &copts)?;
-            let mut h = if refine == 1 && rt == 1 {
-                fine_result
-            } else {
-                convolution::coarsen_axes(&fine_result, refine, refine, rt)?
-            };
-            // Coarsening multiplies the fine spacing back; make it bit-identical to the request.
-            h.grid.spacing = spacing;
-            h.counts = None;
-            (h, Method::Discrete { segment, refine, refine_theta: rt, kernel }, convolutions, None)
+            by_discrete_convolution(chain, spacing, segment, refine, refine_theta, kernel, limits)?
         }
         Method::Hermite { segment, order, scale, truncate, truncation, exact_frames } => {
-            let segment = if segment == 0 { default_segment_length(chain) } else { segment };
-            let sizes = Sizes::cube(order);
-            sizes.validate("Hermite order")?;
-            let cut = truncate.map(Sizes::cube);
-            let runs = segment_runs(chain, segment);
-            let factors: usize = runs.iter().map(|r| r.count).sum();
-            let scale = if scale == Scale::Auto { Scale::AutoFor { factors: factors as u64 } } else { scale };
-            let mut parts: Vec<(Series, Moments)> = Vec::new();
-            let mut convolutions = 0;
-            for run in &runs {
-                let s = fit_segment(&run.segment, sizes, scale, exact_frames, limits)?;
-                let m = run.segment.moments();
-                convolutions += power_steps(run.count);
-                parts.push((power_reduced(&s, &m, run.count as u64, cut, truncation)?, m.power(run.count as u64)));
-            }
-            let (mut series, mut moments) = parts[0].clone();
-            for (s, m) in &parts[1..] {
-                series = crate::hermite::convolve(&series, s).normalized();
-                moments = moments.compose(m);
-                if let Some(c) = cut {
-                    series = reduce(&series, c, truncation, &moments);
-                }
-                convolutions += 1;
-            }
-            let grid = chain_grid(chain, spacing);
-            grid.check_memory(2, limits.memory_limit, "Hermite bin averages")?;
-            let m = Method::Hermite { segment, order, scale, truncate, truncation, exact_frames };
-            (series.bin_averages(&grid), m, convolutions, None)
+            let settings = HermiteSettings { order, scale, truncate, truncation, exact_frames };
+            by_hermite_series(chain, spacing, segment, settings, limits)?
         }
     };
-    let mut histogram = histogram;
-    // Report on a grid holding at least the chain's exact extent (methods may spill beyond it).
-    let target = chain_grid(chain, spacing).union(&histogram.grid);
-    if target != histogram.grid {
-        let values = histogram.values_on(&target, histogram.log_factor);
-        histogram = Histogram {
-            grid: target,
-            values,
-            log_factor: histogram.log_factor,
-            counts: None, // exact counts belong to the grid they were made on
-        };
+    let histogram = on_chain_grid(c.histogram, chain, spacing);
+    Ok(Workspace {
+        histogram,
+        method: c.method,
+        seconds: start.elapsed().as_secs_f64(),
+        convolutions: c.convolutions,
+        noise: c.noise,
+    })
+}
+
+/// The histogram on a grid holding at least the chain's exact extent (methods may spill
+/// beyond it, and must not lose what they spilled).
+fn on_chain_grid(histogram: Histogram, chain: &Chain, spacing: Spacing) -> Histogram {
+    let target = chain.grid(spacing).union(&histogram.grid);
+    if target == histogram.grid {
+        return histogram;
     }
-    Ok(Workspace { histogram, method, seconds: start.elapsed().as_secs_f64(), convolutions, noise })
+    let values = histogram.values_on(&target, histogram.log_factor);
+    Histogram {
+        grid: target,
+        values,
+        log_factor: histogram.log_factor,
+        counts: None, // exact counts belong to the grid they were made on
+    }
+}
+
+/// [`Method::Sample`].
+fn by_sampling(chain: &Chain, spacing: Spacing, samples: u64, seed: u64, limits: &Limits) -> Result<Computed> {
+    let opts = SampleOptions { samples, seed, memory_limit: limits.memory_limit, progress: limits.progress };
+    let s = sample(chain, spacing, &opts)?;
+    Ok(Computed {
+        histogram: s.histogram,
+        method: Method::Sample { samples, seed },
+        convolutions: 0,
+        noise: Some((s.noise_l1, s.noise_l1_xy)),
+    })
+}
+
+/// The segment runs of `chain` for a segment length (`None`: [`default_segment_length`]).
+///
+/// # Errors
+/// [`crate::Error::InvalidValue`] for a zero length.
+fn runs_of(chain: &Chain, segment: Option<usize>) -> Result<(usize, Vec<Run>)> {
+    let segment = segment.unwrap_or_else(|| default_segment_length(chain));
+    if segment == 0 {
+        return Err(crate::Error::invalid("workspace", "segment", "must be at least 1 module, got 0"));
+    }
+    Ok((segment, segment_runs(chain, segment)))
+}
+
+/// [`Method::Discrete`]: segments enumerated on the refined grid, powers and a chain of
+/// histogram convolutions there, the result coarsened to `spacing`.
+fn by_discrete_convolution(
+    chain: &Chain,
+    spacing: Spacing,
+    segment: Option<usize>,
+    refine: usize,
+    refine_theta: Option<usize>,
+    kernel: Kernel,
+    limits: &Limits,
+) -> Result<Computed> {
+    if refine == 0 {
+        return Err(crate::Error::invalid("discrete convolution", "refine", "must be at least 1, got 0"));
+    }
+    let (segment, runs) = runs_of(chain, segment)?;
+    let rt = theta_factor(refine, refine_theta);
+    let fine = Spacing { angles: spacing.angles * rt, ..spacing.refined(refine) };
+    let copts = convolution::Options { kernel, memory_limit: limits.memory_limit, threads: 0 };
+    let mut parts = Vec::new();
+    let mut convolutions = 0;
+    for run in runs {
+        let h = enumerate(&run.segment, fine, &limits.into())?;
+        convolutions += power_steps(run.count);
+        parts.push(convolution::power(&h, run.count, &copts)?);
+    }
+    convolutions += parts.len() - 1;
+    let fine_result = convolution::chain(&parts, &copts)?;
+    let mut h =
+        if refine == 1 && rt == 1 { fine_result } else { convolution::coarsen_axes(&fine_result, refine, refine, rt)? };
+    // Coarsening multiplies the fine spacing back; make it bit-identical to the request.
+    h.grid.spacing = spacing;
+    h.counts = None;
+    Ok(Computed {
+        histogram: h,
+        method: Method::Discrete { segment: Some(segment), refine, refine_theta: Some(rt), kernel },
+        convolutions,
+        noise: None,
+    })
+}
+
+/// The series settings of [`Method::Hermite`].
+#[derive(Debug, Clone, Copy)]
+struct HermiteSettings {
+    order: usize,
+    scale: Scale,
+    truncate: Option<usize>,
+    truncation: Truncation,
+    exact_frames: bool,
+}
+
+/// [`Method::Hermite`]: every segment run fitted and powered ([`power_reduced`]), the runs
+/// chained base first, bin averages on the chain's grid.
+fn by_hermite_series(
+    chain: &Chain,
+    spacing: Spacing,
+    segment: Option<usize>,
+    h: HermiteSettings,
+    limits: &Limits,
+) -> Result<Computed> {
+    let (segment, runs) = runs_of(chain, segment)?;
+    let sizes = Sizes::cube(h.order);
+    sizes.validate("Hermite order")?;
+    let cut = h.truncate.map(Sizes::cube);
+    let factors: usize = runs.iter().map(|r| r.count).sum();
+    let scale = if h.scale == Scale::Auto { Scale::AutoFor { factors: factors as u64 } } else { h.scale };
+    let mut parts: Vec<(Series, Moments)> = Vec::new();
+    let mut convolutions = 0;
+    for run in &runs {
+        let s = fit_segment(&run.segment, sizes, scale, h.exact_frames, &limits.into())?;
+        let m = run.segment.moments();
+        convolutions += power_steps(run.count);
+        parts.push((power_reduced(&s, &m, run.count as u64, cut, h.truncation)?, m.power(run.count as u64)));
+    }
+    let mut acc = parts[0].clone();
+    for part in &parts[1..] {
+        acc = crate::hermite::reduced_product(&acc, part, cut, h.truncation);
+        convolutions += 1;
+    }
+    let grid = chain.grid(spacing);
+    grid.check_memory(2, limits.memory_limit, "Hermite bin averages")?;
+    let method = Method::Hermite {
+        segment: Some(segment),
+        order: h.order,
+        scale,
+        truncate: h.truncate,
+        truncation: h.truncation,
+        exact_frames: h.exact_frames,
+    };
+    Ok(Computed { histogram: acc.0.bin_averages(&grid), method, convolutions, noise: None })
 }
 
 #[cfg(test)]
@@ -417,18 +467,18 @@ mod tests {
         let spacing = Spacing::default();
         let exact = workspace(&chain, spacing, Method::Enumerate, &Limits::default()).unwrap().histogram;
         let err = |refine_theta| {
-            let m = Method::Discrete { segment: 4, refine: 2, refine_theta, kernel: Kernel::Bilinear };
+            let m = Method::Discrete {
+                segment: Some(4),
+                refine: 2,
+                refine_theta: Some(refine_theta),
+                kernel: Kernel::Bilinear,
+            };
             let ws = workspace(&chain, spacing, m, &Limits::default()).unwrap();
             assert!((ws.histogram.mass() / exact.mass() - 1.0).abs() < 1e-12);
             ws.histogram.relative_l1(&exact)
         };
         let (even, odd) = (err(2), err(3));
         assert!(odd < even, "3-D error with θ refined 3×: {odd}, 2×: {even}");
-    }
-
-    #[test]
-    fn power_steps_counts() {
-        assert_eq!([1, 2, 3, 4, 5, 8, 1024].map(power_steps), [0, 1, 2, 2, 3, 3, 10]);
     }
 
     #[test]
@@ -439,7 +489,7 @@ mod tests {
         assert_eq!(exact.histogram.counts.as_ref().unwrap().sum(), 27u64.pow(4));
         let mut last = f64::INFINITY;
         for refine in [1, 3] {
-            let m = Method::Discrete { segment: 2, refine, refine_theta: 0, kernel: Kernel::Bilinear };
+            let m = Method::Discrete { segment: Some(2), refine, refine_theta: None, kernel: Kernel::Bilinear };
             let d = workspace(&chain, spacing, m, &Limits::default()).unwrap();
             assert_eq!(d.convolutions, 1);
             assert!((d.histogram.mass() / exact.histogram.mass() - 1.0).abs() < 1e-12);
@@ -451,31 +501,11 @@ mod tests {
     }
 
     #[test]
-    fn power_reduced_matches_hermite_power() {
-        let chain = truss_chain(2, 2);
-        let sizes = Sizes::cube(6);
-        let s = fit_chain(&chain, sizes, Scale::Auto, &Limits::default()).unwrap();
-        let m = chain.moments();
-        for b in [1u64, 2, 3, 5] {
-            let ours = power_reduced(&s, &m, b, None, Truncation::Project).unwrap();
-            let theirs = crate::hermite::power(&s, b, None).unwrap();
-            let g =
-                crate::grid::Grid { spacing: Spacing { dx: 0.1, dy: 0.1, angles: 8 }, i0: -10, nx: 21, j0: -5, ny: 21 };
-            let (a, c) = (ours.bin_averages(&g), theirs.bin_averages(&g));
-            assert!(a.relative_l1(&c) < 1e-10, "b = {b}");
-            assert!((ours.log_mass() - theirs.log_mass()).abs() < 1e-10);
-        }
-        // With a cut, every result has the cut sizes.
-        let r = power_reduced(&s, &m, 4, Some(Sizes::cube(6)), Truncation::Project).unwrap();
-        assert_eq!(r.sizes(), Sizes::cube(6));
-    }
-
-    #[test]
     fn choose_rule() {
         assert_eq!(choose(&truss_chain(4, 4)), Method::Enumerate);
         assert_eq!(
             choose(&truss_chain(4, 8)),
-            Method::Discrete { segment: 4, refine: 2, refine_theta: 3, kernel: Kernel::MomentCorrected }
+            Method::Discrete { segment: Some(4), refine: 2, refine_theta: Some(3), kernel: Kernel::MomentCorrected }
         );
         assert!(matches!(choose(&truss_chain(4, 32)), Method::Discrete { refine: 1, .. }));
     }

@@ -384,13 +384,13 @@ impl WorkspaceArgs {
             MethodArg::Enumerate => Method::Enumerate,
             MethodArg::Sample => Method::Sample { samples: self.samples, seed: self.seed },
             MethodArg::Discrete => Method::Discrete {
-                segment: self.segment.unwrap_or(0),
+                segment: self.segment,
                 refine: self.refine,
-                refine_theta: self.refine_theta.unwrap_or(0),
+                refine_theta: self.refine_theta,
                 kernel: self.kernel.into(),
             },
             MethodArg::Hermite => Method::Hermite {
-                segment: self.segment.unwrap_or(0),
+                segment: self.segment,
                 order: self.hermite.order,
                 scale: self.hermite.scale.0,
                 truncate: self.hermite.truncate,

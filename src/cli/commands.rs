@@ -7,7 +7,7 @@ use super::{ConvolveArgs, DiffArgs, EnumerateArgs, InfoArgs, MethodArg, PowerArg
 use anyhow::Context;
 use std::path::Path;
 use std::time::Instant;
-use wsdensity::enumerate::{chain_grid, check_enumerable};
+use wsdensity::enumerate::check_enumerable;
 use wsdensity::manipulator::Chain;
 use wsdensity::output::read_histogram;
 use wsdensity::spec::Spec;
@@ -47,7 +47,7 @@ pub fn info(rep: &Reporter, a: &InfoArgs) -> anyhow::Result<()> {
     }
     let count = chain.configurations();
     rep.say(format!("configurations: {count} (log10 = {:.4})", count.log10()));
-    let grid = chain_grid(chain, spec.spacing);
+    let grid = chain.grid(spec.spacing);
     let s = grid.spacing;
     rep.say(format!("grid: dx = {}, dy = {}, {} angles (dθ = {:.5} rad)", s.dx, s.dy, s.angles, s.dtheta()));
     rep.say(format!(

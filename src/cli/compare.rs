@@ -2,7 +2,7 @@
 
 use super::CompareArgs;
 use super::report::Reporter;
-use super::result::{CountRecord, load_spec};
+use super::result::{CountRecord, doc_link, load_spec};
 use anyhow::Context;
 use std::fmt::Write as _;
 use wsdensity::convolution::Kernel;
@@ -104,14 +104,14 @@ fn compute_reference(rep: &Reporter, a: &CompareArgs, spec: &Spec, limits: Limit
 /// paper's Hermite settings and ours (exact enumeration first when it is affordable and not
 /// already the reference).
 fn methods_to_compare(chain: &Chain, reference: Method, seed: u64) -> Vec<Method> {
-    let segment = default_segment_length(chain);
+    let segment = Some(default_segment_length(chain));
     let mut methods = vec![Method::Sample { samples: 10_000_000, seed: seed + 1 }];
     for kernel in [Kernel::Bilinear, Kernel::MomentCorrected] {
         for refine in [1, 2] {
-            methods.push(Method::Discrete { segment, refine, refine_theta: 0, kernel });
+            methods.push(Method::Discrete { segment, refine, refine_theta: None, kernel });
         }
     }
-    methods.push(Method::Discrete { segment, refine: 2, refine_theta: 3, kernel: Kernel::MomentCorrected });
+    methods.push(Method::Discrete { segment, refine: 2, refine_theta: Some(3), kernel: Kernel::MomentCorrected });
     let paper = |truncate| Method::Hermite {
         segment,
         order: 10,
@@ -210,7 +210,8 @@ fn markdown(a: &CompareArgs, spec: &Spec, reference: &Reference, rows: &[Row]) -
     }
     let _ = writeln!(
         md,
-        "\nRelative L1: `Σ|est − ref| / Σ|ref|` over the bins of the xy-marginal (∫ dθ) or of the 3-D density. Negative mass: mass in negative bins over total mass. Rerun: `wsdensity compare{} --samples {} --seed {}`.",
+        "\nRelative L1: `Σ|est − ref| / Σ|ref|` over the bins of the xy-marginal (∫ dθ) or of the 3-D density ({}). Negative mass: mass in negative bins over total mass. Rerun: `wsdensity compare{} --samples {} --seed {}`.",
+        doc_link(&a.out, "conventions, \"Accuracy measures\"", "conventions.md#accuracy-measures"),
         a.spec.spec.as_ref().map(|p| format!(" {}", p.display())).unwrap_or_default(),
         a.samples,
         a.seed

@@ -3,17 +3,17 @@
 
 use super::WorkspaceArgs;
 use super::report::Reporter;
-use super::result::load_spec;
+use super::result::{doc_link, load_spec};
 use anyhow::Context;
 use std::fmt::Write as _;
 use std::time::Instant;
-use wsdensity::enumerate::{EnumerateOptions, chain_grid, enumerate};
-use wsdensity::hermite::{RECOMMENDED_ORDER, Scale, Series, Sizes, Truncation};
+use wsdensity::enumerate::{EnumerateOptions, enumerate};
+use wsdensity::hermite::{RECOMMENDED_ORDER, Scale, Series, Sizes, Truncation, fit_chain};
 use wsdensity::histogram::Histogram;
 use wsdensity::manipulator::Chain;
 use wsdensity::output::{AtomicFiles, prepare_dir};
 use wsdensity::spec::Spec;
-use wsdensity::workspace::{Limits, Method, Workspace, fit_chain, workspace};
+use wsdensity::workspace::{Limits, Method, Workspace, workspace};
 
 /// The paper's series settings: N = 10 terms per axis at L = 0.25.
 const PAPER_ORDER: usize = 10;
@@ -118,7 +118,7 @@ impl<'a> Paper<'a> {
         let seg = self.seg;
         rep.say(format!("Fig. 6: enumerating the {seg}-module segment ({} frames)", self.half.configurations()));
         let t = Instant::now();
-        let opts = EnumerateOptions { memory_limit: self.limits.memory_limit, ..Default::default() };
+        let opts = EnumerateOptions::from(&self.limits);
         let hist = enumerate(&self.half, self.spec.spacing, &opts)?;
         let seconds = t.elapsed().as_secs_f64();
         self.picture("fig6-histogram-4.png", &hist, format!("Fig. 6 analogue: exact histogram, {seg} modules"))?;
@@ -132,7 +132,7 @@ impl<'a> Paper<'a> {
         let t = Instant::now();
         let limits = self.limits;
         let fit = rep.with_progress("fitting", |p| {
-            fit_chain(&self.half, Sizes::cube(n), Scale::Fixed(l), &Limits { progress: Some(p), ..limits })
+            fit_chain(&self.half, Sizes::cube(n), Scale::Fixed(l), &(&Limits { progress: Some(p), ..limits }).into())
         })?;
         let seconds = t.elapsed().as_secs_f64();
         let fit_h = fit.bin_averages(&segment.hist.grid);
@@ -182,7 +182,7 @@ impl<'a> Paper<'a> {
     /// Figs. 8–9 pictures, and their rows against the reference.
     fn square_stages(&mut self, sq: Squared, ref_h: &Histogram) -> anyhow::Result<Vec<Stage>> {
         let n = PAPER_ORDER;
-        let full_grid = chain_grid(&self.spec.chain, self.spec.spacing);
+        let full_grid = self.spec.chain.grid(self.spec.spacing);
         let sq_h = sq.full.bin_averages(&full_grid);
         let cut_h = sq.cut.bin_averages(&full_grid);
         let sz = sq.full.sizes();
@@ -215,7 +215,7 @@ impl<'a> Paper<'a> {
     fn contrast(&self, ref_h: &Histogram) -> anyhow::Result<Vec<Contrast>> {
         let chain = &self.spec.chain;
         let ours = |truncate| Method::Hermite {
-            segment: self.seg,
+            segment: Some(self.seg),
             order: RECOMMENDED_ORDER,
             scale: Scale::Auto,
             truncate,
@@ -302,8 +302,10 @@ impl<'a> Paper<'a> {
         }
         let _ = writeln!(
             md,
-            "\nRelative L1 of bin averages against the reference histogram (CONVENTIONS.md). Rerun: `wsdensity workspace --method hermite --paper --samples {} --seed {} --out DIR`.",
-            a.samples, a.seed
+            "\nRelative L1 of bin averages against the reference histogram ({}). Rerun: `wsdensity workspace --method hermite --paper --samples {} --seed {} --out DIR`.",
+            doc_link(&a.out, "conventions, \"Accuracy measures\"", "conventions.md#accuracy-measures"),
+            a.samples,
+            a.seed
         );
         md
     }

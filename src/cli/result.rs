@@ -236,3 +236,67 @@ pub fn write_result(dir: &Path, o: &Outcome) -> anyhow::Result<()> {
     files.commit()?;
     Ok(())
 }
+
+/// A markdown link from a report written in `out_dir` to `page#anchor` of this repository's
+/// `docs/` (relative, so it resolves in a clone and on GitHub when the report is written into
+/// the repository, as `docs/compare-paper.md` and `docs/paper/report.md` are); the plain
+/// citation `docs/page#anchor` when the docs are not on this machine.
+pub fn doc_link(out_dir: &Path, text: &str, page_anchor: &str) -> String {
+    let page = page_anchor.split('#').next().unwrap_or(page_anchor);
+    let docs = Path::new(env!("CARGO_MANIFEST_DIR")).join("docs");
+    let relative = std::fs::canonicalize(out_dir)
+        .ok()
+        .zip(std::fs::canonicalize(docs.join(page)).ok())
+        .and_then(|(from, to)| relative_path(&from, to.parent()?))
+        .filter(|_| docs.join(page).is_file());
+    match relative {
+        Some(dir) => {
+            let prefix = if dir.as_os_str().is_empty() { String::new() } else { format!("{}/", dir.display()) };
+            format!("[{text}]({prefix}{page_anchor})")
+        }
+        None => format!("{text} (docs/{page_anchor} in the wsdensity repository)"),
+    }
+}
+
+/// The path from directory `from` to directory `to`, both absolute and canonical.
+fn relative_path(from: &Path, to: &Path) -> Option<PathBuf> {
+    let (f, t): (Vec<_>, Vec<_>) = (from.components().collect(), to.components().collect());
+    let common = f.iter().zip(&t).take_while(|(a, b)| a == b).count();
+    if common == 0 {
+        return None;
+    }
+    let mut out = PathBuf::new();
+    for _ in common..f.len() {
+        out.push("..");
+    }
+    for c in &t[common..] {
+        out.push(c);
+    }
+    Some(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn relative_paths_between_directories() {
+        let r = |a: &str, b: &str| relative_path(Path::new(a), Path::new(b)).unwrap();
+        assert_eq!(r("/repo/docs/paper", "/repo/docs"), PathBuf::from(".."));
+        assert_eq!(r("/repo/docs", "/repo/docs"), PathBuf::new());
+        assert_eq!(r("/tmp/out", "/repo/docs"), PathBuf::from("../../repo/docs"));
+    }
+
+    #[test]
+    fn doc_links_from_inside_the_repository_are_relative() {
+        let docs = Path::new(env!("CARGO_MANIFEST_DIR")).join("docs");
+        assert_eq!(
+            doc_link(&docs.join("paper"), "conventions", "conventions.md#accuracy-measures"),
+            "[conventions](../conventions.md#accuracy-measures)"
+        );
+        assert_eq!(
+            doc_link(&docs, "conventions", "conventions.md#accuracy-measures"),
+            "[conventions](conventions.md#accuracy-measures)"
+        );
+    }
+}

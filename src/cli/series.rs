@@ -9,22 +9,22 @@ use super::{ConvolveArgs, EvaluateArgs, FitArgs, PowerArgs};
 use anyhow::Context;
 use std::time::Instant;
 use wsdensity::grid::{Grid, Spacing};
-use wsdensity::hermite::{Series, Sizes, read_series_file, write_series};
+use wsdensity::hermite::{Series, Sizes, fit_chain, read_series_file, resolve_scale, write_series};
 use wsdensity::manipulator::Count;
 use wsdensity::output::read_histogram;
-use wsdensity::workspace::{Limits, fit_chain, power_steps, resolve_scale};
+use wsdensity::workspace::{Limits, power_steps};
 
 pub fn fit(rep: &Reporter, a: &FitArgs) -> anyhow::Result<()> {
     let spec = load_spec(&a.spec)?;
     let sizes = Sizes::cube(a.order);
     sizes.validate("--order")?;
-    let l = resolve_scale(&spec.chain, sizes, a.scale.0);
+    let l = resolve_scale(a.scale.0, sizes, || spec.chain.moments(), "--scale")?;
     let count = spec.chain.configurations();
     rep.say(format!("fitting N = {} terms per axis at L = {l:.6} to the {} frames of {}", a.order, count, spec.name));
     let start = Instant::now();
     let series = rep
         .with_progress("fitting", |p| {
-            fit_chain(&spec.chain, sizes, a.scale.0, &Limits { progress: Some(p), ..a.limits() })
+            fit_chain(&spec.chain, sizes, a.scale.0, &(&Limits { progress: Some(p), ..a.limits() }).into())
         })
         .with_context(|| format!("{}: cannot fit", spec.source))?;
     let seconds = start.elapsed().as_secs_f64();

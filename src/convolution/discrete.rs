@@ -22,7 +22,7 @@ type C64 = Complex<f64>;
 ///
 /// Spectra are stored transposed, `(Py/2 + 1) × Px` (the complex x-transforms run over
 /// contiguous rows). Build once per output size and reuse for every slice.
-pub struct ConvolutionPlan {
+pub struct FftPlan {
     px: usize,
     py: usize,
     hy: usize,
@@ -32,7 +32,7 @@ pub struct ConvolutionPlan {
     inv: Arc<dyn Fft<f64>>,
 }
 
-/// Scratch buffers for one thread using a [`ConvolutionPlan`].
+/// Scratch buffers for one thread using a [`FftPlan`].
 pub struct Scratch {
     row: Vec<f64>,
     rowc: Vec<C64>,
@@ -57,14 +57,14 @@ fn smooth_size(n: usize) -> usize {
     }
 }
 
-impl ConvolutionPlan {
+impl FftPlan {
     /// Plans for results of `nx × ny` (FFT sizes: the next 5-smooth numbers).
-    pub fn new(nx: usize, ny: usize) -> ConvolutionPlan {
+    pub fn new(nx: usize, ny: usize) -> FftPlan {
         let px = smooth_size(nx);
         let py = smooth_size(ny);
         let mut rp = RealFftPlanner::<f64>::new();
         let mut cp = FftPlanner::<f64>::new();
-        ConvolutionPlan {
+        FftPlan {
             px,
             py,
             hy: py / 2 + 1,
@@ -217,7 +217,7 @@ pub(crate) fn convolve_raw(a: &Histogram, b: &Histogram, opts: &Options) -> Resu
         });
     }
 
-    let plan = ConvolutionPlan::new(grid.nx, grid.ny);
+    let plan = FftPlan::new(grid.nx, grid.ny);
     let len = plan.spectrum_len();
     let kernel = opts.kernel;
     let work = |t: usize| {

@@ -39,7 +39,7 @@
 //!   model's excess variance and the `−(Δθ²/24)·R(α)u` radial bias of ρ1's angle bins, at no
 //!   extra cost (it has negative weights; see its docs).
 //!
-//! On the paper's example (8-module truss from the 4-module histogram, `BENCHMARKS-discrete.md`)
+//! On the paper's example (8-module truss from the 4-module histogram, [BENCHMARKS-discrete.md](../../docs/BENCHMARKS-discrete.md))
 //! bilinear splatting gives 3.0% (relative L1 of the xy-marginal) on the paper grid, 0.80% with
 //! R = 2 and 0.22% with R = 4; the moment-corrected kernel 0.28% on the paper grid itself.
 //!
@@ -61,16 +61,16 @@
 //!
 //! [`Spacing::refined`]: crate::grid::Spacing::refined
 
-mod coarsen;
+mod chains;
+mod coarsening;
 mod direct;
 mod discrete;
-mod power;
 mod splat;
 
-pub use coarsen::{coarsen, coarsen_axes};
+pub use chains::{chain, normalised, power};
+pub use coarsening::{coarsen, coarsen_axes};
 pub use direct::convolve_direct;
-pub use discrete::{ConvolutionPlan, Scratch, convolve, convolve_with_report};
-pub use power::{chain, normalised, power};
+pub use discrete::{FftPlan, Scratch, convolve, convolve_with_report};
 pub use splat::Kernel;
 
 use crate::error::{Error, Result};

@@ -7,8 +7,7 @@ use crate::grid::Grid;
 use crate::histogram::Histogram;
 use ndarray::{Array2, Array3, Axis};
 
-/// Gauss–Legendre points a bin and axis used by [`Series::bin_averages`] (CONVENTIONS.md,
-/// "Accuracy figures").
+/// Gauss–Legendre points a bin and axis used by [`Series::bin_averages`] ([conventions, "Accuracy measures"](../../docs/conventions.md#accuracy-measures)).
 pub const BIN_POINTS: usize = 8;
 
 /// `(cos kθ, sin kθ)` for `k = 0..n`, by complex multiplication.
@@ -102,7 +101,7 @@ impl Series {
     }
 
     /// The series' **bin averages** on `grid` (its integral over each bin divided by the bin
-    /// volume; CONVENTIONS.md, "Accuracy figures"): Gauss–Legendre with [`BIN_POINTS`] points a
+    /// volume; [conventions, "Accuracy measures"](../../docs/conventions.md#accuracy-measures)): Gauss–Legendre with [`BIN_POINTS`] points a
     /// bin in x and y, exact in θ (`(1/Δθ)∫ cos kθ = cos kθ_c · sinc(kΔθ/2)` over a bin centred
     /// at `θ_c`). Separable: three matrix products. The histogram carries the series' log
     /// factor and no counts.

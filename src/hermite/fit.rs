@@ -1,4 +1,4 @@
-//! Fitting a series to frames or to a histogram (paper §3.2.3; CONVENTIONS.md):
+//! Fitting a series to frames or to a histogram (paper §3.2.3; [conventions](../../docs/conventions.md#hermite-fourier-series)):
 //!
 //! `a_ijk = (1/(π L² (1 + δ_k0))) Σ_p w_p h_i(x_p/L) h_j(y_p/L) cos kθ_p`,
 //! `b_ijk = (1/(π L²)) Σ_p w_p h_i(x_p/L) h_j(y_p/L) sin kθ_p`,
@@ -34,7 +34,7 @@ pub enum Scale {
     /// copies are composed (binary powers, the result at `sqrt(factors)·L`), chosen so that
     /// the *result* is well covered by the fitted sizes. `factors = 1` is [`Scale::Auto`].
     /// Recommended for pipelines that truncate or project the result back to N terms
-    /// (ACCURACY-hermite.md: the 8-module square of the paper's truss with `factors = 2`,
+    /// ([ACCURACY-hermite.md](../../docs/ACCURACY-hermite.md): the 8-module square of the paper's truss with `factors = 2`,
     /// N = 60, truncated back to N: relative L1 (xy) 0.0040).
     AutoFor {
         /// Number of copies of the fitted segment composed in the pipeline.
@@ -42,7 +42,11 @@ pub enum Scale {
     },
 }
 
-/// The automatic scale rule: `L = 0.9 · sqrt(E[x² + y²] / max(nx, ny))` (weighted second
+/// The multiplier of the automatic scale rule [`auto_scale`] (see there for how it was chosen).
+pub const AUTO_FACTOR: f64 = 0.9;
+
+/// The automatic scale rule: `L = AUTO_FACTOR · sqrt(E[x² + y²] / max(nx, ny))` with
+/// [`AUTO_FACTOR`] `= 0.9` (weighted second
 /// moment about the origin, where the Hermite functions are centred).
 ///
 /// Chosen by the accuracy study `examples/hermite_accuracy.rs` (paper 4-module truss fitted
@@ -54,10 +58,16 @@ pub enum Scale {
 /// of the 8-module convolution 0.050 in the xy-marginal), the paper's `L = 0.25` gives 0.30 and
 /// 0.11 there. For the 4-module truss it gives `L = 0.218` at `N = 10`.
 pub fn auto_scale(second_moment: f64, sizes: Sizes) -> f64 {
-    0.9 * (second_moment / sizes.nx.max(sizes.ny) as f64).sqrt()
+    AUTO_FACTOR * (second_moment / sizes.nx.max(sizes.ny) as f64).sqrt()
 }
 
-fn resolve_scale(scale: Scale, sizes: Sizes, moments: impl FnOnce() -> Moments, context: &str) -> Result<f64> {
+/// The scale `L` a fit with `sizes` uses: the fixed one, [`auto_scale`] of the exact second
+/// moment `E[x² + y²]` of what is fitted, or [`super::auto_scale_for`] a product of `factors`
+/// copies; `moments` is called only for the automatic rules.
+///
+/// # Errors
+/// [`Error::InvalidValue`] (naming `context`) when the scale is not a finite positive length.
+pub fn resolve_scale(scale: Scale, sizes: Sizes, moments: impl FnOnce() -> Moments, context: &str) -> Result<f64> {
     let l = match scale {
         Scale::Fixed(l) => l,
         Scale::Auto => auto_scale(moments().second, sizes),

@@ -1,7 +1,7 @@
 //! Orthonormal Hermite functions by their three-term recurrence.
 //!
-//! `h_n(u) = H_n(u) e^{−u²/2} / sqrt(2^n n! sqrt(π))` (paper §3.2.2; CONVENTIONS.md), computed
-//! only with the recurrence (hermite-convolution.md §1)
+//! `h_n(u) = H_n(u) e^{−u²/2} / sqrt(2^n n! sqrt(π))` (paper §3.2.2; [conventions](../../docs/conventions.md#hermite-fourier-series)), computed
+//! only with the recurrence ([hermite-convolution.md §1](../../docs/hermite-convolution.md#1-series-complex-modes-and-the-fourier-transform))
 //!
 //! `h_0 = π^{−1/4} e^{−u²/2}`, `h_1 = sqrt(2) u h_0`,
 //! `h_{n+1} = sqrt(2/(n+1)) u h_n − sqrt(n/(n+1)) h_{n−1}`,
@@ -107,7 +107,7 @@ pub fn hermite_table(points: &[f64], n: usize) -> Array2<f64> {
 }
 
 /// `∫ h_n(u) du` for `n = 0..len`: `sqrt(2π) (−i)^n h_n(0)` (zero for odd n;
-/// hermite-convolution.md §7).
+/// [hermite-convolution.md §8](../../docs/hermite-convolution.md#8-identities-the-tests-check)).
 pub fn hermite_integrals(len: usize) -> Vec<f64> {
     let h0 = hermite_functions(0.0, len);
     (0..len)

@@ -1,5 +1,5 @@
 //! Laguerre–Gauss (angular-momentum) functions of the plane and their relation to products of
-//! Hermite functions; the tool that makes the convolution O(N^4) (hermite-convolution.md §6,
+//! Hermite functions; the tool that makes the convolution O(N^4) ([hermite-convolution.md §6](../../docs/hermite-convolution.md#6-the-algorithm),
 //! last paragraph).
 //!
 //! For total degree `d` and angular momentum `q` (`|q| ≤ d`, `q ≡ d mod 2`) let

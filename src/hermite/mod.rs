@@ -1,5 +1,4 @@
-//! Hermite–Fourier series on SE(2) and their exact convolution (paper §3.2; CONVENTIONS.md,
-//! "Hermite–Fourier series"; `design/hermite-convolution.md`).
+//! Hermite–Fourier series on SE(2) and their exact convolution (paper §3.2; [conventions, "Hermite–Fourier series"](../../docs/conventions.md#hermite-fourier-series); [hermite-convolution.md](../../docs/hermite-convolution.md#6-the-algorithm)).
 //!
 //! ## Conventions
 //! A [`Series`] is
@@ -44,30 +43,33 @@
 //!
 //! `a` and `b` are flattened in C order: `i` (x) slowest, then `j` (y), `k` fastest, i.e.
 //! entry `(i·ny + j)·nk + k`. The density is `e^log_factor` times the series of `a`, `b`
-//! (CONVENTIONS.md). `b` must vanish at `k = 0`. `provenance` records how the series was made
+//! ([conventions](../../docs/conventions.md#hermite-fourier-series)). `b` must vanish at `k = 0`. `provenance` records how the series was made
 //! (free-form). [`write_series`] writes atomically; [`read_series`] validates every field and
 //! names the file and the field in its errors.
 
-mod convolve;
+mod chains;
+mod convolver;
 mod evaluate;
 mod file;
 mod fit;
 mod functions;
 pub mod laguerre_gauss;
 mod moments;
-mod power;
+mod pipeline;
 mod project;
 mod quadrature;
 mod reference;
 mod scale_rule;
 mod series;
 
-pub use convolve::{ConvolutionPlan, Convolver, convolution_sizes, convolve, global_convolver};
+pub use chains::{chain, power, power_counted, power_with};
+pub use convolver::{ConvolutionPlan, Convolver, convolution_sizes, convolve, global_convolver};
 pub use evaluate::BIN_POINTS;
 pub use file::{FORMAT, SeriesFile, read_series, read_series_file, write_series};
-pub use fit::{Scale, auto_scale};
+pub use fit::{AUTO_FACTOR, Scale, auto_scale, resolve_scale};
 pub use functions::{HermiteRecurrence, hermite_functions, hermite_integrals, hermite_moments, hermite_table};
-pub use power::{chain, power, power_counted, power_with};
+pub(crate) use pipeline::reduced_product;
+pub use pipeline::{fit_chain, fit_segment, power_reduced};
 pub use quadrature::{Rule, gauss_hermite_scaled, gauss_laguerre_scaled, gauss_legendre};
 pub use reference::convolution_reference;
 pub use scale_rule::{

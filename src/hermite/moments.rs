@@ -2,7 +2,7 @@
 //! covariance.
 //!
 //! With `I_n = ∫ h_n`, `J_n = ∫ u h_n`, `K_n = ∫ u² h_n` ([`super::hermite_moments`]) and
-//! `∫ cos kθ dθ = 2π δ_k0`, `∫ cos kθ cos θ = ∫ sin kθ sin θ = π δ_k1` (hermite-convolution.md §7):
+//! `∫ cos kθ dθ = 2π δ_k0`, `∫ cos kθ cos θ = ∫ sin kθ sin θ = π δ_k1` ([hermite-convolution.md §8](../../docs/hermite-convolution.md#8-identities-the-tests-check)):
 //!
 //! * mass `∫ρ = 2π L² Σ a_ij0 I_i I_j`,
 //! * `∫xρ = 2π L³ Σ a_ij0 J_i I_j`, `∫x²ρ = 2π L⁴ Σ a_ij0 K_i I_j`, `∫xyρ = 2π L⁴ Σ a_ij0 J_i J_j`,

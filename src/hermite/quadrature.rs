@@ -9,7 +9,7 @@
 //! The Hermite and Laguerre rules are returned **scaled**: their weights already carry the
 //! factor `e^{x²}` (resp. `e^{t}`), so `Σ W_a f(x_a) = ∫ f` exactly whenever `f` is
 //! `e^{−x²}` (resp. `e^{−t}`) times a polynomial of degree `≤ 2n − 1`. This is how they are used
-//! here: the Hermite functions carry their Gaussians themselves (hermite-convolution.md §5).
+//! here: the Hermite functions carry their Gaussians themselves ([hermite-convolution.md §5](../../docs/hermite-convolution.md#5-why-it-is-exact)).
 
 use super::functions::hermite_functions;
 use nalgebra::DMatrix;
@@ -118,7 +118,7 @@ fn laguerre_functions(n: usize, t: f64) -> (f64, f64) {
 
 /// Gauss–Laguerre (weight `e^{−t}` on `[0, ∞)`) with `n` nodes, weights scaled by `e^{t}`:
 /// `W = t / ((n+1)² (e^{−t/2} L_{n+1}(t))²)`. Golub–Welsch matrix: diagonal `2k+1`,
-/// off-diagonal `k` (hermite-convolution.md §5). `Σ W f(t) = ∫_0^∞ f dt` for
+/// off-diagonal `k` ([hermite-convolution.md §5](../../docs/hermite-convolution.md#5-why-it-is-exact)). `Σ W f(t) = ∫_0^∞ f dt` for
 /// `f = e^{−t} · polynomial of degree ≤ 2n − 1`.
 ///
 /// # Panics

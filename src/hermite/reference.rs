@@ -1,5 +1,5 @@
 //! The slow, obviously correct twin of [`super::convolve`]: direct quadrature of the
-//! convolution integral (paper eq. 1; hermite-convolution.md §7)
+//! convolution integral (paper eq. 1; [hermite-convolution.md §8](../../docs/hermite-convolution.md#8-identities-the-tests-check))
 //!
 //! `(f1*f2)(x, θ) = ∫ d²ξ ∫_{−π}^{π} dα f1(ξ, α) f2(R(−α)(x − ξ), θ − α)`.
 //!

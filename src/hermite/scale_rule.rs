@@ -1,5 +1,5 @@
 //! Scale rules for pipelines: moments of SE(2) distributions under composition, and the
-//! recommended settings (measured in `ACCURACY-hermite.md`, `examples/hermite_accuracy.rs`).
+//! recommended settings (measured in [ACCURACY-hermite.md](../../docs/ACCURACY-hermite.md), `examples/hermite_accuracy.rs`).
 //!
 //! For independent `g1 = (t1, θ1)`, `g2 = (t2, θ2)` and `g = g1·g2 = (t1 + R(θ1) t2, θ1 + θ2)`,
 //! writing translations as complex numbers, `z = E[e^{iθ}]`, `μ = E[t]`,
@@ -16,7 +16,7 @@ pub use crate::moments::Moments;
 
 /// Scale of a segment's fit for a pipeline that composes `factors` copies of it and wants the
 /// result well represented by `sizes` terms at the result's scale `sqrt(factors)·L` (the scale
-/// a binary power reaches): `L = AUTO_FACTOR · sqrt(E_B[x²+y²] / N) / sqrt(factors)` with
+/// a binary power reaches): `L = `[`super::AUTO_FACTOR`]` · sqrt(E_B[x²+y²] / N) / sqrt(factors)` with
 /// `E_B` the second moment of the `factors`-fold product ([`Moments::power`]), `N =
 /// max(nx, ny)`. For `factors = 1` this is [`super::auto_scale`].
 pub fn auto_scale_for(segment: &Moments, factors: u64, sizes: Sizes) -> f64 {

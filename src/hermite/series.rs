@@ -57,7 +57,7 @@ impl std::fmt::Display for Sizes {
     }
 }
 
-/// A Hermite–Fourier series on SE(2) (paper §3.2.1; CONVENTIONS.md):
+/// A Hermite–Fourier series on SE(2) (paper §3.2.1; [conventions](../../docs/conventions.md#hermite-fourier-series)):
 ///
 /// `ρ(x, y, θ) = e^λ Σ_{i<nx, j<ny, k<nk} h_i(x/L) h_j(y/L) [a_ijk cos kθ + b_ijk sin kθ]`
 ///
@@ -167,7 +167,7 @@ impl Series {
 
     /// The same series with coefficients divided by their largest magnitude and the log factor
     /// raised to match (the function is unchanged). An all-zero series is returned as is.
-    pub fn normalized(mut self) -> Series {
+    pub fn normalised(mut self) -> Series {
         let m = self.max_abs_coefficient();
         if m > 0.0 && m.is_finite() {
             let inv = 1.0 / m;
@@ -179,7 +179,7 @@ impl Series {
     }
 
     /// The orthogonal projection onto the given sizes: the leading coefficients
-    /// `a[..nx, ..ny, ..nk]` (the basis is orthogonal, hermite-convolution.md §6), padded with
+    /// `a[..nx, ..ny, ..nk]` (the basis is orthogonal, [hermite-convolution.md §8](../../docs/hermite-convolution.md#8-identities-the-tests-check)), padded with
     /// zeros where `sizes` exceeds the series.
     ///
     /// # Panics
@@ -195,7 +195,7 @@ impl Series {
         Series { a, b, scale: self.scale, log_factor: self.log_factor }
     }
 
-    /// The complex θ-mode coefficients `c_ijk` for `k ≥ 0` (hermite-convolution.md §1):
+    /// The complex θ-mode coefficients `c_ijk` for `k ≥ 0` ([hermite-convolution.md §1](../../docs/hermite-convolution.md#1-series-complex-modes-and-the-fourier-transform)):
     /// `c_ij0 = a_ij0`, `c_ijk = (a_ijk − i b_ijk)/2`; `c_ij,−k = conj(c_ijk)`.
     pub(crate) fn complex_mode(&self, i: usize, j: usize, k: i64) -> rustfft::num_complex::Complex64 {
         use rustfft::num_complex::Complex64;
@@ -226,7 +226,7 @@ mod tests {
         b[[0, 0, 0]] = 1.0;
         let e = Series::new(a.clone(), b, 0.5, 0.0).unwrap_err().to_string();
         assert!(e.contains("b[0, 0, 0]"), "{e}");
-        let n = s.clone().normalized();
+        let n = s.clone().normalised();
         assert!((n.max_abs_coefficient() - 1.0).abs() < 1e-15);
         assert!((n.log_factor() - 112f64.ln()).abs() < 1e-14);
     }

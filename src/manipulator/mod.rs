@@ -6,7 +6,7 @@
 pub mod truss;
 
 use crate::error::{Error, Result};
-use crate::grid::Bounds;
+use crate::grid::{Bounds, Grid, Spacing};
 use crate::se2::{Frame, Pose};
 use std::sync::Arc;
 
@@ -252,6 +252,12 @@ impl Chain {
             crate::moments::Moments::of_frames(&frames)
         };
         self.modules.iter().fold(crate::moments::Moments::identity(), |acc, m| acc.compose(&module(m)))
+    }
+
+    /// The grid with the given spacing that holds every end frame of the chain (one bin of
+    /// padding on each side absorbs rounding): the grid every method reports on.
+    pub fn grid(&self, spacing: Spacing) -> Grid {
+        Grid::covering(spacing, &self.position_bounds(), 1)
     }
 
     /// A box holding the position of every end frame (exact up to rounding: the bounding box of

@@ -1,4 +1,4 @@
-//! The planar three-leg variable-geometry truss (CONVENTIONS.md, "The planar truss module").
+//! The planar three-leg variable-geometry truss ([conventions, "The planar truss module"](../../docs/conventions.md#the-planar-truss-module)).
 //!
 //! Base nodes `BL = (−w/2, 0)`, `BR = (w/2, 0)`; top nodes `TL`, `TR` with `|TR − TL| = w`.
 //! Legs: left `|TL − BL|`, right `|TR − BR|`, diagonal `|TR − BL|`. `TR` is the intersection

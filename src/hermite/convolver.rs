@@ -1,4 +1,4 @@
-//! Exact convolution of two Hermite–Fourier series on SE(2) (hermite-convolution.md §§2–6).
+//! Exact convolution of two Hermite–Fourier series on SE(2) ([hermite-convolution.md §6](../../docs/hermite-convolution.md#6-the-algorithm)).
 //!
 //! `(f1*f2)(g) = ∫ f1(h) f2(h⁻¹g) dμ(h)`, `f1` on the base side (paper eq. 1). In the
 //! frequency domain (FT in position only, `F(ω) = ∫ f(x) e^{−iω·x} d²x`), one θ-mode `m` of the
@@ -33,7 +33,7 @@
 //! integrals of step 3 are one real matrix product `(n_d × nr)·(nr × K)` per angular momentum,
 //! and the block transforms one complex matrix product `(rows × (d+1))·((d+1) × K)` per total
 //! degree (matrixmultiply via ndarray's `dot`), both batched over all modes and parallel. Cost
-//! O(N^4) (measured t ∝ N^3.96 for N = 14…60, `BENCHMARKS-hermite.md`).
+//! O(N^4) (measured t ∝ N^3.96 for N = 14…60, [BENCHMARKS-hermite.md](../../docs/BENCHMARKS-hermite.md)).
 //!
 //! The result is renormalised (coefficients divided by their largest magnitude, log factor
 //! raised to match): `λ' = λ1 + λ2 + ln max|coefficient|`.
@@ -65,7 +65,7 @@ fn minus_i_pow(d: usize) -> Complex64 {
 }
 
 /// The output sizes of `f1 * f2` for factor sizes `s1` (base side) and `s2`
-/// (hermite-convolution.md §3).
+/// ([hermite-convolution.md §3](../../docs/hermite-convolution.md#3-sizes-of-the-result)).
 pub fn convolution_sizes(s1: Sizes, s2: Sizes) -> Sizes {
     let d2 = s2.nx + s2.ny - 2;
     Sizes { nx: s1.nx + d2, ny: s1.ny + d2, nk: s2.nk }
@@ -253,7 +253,7 @@ impl ConvolutionPlan {
                 }
             }
         }
-        Series::from_parts(a, b, lp2.sqrt(), f1.log_factor() + f2.log_factor()).normalized()
+        Series::from_parts(a, b, lp2.sqrt(), f1.log_factor() + f2.log_factor()).normalised()
     }
 
     /// Angular harmonics of θ-mode `n` of the FT of `f`, at the radial nodes: shape
@@ -392,12 +392,12 @@ pub fn global_convolver() -> &'static Convolver {
     C.get_or_init(Convolver::new)
 }
 
-/// The exact convolution `f1 * f2` (f1 on the base side; hermite-convolution.md), at scale
+/// The exact convolution `f1 * f2` (f1 on the base side; [hermite-convolution.md](../../docs/hermite-convolution.md#6-the-algorithm)), at scale
 /// `sqrt(L1² + L2²)`, sizes [`convolution_sizes`], renormalised; plans are cached process-wide.
 ///
 /// ```
 /// use wsdensity::hermite::{convolve, Series, Sizes};
-/// // Gaussian * Gaussian (hermite-convolution.md §7): a_000 = 2π L² √π at L √2.
+/// // Gaussian * Gaussian ([hermite-convolution.md §8](../../docs/hermite-convolution.md#8-identities-the-tests-check)): a_000 = 2π L² √π at L √2.
 /// let mut g = Series::zeros(Sizes::cube(1), 0.25);
 /// g.a_mut()[[0, 0, 0]] = 1.0;
 /// let r = convolve(&g, &g);

@@ -4,6 +4,7 @@ use super::{Options, convolve, discrete::memory_needed, output_grid};
 use crate::error::{Error, Result};
 use crate::grid::Grid;
 use crate::histogram::Histogram;
+use crate::powers::binary_power;
 
 /// The same density with values summing to one and the scale moved into the log factor
 /// (unchanged when the values sum to zero or less).
@@ -33,31 +34,8 @@ fn check(out: &Grid, opts: &Options, step: &str) -> Result<()> {
     Ok(())
 }
 
-/// The binary-powers schedule for `b`: calls `mul(x, y)` at most `2·⌊log2 b⌋` times, squaring
-/// the running power and multiplying it into the result for every set bit of `b`.
-pub(crate) fn power_with<T: Clone>(h: &T, b: usize, mut mul: impl FnMut(&T, &T) -> Result<T>) -> Result<T> {
-    assert!(b >= 1, "expected a power of at least 1, got 0");
-    let mut base = h.clone();
-    let mut result: Option<T> = None;
-    let mut e = b;
-    loop {
-        if e & 1 == 1 {
-            result = Some(match result {
-                None => base.clone(),
-                Some(r) => mul(&r, &base)?,
-            });
-        }
-        e >>= 1;
-        if e == 0 {
-            break;
-        }
-        base = mul(&base, &base)?;
-    }
-    Ok(result.expect("b >= 1 has a set bit"))
-}
-
 /// The density of `b` identical segments, `h * h * … * h`, in at most `2·⌊log2 b⌋`
-/// convolutions (binary powers: squares are reused). Values come out normalised (summing to
+/// convolutions ([`binary_power`]: squares are reused). Values come out normalised (summing to
 /// one) with the scale in the log factor, so long chains do not overflow.
 ///
 /// The grids of every step are computed first, and the call fails before any work when one
@@ -70,12 +48,12 @@ pub fn power(h: &Histogram, b: usize, opts: &Options) -> Result<Histogram> {
         return Err(Error::invalid("power", "segments", "must be at least 1, got 0"));
     }
     // Dry run on grids only.
-    power_with(&h.grid, b, |x, y| {
+    binary_power(&h.grid, b as u64, |x, y| {
         let g = output_grid(x, y, opts.kernel)?;
         check(&g, opts, "power")?;
         Ok(g)
     })?;
-    power_with(&normalised(h), b, |x, y| Ok(normalised(&convolve(x, y, opts)?)))
+    binary_power(&normalised(h), b as u64, |x, y| Ok(normalised(&convolve(x, y, opts)?)))
 }
 
 /// The density of the segments in order, base first: `((h1 * h2) * h3) * …`, normalised after
@@ -98,24 +76,4 @@ pub fn chain(segments: &[Histogram], opts: &Options) -> Result<Histogram> {
         acc = normalised(&convolve(&acc, &normalised(s), opts)?);
     }
     Ok(acc)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn binary_powers_count() {
-        for b in 1..=70usize {
-            let mut calls = 0;
-            let r = power_with(&1u64, b, |x, y| {
-                calls += 1;
-                Ok(x + y)
-            })
-            .unwrap();
-            assert_eq!(r, b as u64);
-            let bound = 2 * (usize::BITS - 1 - b.leading_zeros()) as usize;
-            assert!(calls <= bound, "b = {b}: {calls} calls > {bound}");
-        }
-    }
 }

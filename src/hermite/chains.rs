@@ -8,16 +8,17 @@
 //! `D2` per convolution. Every product is renormalised, so `B = 1024` (`64^{3072}`-ish counts)
 //! stays finite: the count lives in the log factor.
 
-use super::convolve::Convolver;
+use super::convolver::Convolver;
 use super::series::{Series, Sizes};
 use crate::error::{Error, Result};
+use crate::powers::binary_power;
 
 /// `series^{*b}` with the process-wide plan cache.
 ///
 /// # Errors
 /// [`Error::InvalidValue`] when `b == 0` (the identity, a delta, is not a series).
 pub fn power(series: &Series, b: u64, truncate: Option<Sizes>) -> Result<Series> {
-    power_with(super::convolve::global_convolver(), series, b, truncate)
+    power_with(super::convolver::global_convolver(), series, b, truncate)
 }
 
 /// [`power`] with an explicit plan cache; also returns nothing else (see [`power_counted`]).
@@ -40,28 +41,12 @@ pub fn power_counted(conv: &Convolver, series: &Series, b: u64, truncate: Option
         Some(z) => s.truncate(z),
         None => s,
     };
-    let mut base = cut(series.clone());
-    let mut acc: Option<Series> = None;
-    let mut rest = b;
     let mut count = 0;
-    loop {
-        if rest & 1 == 1 {
-            acc = Some(match acc {
-                None => base.clone(),
-                Some(a) => {
-                    count += 1;
-                    cut(conv.convolve(&a, &base))
-                }
-            });
-        }
-        rest >>= 1;
-        if rest == 0 {
-            break;
-        }
+    let p = binary_power(&cut(series.clone()), b, |x, y| -> Result<Series> {
         count += 1;
-        base = cut(conv.convolve(&base, &base));
-    }
-    Ok((acc.expect("b ≥ 1"), count))
+        Ok(cut(conv.convolve(x, y)))
+    })?;
+    Ok((p, count))
 }
 
 /// The density of a chain of segments, base first: `((s1 * s2) * s3) * …`.
@@ -69,7 +54,7 @@ pub fn power_counted(conv: &Convolver, series: &Series, b: u64, truncate: Option
 /// # Errors
 /// [`Error::InvalidValue`] when `segments` is empty.
 pub fn chain(segments: &[Series], truncate: Option<Sizes>) -> Result<Series> {
-    let conv = super::convolve::global_convolver();
+    let conv = super::convolver::global_convolver();
     let (first, rest) = segments
         .split_first()
         .ok_or_else(|| Error::invalid("Hermite chain", "segments", "must hold at least one series"))?;
