@@ -4,14 +4,14 @@
 //!
 //! `cargo bench --bench discrete` (env: `WSD_SAMPLES`, default 1e9; `WSD_MAX_R`, default 4).
 
-#[path = "../tests/common/frames.rs"]
-mod frames;
+#[path = "../tests/common/mod.rs"]
+mod common;
 
-use frames::*;
+use common::build::paper_chain;
+use common::frames::*;
 use std::time::Instant;
 use wsdensity::convolution::{Kernel, Options, coarsen, convolve_with_report};
 use wsdensity::grid::Spacing;
-use wsdensity::manipulator::Chain;
 
 fn env(name: &str, default: f64) -> f64 {
     std::env::var(name).ok().and_then(|v| v.parse().ok()).unwrap_or(default)
@@ -32,7 +32,7 @@ fn main() {
     println!("4-module frames: {} in {:.2} s", frames4.len(), t.elapsed().as_secs_f64());
 
     let t = Instant::now();
-    let grid8 = product_grid(&Chain::repeat(paper_module(4), 8), spacing);
+    let grid8 = product_grid(&paper_chain(4, 8), spacing);
     let reference = sample_chain(&half, 4, samples, 0x5eed, grid8);
     let noise = xy_noise(&reference, samples);
     println!(

@@ -2,11 +2,11 @@
 
 mod common;
 
+use common::build::paper_chain;
 use common::frames::*;
 use wsdensity::convolution::{Kernel, Options, coarsen, convolve};
 use wsdensity::grid::Spacing;
 use wsdensity::histogram::Histogram;
-use wsdensity::manipulator::Chain;
 use wsdensity::se2::Frame;
 
 /// A coarse grid on which the 4-module density is still resolved (Δθ = 15°).
@@ -29,7 +29,7 @@ fn refined_convolution(lower: &[Frame], upper: &[Frame], spacing: Spacing, r: us
 #[test]
 fn halves_converge_to_the_whole_at_second_order() {
     let half = paper_frames(4, 2);
-    let whole = bin_products(&half, &half, product_grid(&Chain::repeat(paper_module(4), 4), SPACING));
+    let whole = bin_products(&half, &half, product_grid(&paper_chain(4, 4), SPACING));
     let err: Vec<f64> = [1, 3]
         .iter()
         .map(|&r| {
@@ -52,7 +52,7 @@ fn halves_converge_to_the_whole_at_second_order() {
 #[test]
 fn moment_corrected_kernel_beats_bilinear() {
     let half = paper_frames(4, 2);
-    let whole = bin_products(&half, &half, product_grid(&Chain::repeat(paper_module(4), 4), SPACING));
+    let whole = bin_products(&half, &half, product_grid(&paper_chain(4, 4), SPACING));
     let bl = refined_convolution(&half, &half, SPACING, 1, Kernel::Bilinear).relative_l1_xy(&whole);
     let mc1 = refined_convolution(&half, &half, SPACING, 1, Kernel::MomentCorrected);
     let mc3 = refined_convolution(&half, &half, SPACING, 3, Kernel::MomentCorrected);

@@ -2,16 +2,15 @@
 
 use wsdensity::grid::{Grid, Spacing};
 use wsdensity::hermite::{Scale, Series, Sizes, chain, convolve, power, read_series, write_series};
-use wsdensity::manipulator::{Chain, Module, linspace};
+use wsdensity::manipulator::Chain;
 
-fn paper_truss() -> Module {
-    let legs = linspace(4, 0.15, 0.25);
-    Module::truss("vgt", 0.2, &legs, &legs, &legs, false).unwrap()
-}
+mod common;
+
+use common::build::paper_truss;
 
 #[test]
 fn fit_square_evaluate_and_store() {
-    let two = Chain::repeat(paper_truss(), 2);
+    let two = Chain::repeat(paper_truss(4), 2);
     let frames = two.frames();
     assert_eq!(frames.len(), 4096);
     let s = Series::fit_frames(&frames, Sizes::cube(8), Scale::Auto).unwrap();
@@ -25,7 +24,7 @@ fn fit_square_evaluate_and_store() {
     assert_eq!(p, sq);
     assert_eq!(c, sq);
     // Bin averages on a grid covering the 4-module workspace carry (nearly) all the mass.
-    let four = Chain::repeat(paper_truss(), 4);
+    let four = Chain::repeat(paper_truss(4), 4);
     let grid = Grid::covering(Spacing::default(), &four.position_bounds(), 30);
     let h = sq.bin_averages(&grid);
     assert!(((h.mass() - sq.mass()) / sq.mass()).abs() < 1e-6, "{} vs {}", h.mass(), sq.mass());

@@ -1,49 +1,26 @@
 //! Integration tests of the pipeline commands: workspace (every method), compare, fit,
 //! evaluate, and convolve/power of series files and of histograms.
 
-use assert_cmd::Command;
-use std::path::{Path, PathBuf};
+mod common;
 
-fn wsd() -> Command {
-    Command::cargo_bin("wsdensity").unwrap()
-}
-
-/// A small chain: four binary-leg trusses (4096 configurations) on a coarse grid.
-fn small_spec(dir: &Path) -> PathBuf {
-    let p = dir.join("small.toml");
-    std::fs::write(
-        &p,
-        "name = \"small\"\n[grid]\ndx = 0.05\ndy = 0.05\nangles = 24\n[[module]]\nname = \"vgt\"\nkind = \"truss\"\nwidth = 0.2\n\
-         legs = { states = 2, min = 0.15, max = 0.25 }\n[[chain]]\nmodule = \"vgt\"\ncount = 4\n",
-    )
-    .unwrap();
-    p
-}
-
-fn json(path: &Path) -> serde_json::Value {
-    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
-}
-
-fn fails(args: &[&str]) -> String {
-    let out = wsd().args(args).output().unwrap();
-    assert!(!out.status.success(), "expected failure for {args:?}");
-    let err = String::from_utf8_lossy(&out.stderr).to_string();
-    assert!(!err.contains("panicked"), "{err}");
-    err
-}
+use common::cli::{diff_percent, fails, read_json as json, small_spec, wsd};
 
 #[test]
 fn workspace_every_method() {
     let tmp = tempfile::tempdir().unwrap();
     let spec = small_spec(tmp.path());
     let spec = spec.to_str().unwrap();
-    for (method, extra) in [
-        ("auto", vec![]),
-        ("enumerate", vec![]),
-        ("sample", vec!["--samples", "100000"]),
-        ("discrete", vec!["--segment", "2", "--refine", "2"]),
-        ("hermite", vec!["--segment", "2", "--order", "8", "--scale", "auto"]),
-        ("hermite", vec!["--segment", "2", "--order", "8", "--scale", "0.2", "--truncate", "8"]),
+    // Relative L1 (xy) bounds against the exact row: a small multiple of what each method
+    // measures on this spiky binary chain (sample: of its own expected noise; the others
+    // deterministic: 25.3%, 44.1% and 60.3% measured).
+    let exact = tmp.path().join("ws-enumerate-0");
+    for (method, extra, bound) in [
+        ("auto", vec![], 0.0),
+        ("enumerate", vec![], 0.0),
+        ("sample", vec!["--samples", "100000"], f64::NAN),
+        ("discrete", vec!["--segment", "2", "--refine", "2"], 30.0),
+        ("hermite", vec!["--segment", "2", "--order", "8", "--scale", "auto"], 50.0),
+        ("hermite", vec!["--segment", "2", "--order", "8", "--scale", "0.2", "--truncate", "8"], 70.0),
     ] {
         let out = tmp.path().join(format!("ws-{method}-{}", extra.len()));
         let mut cmd = wsd();
@@ -55,8 +32,16 @@ fn workspace_every_method() {
         assert_eq!(meta["method"], expect);
         assert!(out.join("xy.png").is_file() && out.join("theta.png").is_file());
         let mass = meta["mass"].as_f64().unwrap();
-        let tol = if method == "hermite" { 0.5 } else { 1e-9 };
+        // Hermite's mass is off by the series' ripples (−2.7% and +1.3% measured).
+        let tol = if method == "hermite" { 0.05 } else { 1e-9 };
         assert!((mass / 4096.0 - 1.0).abs() < tol, "{method}: mass {mass}");
+        let l1 = diff_percent(&out, &exact, "xy");
+        let bound = if bound.is_nan() { 130.0 * meta["noise_l1_xy"].as_f64().unwrap() } else { bound };
+        if bound == 0.0 {
+            assert_eq!(l1, 0.0, "{method} is exact");
+        } else {
+            assert!(l1 < bound, "{method} {extra:?}: {l1}% against the exact row (bound {bound}%)");
+        }
         if method == "auto" {
             assert!(String::from_utf8_lossy(&o.stdout).contains("chose exact enumeration"));
         }
@@ -74,10 +59,29 @@ fn compare_writes_table_and_picture() {
     let j = json(&out.join("compare.json"));
     let rows = j["rows"].as_array().unwrap();
     assert!(rows.len() >= 7);
+    // Bounds a small multiple of the measured errors on this spiky binary chain (sample 0.39%
+    // from 10^7 samples; discrete 22–41%; Hermite 25–64%, N = 10 the worst).
     for r in rows {
-        assert!(r["relative_l1_xy"].as_f64().unwrap().is_finite());
+        let (l1, mass) = (r["relative_l1_xy"].as_f64().unwrap(), r["mass"].as_f64().unwrap() / 4096.0);
+        let (bound, mass_tol) = match r["method"].as_str().unwrap() {
+            "sample" => (0.01, 1e-9),
+            "discrete" => (0.5, 1e-9),
+            "hermite" => (0.8, 0.06),
+            m => panic!("unexpected method {m}"),
+        };
+        assert!(l1 < bound, "{r}");
+        assert!((mass - 1.0).abs() < mass_tol, "{r}");
         assert!(r["seconds"].as_f64().unwrap() >= 0.0);
     }
+    let xy = |method: &str, key: &str, value: serde_json::Value| {
+        rows.iter()
+            .find(|r| r["method"] == method && r["settings"][key] == value)
+            .map(|r| r["relative_l1_xy"].as_f64().unwrap())
+            .unwrap()
+    };
+    // Refinement and more terms help (measured 26.8% → 22.5%, 64% → 25%).
+    assert!(xy("discrete", "refine", 2.into()) < xy("discrete", "refine", 1.into()));
+    assert!(xy("hermite", "order", 60.into()) < xy("hermite", "order", 10.into()));
     assert!(out.join("compare.png").is_file());
 }
 
@@ -146,22 +150,10 @@ fn histogram_convolve_and_power() {
     assert_eq!(a["grid"], b["grid"]);
     // `diff` measures the distance of the convolution from the exact whole.
     wsd().args(["-q", "enumerate"]).arg(&spec).arg("--out").arg(p("exact")).assert().success();
-    let out = wsd().arg("diff").arg(p("hh")).arg(p("exact")).output().unwrap();
-    assert!(out.status.success());
-    let text = String::from_utf8_lossy(&out.stdout);
-    let l1: f64 = text
-        .lines()
-        .find(|l| l.starts_with("relative L1, xy"))
-        .unwrap()
-        .split(':')
-        .nth(1)
-        .unwrap()
-        .trim()
-        .trim_end_matches('%')
-        .parse()
-        .unwrap();
-    // Sparse binary halves on a coarse grid: far from exact, but finite and measured.
-    assert!(l1 > 0.0 && l1 < 60.0, "{text}");
+    let l1 = diff_percent(&p("hh"), &p("exact"), "xy");
+    // Sparse binary halves on a coarse grid: far from exact (measured 26.8%, the bilinear
+    // discrete row of `compare`), but bounded.
+    assert!(l1 > 10.0 && l1 < 32.0, "{l1}%");
     // Mismatched grids: a clear error naming both spacings.
     let other = tmp.path().join("other.toml");
     std::fs::write(&other, std::fs::read_to_string(&half).unwrap().replace("angles = 24", "angles = 36")).unwrap();
@@ -228,7 +220,18 @@ fn paper_reproduction_writes_figures_and_report() {
         let line =
             report.lines().find(|l| l.starts_with(stage)).unwrap_or_else(|| panic!("{stage} row missing:\n{report}"));
         let pct: f64 = line.split('|').nth(5).unwrap().trim().trim_end_matches('%').parse().unwrap();
-        assert!(pct > 10.0, "the paper's N = 10 is far from the density: {line}");
+        // Measured 75.1%, 45.5% and 105.2% (2·10^6-sample reference, 1.6% noise): within 20%.
+        let measured = [("| 7 |", 75.1), ("| 8 |", 45.5), ("| 9 |", 105.2)].iter().find(|m| m.0 == stage).unwrap().1;
+        assert!((pct / measured - 1.0).abs() < 0.2, "the paper's N = 10 stage moved: {line}");
     }
+    // The contrast rows (N = 60, reduced N = 60, discrete R = 2) are limited by the reference's
+    // own 1.6% noise (measured 1.68%, 1.71%, 1.62%).
+    let contrast: Vec<f64> = report
+        .lines()
+        .filter(|l| l.starts_with("| Hermite–Fourier series") || l.starts_with("| discrete convolution"))
+        .map(|l| l.split('|').nth(3).unwrap().trim().trim_end_matches('%').parse().unwrap())
+        .collect();
+    assert_eq!(contrast.len(), 3, "{report}");
+    assert!(contrast.iter().all(|&p| p < 2.5), "{contrast:?}");
     assert!(report.contains("N = 60"), "{report}");
 }

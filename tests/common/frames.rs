@@ -1,6 +1,6 @@
 //! Straightforward references for the discrete convolution: exact frames of a chain, their
 //! histogram, the exact histogram of all products of two frame lists, and a seeded Monte Carlo
-//! sampler of products. Shared by the integration tests and the bench (`#[path]` include).
+//! sampler of products. Shared by the integration tests and the discrete bench.
 #![allow(dead_code)]
 
 use rand::{RngExt, SeedableRng};
@@ -8,18 +8,12 @@ use rand_xoshiro::Xoshiro256PlusPlus;
 use rayon::prelude::*;
 use wsdensity::grid::{Bounds, Grid, Spacing};
 use wsdensity::histogram::Histogram;
-use wsdensity::manipulator::{Chain, Module, linspace};
+use wsdensity::manipulator::Chain;
 use wsdensity::se2::Frame;
-
-/// The paper's truss (Section 4): width 0.2, every leg `states` lengths in [0.15, 0.25].
-pub fn paper_module(states: usize) -> Module {
-    let q = linspace(states, 0.15, 0.25);
-    Module::truss("vgt", 0.2, &q, &q, &q, false).expect("the paper's truss is feasible")
-}
 
 /// Every end frame of `count` paper modules.
 pub fn paper_frames(states: usize, count: usize) -> Vec<Frame> {
-    Chain::repeat(paper_module(states), count).frames()
+    super::build::paper_chain(states, count).frames()
 }
 
 /// The histogram of frames on the grid covering them (pad 0); exact counts.
