@@ -55,6 +55,12 @@ fn main() {
             ));
         });
     }
+    // The numpy baseline (benches/numpy/histogram.py), run side by side when numpy is there.
+    if std::env::var("BENCH_SKIP_ENUMERATE").is_err() {
+        if let Some(row) = numpy_row() {
+            rows.push(row);
+        }
+    }
     let table = format!(
         "# Enumeration and sampling benchmark\n\nMachine: {cores} cores. Command: `cargo bench --bench enumerate` (best of 2–5 runs).\n\n\
          | task | threads | size | time | rate |\n|---|---|---|---|---|\n{}\n",
@@ -62,4 +68,23 @@ fn main() {
     );
     println!("{table}");
     std::fs::write(concat!(env!("CARGO_MANIFEST_DIR"), "/docs/BENCHMARKS-enumerate.md"), table).unwrap();
+}
+
+/// `| numpy ... |` from `benches/numpy/histogram.py` on the paper's half arm, or `None` (with a
+/// note on stderr) when `python3` (or `$PYTHON`) has no numpy.
+fn numpy_row() -> Option<String> {
+    let python = std::env::var("PYTHON").unwrap_or_else(|_| "python3".into());
+    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/benches/numpy/histogram.py");
+    let out = std::process::Command::new(&python).arg(script).output().ok().filter(|o| o.status.success());
+    let Some(out) = out else {
+        eprintln!("numpy baseline skipped: `{python} {script}` failed (is numpy installed?)");
+        return None;
+    };
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).ok()?;
+    let (frames, seconds) = (v["frames"].as_f64()?, v["seconds"].as_f64()?);
+    Some(format!(
+        "| numpy brute force (`benches/numpy/histogram.py`, np.histogramdd) | 1 | {frames:.3e} frames | {:.1} ms | {:.3e} frames/s |",
+        seconds * 1e3,
+        frames / seconds
+    ))
 }

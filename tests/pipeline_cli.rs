@@ -15,8 +15,8 @@ fn workspace_every_method() {
     // deterministic: 25.3%, 44.1% and 60.3% measured).
     let exact = tmp.path().join("ws-enumerate-0");
     for (method, extra, bound) in [
-        ("auto", vec![], 0.0),
         ("enumerate", vec![], 0.0),
+        ("auto", vec![], 0.0),
         ("sample", vec!["--samples", "100000"], f64::NAN),
         ("discrete", vec!["--segment", "2", "--refine", "2"], 30.0),
         ("hermite", vec!["--segment", "2", "--order", "8", "--scale", "auto"], 50.0),

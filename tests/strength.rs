@@ -125,11 +125,11 @@ fn workspace_of_different_segments_matches_enumeration() {
     let ex = workspace(&chain, spacing, Method::Enumerate, &Limits::default()).unwrap().histogram;
     // (method, xy bound, 3-D bound); measured xy 9.20%, 4.45%, 9.83%; 3-D 16.9%, 12.3%, 22.3%.
     let cases = [
-        (Method::Discrete { segment: 2, refine: 1, refine_theta: 0, kernel: Kernel::Bilinear }, 0.11, 0.2),
-        (Method::Discrete { segment: 2, refine: 2, refine_theta: 3, kernel: Kernel::MomentCorrected }, 0.055, 0.15),
+        (Method::Discrete { segment: Some(2), refine: 1, refine_theta: None, kernel: Kernel::Bilinear }, 0.11, 0.2),
+        (Method::Discrete { segment: Some(2), refine: 2, refine_theta: Some(3), kernel: Kernel::MomentCorrected }, 0.055, 0.15),
         (
             Method::Hermite {
-                segment: 2,
+                segment: Some(2),
                 order: 16,
                 scale: Scale::Auto,
                 truncate: None,
@@ -159,7 +159,7 @@ fn hermite_pipeline_accuracy_on_the_paper_half_arm() {
     // (cut, xy bound, mass tolerance); measured xy 1.68% and 7.17%, mass −0.59% and −1.27%.
     for (truncate, bound, mass_tol) in [(None, 0.02, 0.008), (Some(24), 0.085, 0.016)] {
         let method = Method::Hermite {
-            segment: 2,
+            segment: Some(2),
             order: 24,
             scale: Scale::Auto,
             truncate,
