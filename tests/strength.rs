@@ -126,7 +126,11 @@ fn workspace_of_different_segments_matches_enumeration() {
     // (method, xy bound, 3-D bound); measured xy 9.20%, 4.45%, 9.83%; 3-D 16.9%, 12.3%, 22.3%.
     let cases = [
         (Method::Discrete { segment: Some(2), refine: 1, refine_theta: None, kernel: Kernel::Bilinear }, 0.11, 0.2),
-        (Method::Discrete { segment: Some(2), refine: 2, refine_theta: Some(3), kernel: Kernel::MomentCorrected }, 0.055, 0.15),
+        (
+            Method::Discrete { segment: Some(2), refine: 2, refine_theta: Some(3), kernel: Kernel::MomentCorrected },
+            0.055,
+            0.15,
+        ),
         (
             Method::Hermite {
                 segment: Some(2),
