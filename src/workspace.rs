@@ -277,6 +277,21 @@ pub struct Workspace {
     pub convolutions: usize,
     /// Expected relative L1 noise (3-D, xy) for Monte Carlo.
     pub noise: Option<(f64, f64)>,
+    /// Discrete convolution ran with exact angles ([`convolution::exact_angles`]: every
+    /// segment and product had few distinct angles) rather than angle bins.
+    pub exact_angles: bool,
+}
+
+impl Workspace {
+    /// The method's settings for `density.json`, with `"angles": "exact" | "binned"` for
+    /// discrete convolution.
+    pub fn settings(&self) -> serde_json::Value {
+        let mut s = self.method.settings();
+        if let (Method::Discrete { .. }, Some(o)) = (self.method, s.as_object_mut()) {
+            o.insert("angles".into(), (if self.exact_angles { "exact" } else { "binned" }).into());
+        }
+        s
+    }
 }
 
 /// What one method computed: the density, the method with its defaults resolved, the
@@ -286,6 +301,7 @@ struct Computed {
     method: Method,
     convolutions: usize,
     noise: Option<(f64, f64)>,
+    exact_angles: bool,
 }
 
 /// Computes the workspace of `chain` on grids of `spacing` by `method`.
@@ -296,9 +312,13 @@ struct Computed {
 pub fn workspace(chain: &Chain, spacing: Spacing, method: Method, limits: &Limits) -> Result<Workspace> {
     let start = Instant::now();
     let c = match method {
-        Method::Enumerate => {
-            Computed { histogram: enumerate(chain, spacing, &limits.into())?, method, convolutions: 0, noise: None }
-        }
+        Method::Enumerate => Computed {
+            histogram: enumerate(chain, spacing, &limits.into())?,
+            method,
+            convolutions: 0,
+            noise: None,
+            exact_angles: false,
+        },
         Method::Sample { samples, seed } => by_sampling(chain, spacing, samples, seed, limits)?,
         Method::Discrete { segment, refine, refine_theta, kernel } => {
             by_discrete_convolution(chain, spacing, segment, refine, refine_theta, kernel, limits)?
@@ -315,6 +335,7 @@ pub fn workspace(chain: &Chain, spacing: Spacing, method: Method, limits: &Limit
         seconds: start.elapsed().as_secs_f64(),
         convolutions: c.convolutions,
         noise: c.noise,
+        exact_angles: c.exact_angles,
     })
 }
 
@@ -343,6 +364,7 @@ fn by_sampling(chain: &Chain, spacing: Spacing, samples: u64, seed: u64, limits:
         method: Method::Sample { samples, seed },
         convolutions: 0,
         noise: Some((s.noise_l1, s.noise_l1_xy)),
+        exact_angles: false,
     })
 }
 
@@ -376,26 +398,46 @@ fn by_discrete_convolution(
     let rt = theta_factor(refine, refine_theta);
     let fine = Spacing { angles: spacing.angles * rt, ..spacing.refined(refine) };
     let copts = convolution::Options { kernel, memory_limit: limits.memory_limit, threads: 0 };
+    let method = Method::Discrete { segment: Some(segment), refine, refine_theta: Some(rt), kernel };
+    // Segments with few distinct angles (binary manipulators): exact angles, binned once.
+    let seg_runs: Vec<_> = runs.iter().map(|r| (r.segment.clone(), r.count)).collect();
+    for (seg, _) in &seg_runs {
+        crate::enumerate::check_enumerable(seg, limits.max_configurations)?;
+    }
+    let cap = convolution::exact_angles::angle_cap(spacing.angles * rt);
+    let fine_xy = Spacing { angles: 1, ..spacing.refined(refine) };
+    if let Some((fine_result, convolutions)) =
+        convolution::exact_angles::runs_exact_angles(&seg_runs, fine_xy, spacing.angles, cap, &copts)?
+    {
+        let mut h = if refine == 1 { fine_result } else { convolution::coarsen_axes(&fine_result, refine, refine, 1)? };
+        h.grid.spacing = spacing;
+        h.counts = None;
+        return Ok(Computed { histogram: h, method, convolutions, noise: None, exact_angles: true });
+    }
     let mut parts = Vec::new();
     let mut convolutions = 0;
     for run in runs {
         let h = enumerate(&run.segment, fine, &limits.into())?;
         convolutions += power_steps(run.count);
-        parts.push(convolution::power(&h, run.count, &copts)?);
+        parts.push((h, run.count));
     }
     convolutions += parts.len() - 1;
-    let fine_result = convolution::chain(&parts, &copts)?;
-    let mut h =
-        if refine == 1 && rt == 1 { fine_result } else { convolution::coarsen_axes(&fine_result, refine, refine, rt)? };
+    // An odd θ factor is coarsened during the last convolution (r times cheaper).
+    let (fine_result, rt_left) = if rt % 2 == 1 {
+        (convolution::runs_coarsened(&parts, rt, &copts)?, 1)
+    } else {
+        let powers = parts.iter().map(|(h, c)| convolution::power(h, *c, &copts)).collect::<Result<Vec<_>>>()?;
+        (convolution::chain(&powers, &copts)?, rt)
+    };
+    let mut h = if refine == 1 && rt_left == 1 {
+        fine_result
+    } else {
+        convolution::coarsen_axes(&fine_result, refine, refine, rt_left)?
+    };
     // Coarsening multiplies the fine spacing back; make it bit-identical to the request.
     h.grid.spacing = spacing;
     h.counts = None;
-    Ok(Computed {
-        histogram: h,
-        method: Method::Discrete { segment: Some(segment), refine, refine_theta: Some(rt), kernel },
-        convolutions,
-        noise: None,
-    })
+    Ok(Computed { histogram: h, method, convolutions, noise: None, exact_angles: false })
 }
 
 /// The series settings of [`Method::Hermite`].
@@ -446,7 +488,7 @@ fn by_hermite_series(
         truncation: h.truncation,
         exact_frames: h.exact_frames,
     };
-    Ok(Computed { histogram: acc.0.bin_averages(&grid), method, convolutions, noise: None })
+    Ok(Computed { histogram: acc.0.bin_averages(&grid), method, convolutions, noise: None, exact_angles: false })
 }
 
 #[cfg(test)]
@@ -466,18 +508,24 @@ mod tests {
         let chain = truss_chain(2, 8);
         let spacing = Spacing::default();
         let exact = workspace(&chain, spacing, Method::Enumerate, &Limits::default()).unwrap().histogram;
-        let err = |refine_theta| {
-            let m = Method::Discrete {
-                segment: Some(4),
-                refine: 2,
-                refine_theta: Some(refine_theta),
-                kernel: Kernel::Bilinear,
-            };
-            let ws = workspace(&chain, spacing, m, &Limits::default()).unwrap();
-            assert!((ws.histogram.mass() / exact.mass() - 1.0).abs() < 1e-12);
-            ws.histogram.relative_l1(&exact)
+        // The histogram path (angle bins), as the pipeline runs it.
+        let copts = convolution::Options { kernel: Kernel::Bilinear, ..Default::default() };
+        let err = |refine_theta: usize| {
+            let fine = Spacing { angles: spacing.angles * refine_theta, ..spacing.refined(2) };
+            let seg = enumerate(&chain.slice(0..4), fine, &(&Limits::default()).into()).unwrap();
+            let h = convolution::power(&seg, 2, &copts).unwrap();
+            let h = convolution::coarsen_axes(&h, 2, 2, refine_theta).unwrap();
+            assert!((h.mass() / exact.mass() - 1.0).abs() < 1e-12);
+            h.relative_l1(&exact)
         };
         let (even, odd) = (err(2), err(3));
+        // The pipeline keeps this chain's few angles exact, which beats both.
+        let m = Method::Discrete { segment: Some(4), refine: 2, refine_theta: Some(3), kernel: Kernel::Bilinear };
+        let ws = workspace(&chain, spacing, m, &Limits::default()).unwrap();
+        assert!(ws.exact_angles);
+        assert_eq!(ws.settings()["angles"], "exact");
+        let e = ws.histogram.relative_l1(&exact);
+        assert!(e < 0.5 * odd, "exact angles: {e}, angle bins: {odd}");
         assert!(odd < even, "3-D error with θ refined 3×: {odd}, 2×: {even}");
     }
 

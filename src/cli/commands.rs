@@ -112,7 +112,7 @@ fn run_method(rep: &Reporter, spec: &Spec, method: Method, limits: Limits, out: 
     let rate = match ws.method {
         Method::Enumerate => format!(" ({:.3e} frames/s)", count.as_f64() / ws.seconds),
         Method::Sample { samples, .. } => format!(" ({:.3e} samples/s)", samples as f64 / ws.seconds),
-        _ => format!(", {} convolution(s)", ws.convolutions),
+        _ => format!(", {} convolution(s){}", ws.convolutions, if ws.exact_angles { ", exact angles" } else { "" }),
     };
     rep.say(format!(
         "{:.3} s{rate}; grid {} × {} × {}; mass {:.6e} (configurations {:.6e})",
@@ -131,7 +131,7 @@ fn run_method(rep: &Reporter, spec: &Spec, method: Method, limits: Limits, out: 
         count,
         hist: &ws.histogram,
         method: ws.method.name(),
-        settings: ws.method.settings(),
+        settings: ws.settings(),
         samples: match ws.method {
             Method::Sample { samples, .. } => Some(samples),
             _ => None,

@@ -77,3 +77,68 @@ pub fn chain(segments: &[Histogram], opts: &Options) -> Result<Histogram> {
     }
     Ok(acc)
 }
+
+/// The density of runs of identical segments, base first — each `(h, count)` is `h` to the
+/// power `count` ([`power`]) and the runs are chained ([`chain`]) — coarsened in θ by the odd
+/// factor `r`. The last convolution coarsens on the fly
+/// ([`super::convolve_theta_coarsened`], `r` times cheaper); with no convolution at all the
+/// single histogram is coarsened. Values normalised, scale in the log factor.
+///
+/// # Errors
+/// [`Error::InvalidValue`] for no runs, a zero count or an even `r`; as [`power`] and
+/// [`chain`] otherwise.
+pub fn runs_coarsened(runs: &[(Histogram, usize)], r: usize, opts: &Options) -> Result<Histogram> {
+    if runs.is_empty() {
+        return Err(Error::invalid("chain", "segments", "must hold at least one histogram, got none"));
+    }
+    if let Some((_, c)) = runs.iter().find(|(_, c)| *c == 0) {
+        return Err(Error::invalid("power", "segments", format!("must be at least 1, got {c}")));
+    }
+    let n = runs[0].0.grid.n_theta();
+    if r == 0 || r % 2 == 0 || n % r != 0 {
+        return Err(Error::invalid(
+            "discrete convolution",
+            "theta coarsening",
+            format!("must be odd and divide Nθ = {n}, got {r}"),
+        ));
+    }
+    // Dry run on grids: memory of every step, and the number of convolutions.
+    let mut total = 0usize;
+    let mut acc: Option<Grid> = None;
+    for (h, count) in runs {
+        let p = binary_power(&h.grid, *count as u64, |x, y| {
+            total += 1;
+            let g = output_grid(x, y, opts.kernel)?;
+            check(&g, opts, "power")?;
+            Ok(g)
+        })?;
+        acc = Some(match acc {
+            None => p,
+            Some(a) => {
+                total += 1;
+                let g = output_grid(&a, &p, opts.kernel)?;
+                check(&g, opts, "chain")?;
+                g
+            }
+        });
+    }
+    let mut done = 0usize;
+    let mut mul = |x: &Histogram, y: &Histogram| -> Result<Histogram> {
+        done += 1;
+        if done == total && r != 1 {
+            Ok(normalised(&super::convolve_theta_coarsened(x, y, r, opts)?.0))
+        } else {
+            Ok(normalised(&convolve(x, y, opts)?))
+        }
+    };
+    let mut result: Option<Histogram> = None;
+    for (h, count) in runs {
+        let p = binary_power(&normalised(h), *count as u64, &mut mul)?;
+        result = Some(match result {
+            None => p,
+            Some(a) => mul(&a, &p)?,
+        });
+    }
+    let result = result.expect("at least one run");
+    if total == 0 && r != 1 { super::coarsen_axes(&result, 1, 1, r) } else { Ok(result) }
+}

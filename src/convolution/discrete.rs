@@ -4,6 +4,15 @@
 //! by `α_k` and splatted onto a local grid `S_{k,l}`; the output slice `n = (k + l) mod Nθ`
 //! receives `ρ1_k ⊛ S_{k,l}`. All products for one `n` are summed as spectra and inverse
 //! transformed once: `Nθ` forward transforms of ρ1, `Nθ²` of the splats, `Nθ` inverse ones.
+//!
+//! ## Coarsening θ on the fly
+//! When the result is to be coarsened in θ by an odd factor `r` ([`convolve_theta_coarsened`]),
+//! fine output angles `m` nest exactly in coarse ones `M = ⌊m/r + 1/2⌋ mod (Nθ/r)` and the
+//! coarse value is the mean of the `r` fine ones. Everything is linear, so for one angle `k` of
+//! ρ1 the `r` splats `S_{k,l}` whose products land in the same coarse angle are summed in space
+//! *before* their one forward transform, and accumulated into `Nθ/r` spectra: `r` times fewer
+//! splat transforms, multiply-adds, inverse transforms and spectrum memory, with the same sum
+//! (the slow twin is the direct loop followed by [`super::coarsen_axes`]).
 
 use super::splat::Rotation;
 use super::{Options, RoundOff, direct::nonzero_points, output_grid, reach};
@@ -38,6 +47,11 @@ pub struct Scratch {
     rowc: Vec<C64>,
     rscratch: Vec<C64>,
     cscratch: Vec<C64>,
+}
+
+/// The least `m ≥ n` whose prime factors are 2, 3 and 5 (the FFT size for `n`).
+pub(crate) fn smooth(n: usize) -> usize {
+    smooth_size(n)
 }
 
 /// The least `m ≥ n` whose prime factors are 2, 3 and 5.
@@ -167,20 +181,62 @@ pub fn convolve_with_report(a: &Histogram, b: &Histogram, opts: &Options) -> Res
     Ok((h, report))
 }
 
-/// Memory (bytes) the FFT path needs for `a * b` with `threads` workers.
+/// `a * b` coarsened in θ by the odd factor `r`, computed in one pass: equal (to round-off) to
+/// [`super::coarsen_axes`]`(&convolve(a, b), 1, 1, r)` but with `r` times fewer transforms
+/// (module docs). The result has `Nθ/r` angles and the fine `Δx`, `Δy`.
+///
+/// # Errors
+/// [`Error::InvalidValue`] when `r` is even or does not divide `Nθ`; otherwise as [`convolve`].
+pub fn convolve_theta_coarsened(
+    a: &Histogram,
+    b: &Histogram,
+    r: usize,
+    opts: &Options,
+) -> Result<(Histogram, RoundOff)> {
+    let (mut h, tau) = convolve_raw_grouped(a, b, r, opts)?;
+    let report = clamp_round_off(&mut h, &tau);
+    Ok((h, report))
+}
+
+/// Memory (bytes) the FFT path needs for `a * b` with `threads` workers and `angles` output
+/// angles.
 pub(crate) fn memory_needed(out: &crate::grid::Grid, threads: usize) -> u64 {
+    memory_needed_angles(out, threads, out.n_theta())
+}
+
+/// [`memory_needed`] for an output of `angles` angles (θ coarsened on the fly).
+pub(crate) fn memory_needed_angles(out: &crate::grid::Grid, threads: usize, angles: usize) -> u64 {
     let px = smooth_size(out.nx) as u64;
     let hy = (smooth_size(out.ny) / 2 + 1) as u64;
-    let spectra = (threads as u64 + 1) * out.n_theta() as u64 * px * hy * 16;
-    spectra + 2 * out.bytes_f64()
+    let spectra = (threads as u64 + 1) * angles as u64 * px * hy * 16;
+    spectra + 2 * out.bytes_f64() / out.n_theta().max(1) as u64 * angles as u64
 }
 
 /// The unclamped FFT result and the round-off bound `τ_n` of each output angle.
 pub(crate) fn convolve_raw(a: &Histogram, b: &Histogram, opts: &Options) -> Result<(Histogram, Vec<f64>)> {
-    let grid = output_grid(&a.grid, &b.grid, opts.kernel)?;
+    convolve_raw_grouped(a, b, 1, opts)
+}
+
+/// [`convolve_raw`] with the output coarsened in θ by the odd factor `group`.
+pub(crate) fn convolve_raw_grouped(
+    a: &Histogram,
+    b: &Histogram,
+    group: usize,
+    opts: &Options,
+) -> Result<(Histogram, Vec<f64>)> {
+    let mut grid = output_grid(&a.grid, &b.grid, opts.kernel)?;
     let (ox, oy) = reach(&b.grid, opts.kernel);
     let (sx, sy) = (2 * ox as usize + 1, 2 * oy as usize + 1);
     let n = grid.n_theta();
+    if group == 0 || group % 2 == 0 || n % group != 0 {
+        return Err(Error::invalid(
+            "discrete convolution",
+            "theta coarsening",
+            format!("must be odd and divide Nθ = {n}, got {group}"),
+        ));
+    }
+    let nc = n / group;
+    let half = (group / 2) as i64;
     let sp = grid.spacing;
     let vol = grid.bin_volume();
     let (nx1, ny1) = (a.grid.nx, a.grid.ny);
@@ -198,11 +254,10 @@ pub(crate) fn convolve_raw(a: &Histogram, b: &Histogram, opts: &Options) -> Resu
     for (x, y, l, v) in nonzero_points(b) {
         b_slices[l].push((x, y, v));
     }
-    let b_active: Vec<usize> = (0..n).filter(|l| !b_slices[*l].is_empty()).collect();
 
     let pool = if opts.threads == 0 { rayon::current_num_threads() } else { opts.threads };
     let threads = pool.clamp(1, a_slices.len().max(1));
-    let need = memory_needed(&grid, threads);
+    let need = memory_needed_angles(&grid, threads, nc);
     if need > opts.memory_limit {
         return Err(Error::TooMuchMemory {
             what: format!(
@@ -221,8 +276,8 @@ pub(crate) fn convolve_raw(a: &Histogram, b: &Histogram, opts: &Options) -> Resu
     let len = plan.spectrum_len();
     let kernel = opts.kernel;
     let work = |t: usize| {
-        let mut acc = vec![C64::default(); n * len];
-        let mut tau = vec![0.0; n];
+        let mut acc = vec![C64::default(); nc * len];
+        let mut tau = vec![0.0; nc];
         let mut sc = plan.scratch();
         let mut spec_a = vec![C64::default(); len];
         let mut spec_s = vec![C64::default(); len];
@@ -230,24 +285,34 @@ pub(crate) fn convolve_raw(a: &Histogram, b: &Histogram, opts: &Options) -> Resu
         for (k, slice, norm_a) in a_slices.iter().skip(t).step_by(threads) {
             plan.forward(slice, nx1, ny1, &mut spec_a, &mut sc);
             let rot = Rotation::new(*k, n, sp.dx, sp.dy);
-            for &l in &b_active {
+            for m_c in 0..nc {
+                // ρ2's angles l whose products with angle k land in coarse angle m_c.
+                let ls = (-half..=half)
+                    .map(|d| ((m_c * group) as i64 + d - *k as i64).rem_euclid(n as i64) as usize)
+                    .filter(|l| !b_slices[*l].is_empty());
+                let mut any = false;
                 splat.fill(0.0);
-                for &(ux, uy, v) in &b_slices[l] {
-                    let st = kernel.stencil(&rot, ux, uy);
-                    for p in 0..st.size {
-                        let row = ((st.i + p as i64 + ox) as usize) * sy;
-                        for q in 0..st.size {
-                            splat[row + (st.j + q as i64 + oy) as usize] += v * st.w[p][q];
+                for l in ls {
+                    any = true;
+                    for &(ux, uy, v) in &b_slices[l] {
+                        let st = kernel.stencil(&rot, ux, uy);
+                        for p in 0..st.size {
+                            let row = ((st.i + p as i64 + ox) as usize) * sy;
+                            for q in 0..st.size {
+                                splat[row + (st.j + q as i64 + oy) as usize] += v * st.w[p][q];
+                            }
                         }
                     }
                 }
+                if !any {
+                    continue;
+                }
                 let norm_s = splat.iter().map(|x| x * x).sum::<f64>().sqrt();
                 plan.forward(&splat, sx, sy, &mut spec_s, &mut sc);
-                let m = (k + l) % n;
-                for ((o, x), y) in acc[m * len..(m + 1) * len].iter_mut().zip(&spec_a).zip(&spec_s) {
+                for ((o, x), y) in acc[m_c * len..(m_c + 1) * len].iter_mut().zip(&spec_a).zip(&spec_s) {
                     *o += x * y;
                 }
-                tau[m] += norm_a * norm_s;
+                tau[m_c] += norm_a * norm_s;
             }
         }
         (acc, tau)
@@ -261,7 +326,10 @@ pub(crate) fn convolve_raw(a: &Histogram, b: &Histogram, opts: &Options) -> Resu
         .into_par_iter()
         .map(work)
         .reduce_with(sum)
-        .unwrap_or_else(|| (vec![C64::default(); n * len], vec![0.0; n]));
+        .unwrap_or_else(|| (vec![C64::default(); nc * len], vec![0.0; nc]));
+    // The coarse value is the mean of its fine ones.
+    let vol_out = vol / group as f64;
+    grid.spacing.angles = nc;
 
     let (nx, ny) = (grid.nx, grid.ny);
     let slices: Vec<Vec<f64>> = acc
@@ -271,7 +339,7 @@ pub(crate) fn convolve_raw(a: &Histogram, b: &Histogram, opts: &Options) -> Resu
             if spec.iter().any(|c| *c != C64::default()) {
                 let mut sc = plan.scratch();
                 plan.inverse(spec, &mut out, nx, ny, &mut sc);
-                out.iter_mut().for_each(|v| *v *= vol);
+                out.iter_mut().for_each(|v| *v *= vol_out);
             }
             out
         })
@@ -286,7 +354,7 @@ pub(crate) fn convolve_raw(a: &Histogram, b: &Histogram, opts: &Options) -> Resu
         }
     }
     let (px, py) = plan.fft_size();
-    let c = 8.0 * f64::EPSILON * ((px * py) as f64).log2().max(1.0) * vol;
+    let c = 8.0 * f64::EPSILON * ((px * py) as f64).log2().max(1.0) * vol_out;
     let tau = tau.into_iter().map(|t| t * c).collect();
     Ok((Histogram { grid, values, log_factor: a.log_factor + b.log_factor, counts: None }, tau))
 }

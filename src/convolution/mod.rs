@@ -65,12 +65,13 @@ mod chains;
 mod coarsening;
 mod direct;
 mod discrete;
+pub mod exact_angles;
 mod splat;
 
-pub use chains::{chain, normalised, power};
+pub use chains::{chain, normalised, power, runs_coarsened};
 pub use coarsening::{coarsen, coarsen_axes};
 pub use direct::convolve_direct;
-pub use discrete::{FftPlan, Scratch, convolve, convolve_with_report};
+pub use discrete::{FftPlan, Scratch, convolve, convolve_theta_coarsened, convolve_with_report};
 pub use splat::Kernel;
 
 use crate::error::{Error, Result};

@@ -96,6 +96,26 @@ fn bilinear(qx: f64, qy: f64) -> Stencil {
     Stencil { i: fx as i64, j: fy as i64, size: 2, w }
 }
 
+/// The splat of a point mass at `(qx, qy)` (bin units) that keeps its mass and mean and, for
+/// [`Kernel::MomentCorrected`], adds no variance: per axis the quadratic Lagrange weights
+/// `e(e−1)/2, 1 − e², e(e+1)/2` on the nearest bin and its neighbours (`e` the offset from the
+/// nearest centre), as a tensor product (so no covariance either). [`Kernel::Bilinear`] gives
+/// the bilinear weights (never negative, variance `t(1 − t)` per axis).
+#[inline]
+pub(crate) fn point_stencil(kernel: Kernel, qx: f64, qy: f64) -> Stencil {
+    match kernel {
+        Kernel::Bilinear => bilinear(qx, qy),
+        Kernel::MomentCorrected => {
+            let cx = (qx + 0.5).floor();
+            let cy = (qy + 0.5).floor();
+            let lag = |e: f64| [0.5 * e * (e - 1.0), 1.0 - e * e, 0.5 * e * (e + 1.0)];
+            let (wx, wy) = (lag(qx - cx), lag(qy - cy));
+            let w = wx.map(|a| wy.map(|b| a * b));
+            Stencil { i: cx as i64 - 1, j: cy as i64 - 1, size: 3, w }
+        }
+    }
+}
+
 fn moment_corrected(rot: &Rotation, rx: f64, ry: f64) -> Stencil {
     let g = Kernel::MomentCorrected.mean_scale(rot.dtheta);
     let qx = rx * g / rot.dx;
@@ -170,6 +190,19 @@ mod tests {
             let m = moments(&st, qx, qy);
             assert!((m[0] - 1.0).abs() < 1e-14 && m[1].abs() < 1e-14 && m[2].abs() < 1e-14, "{m:?}");
             assert!(st.w.iter().flatten().all(|w| *w >= 0.0));
+        }
+    }
+
+    #[test]
+    fn point_stencil_keeps_mass_mean_and_variance() {
+        for (qx, qy) in [(0.0, 0.0), (3.3, -2.7), (-0.5, 0.49), (10.25, 4.75)] {
+            let m = moments(&point_stencil(Kernel::MomentCorrected, qx, qy), qx, qy);
+            for (k, v) in m.iter().enumerate() {
+                let want = if k == 0 { 1.0 } else { 0.0 };
+                assert!((v - want).abs() < 1e-12, "({qx}, {qy}) moment {k}: {v}");
+            }
+            let b = moments(&point_stencil(Kernel::Bilinear, qx, qy), qx, qy);
+            assert!((b[0] - 1.0).abs() < 1e-12 && b[1].abs() < 1e-12 && b[2].abs() < 1e-12, "{b:?}");
         }
     }
 

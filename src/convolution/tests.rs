@@ -196,3 +196,47 @@ fn empty_factor_gives_an_empty_product() {
         assert_eq!(report.clamped_bins, 0);
     }
 }
+
+/// The θ-coarsened pass equals the direct loop coarsened afterwards (odd factors), and refuses
+/// even ones.
+#[test]
+fn theta_coarsened_matches_direct_then_coarsen() {
+    let cases = [(9usize, 3usize), (15, 5), (12, 3), (6, 1)];
+    for (n, (angles, r)) in cases.iter().enumerate() {
+        let a = random_histogram(grid(0.05, 0.04, *angles, -3, 5, 1, 4), 0.5, 50 + n as u64);
+        let b = random_histogram(grid(0.05, 0.04, *angles, -2, 4, -3, 5), 0.4, 60 + n as u64);
+        for kernel in [Kernel::Bilinear, Kernel::MomentCorrected] {
+            let opts = Options { kernel, ..Options::default() };
+            let want = coarsen_axes(&convolve_direct(&a, &b, kernel).unwrap(), 1, 1, *r).unwrap();
+            let (got, report) = convolve_theta_coarsened(&a, &b, *r, &opts).unwrap();
+            assert_eq!(got.grid, want.grid, "Nθ = {angles}, r = {r}");
+            assert!(report.clamped_mass < 1e-13, "{report:?}");
+            let rel = relative_l1(got.values.view().into_dyn(), want.values.view().into_dyn());
+            assert!(rel < 1e-10, "Nθ = {angles}, r = {r}, {kernel:?}: relative L1 {rel:e}");
+            assert!((got.mass() / (a.mass() * b.mass()) - 1.0).abs() < 1e-12);
+        }
+    }
+    let a = random_histogram(grid(0.05, 0.05, 12, 0, 3, 0, 3), 0.5, 70);
+    for r in [0usize, 2, 5] {
+        let e = convolve_theta_coarsened(&a, &a, r, &Options::default()).unwrap_err();
+        assert!(e.to_string().contains(&format!("got {r}")), "{e}");
+    }
+}
+
+/// The pipeline of runs coarsens θ on its last convolution: the same as the plain pipeline
+/// coarsened afterwards.
+#[test]
+fn runs_fuse_the_final_theta_coarsening() {
+    let h = random_histogram(grid(0.05, 0.05, 9, -2, 4, 0, 3), 0.5, 80);
+    let g = random_histogram(grid(0.05, 0.05, 9, -1, 3, -1, 3), 0.6, 81);
+    let opts = Options::default();
+    for runs in [vec![(&h, 1usize)], vec![(&h, 2)], vec![(&h, 3)], vec![(&h, 2), (&g, 1)], vec![(&g, 1), (&h, 4)]] {
+        let parts: Vec<Histogram> = runs.iter().map(|(x, c)| power(x, *c, &opts).unwrap()).collect();
+        let want = coarsen_axes(&chain(&parts, &opts).unwrap(), 1, 1, 3).unwrap();
+        let list: Vec<(Histogram, usize)> = runs.iter().map(|(x, c)| ((*x).clone(), *c)).collect();
+        let got = runs_coarsened(&list, 3, &opts).unwrap();
+        assert_eq!(got.grid, want.grid);
+        assert!((got.log_mass() - want.log_mass()).abs() < 1e-12);
+        assert!(got.relative_l1(&want) < 1e-10, "{:?}", runs.iter().map(|r| r.1).collect::<Vec<_>>());
+    }
+}
