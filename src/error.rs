@@ -98,6 +98,28 @@ pub enum Error {
         /// The underlying error (shown in the message, so not chained as a source).
         cause: std::io::Error,
     },
+    /// An exact inverse-kinematics query would visit too many head configurations.
+    #[error(
+        "exact IK would query the exact tail ({tail}) once for every head configuration ({head}), more than \
+         the limit of {limit:.3e}; use --solver beam (the default) or greedy, a longer --exact-tail, or raise \
+         --max-exact-queries"
+    )]
+    ExactTooLarge {
+        /// The head's size, formatted.
+        head: String,
+        /// The tail's size, formatted.
+        tail: String,
+        /// The limit in force.
+        limit: f64,
+    },
+    /// A saved IK plan does not belong to this chain or this version.
+    #[error("{path}: this IK plan cannot be used: {reason}; rebuild it with `wsdensity ik-plan`")]
+    PlanMismatch {
+        /// The plan directory.
+        path: PathBuf,
+        /// What differs.
+        reason: String,
+    },
     /// Drawing a picture failed.
     #[error("{path}: cannot draw the picture: {message}")]
     Render {

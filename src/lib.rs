@@ -42,6 +42,7 @@ pub mod error;
 pub mod grid;
 pub mod hermite;
 pub mod histogram;
+pub mod ik;
 pub mod manipulator;
 pub mod moments;
 pub mod output;

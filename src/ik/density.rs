@@ -1,0 +1,289 @@
+//! The tail densities `ρ_m` (the density of the last `m` modules) and the fields the solvers
+//! read from them ([docs/ik.md](../../docs/ik.md), "Tail densities" and "Ranking").
+//!
+//! `ρ_m` comes from the project's own methods: exact enumeration ([`crate::enumerate`]) while
+//! the tail has at most [`TailOptions::enumerate_limit`] configurations, else one discrete
+//! convolution ([`crate::convolution::convolve`], moment-corrected kernel) of the module's own
+//! density with `ρ_{m−1}` — so every `ρ_m` reuses the one before it, and identical modules
+//! share one module histogram.
+//!
+//! Besides `ln ρ_m` (what the 1996a rule maximises) each tail keeps a *cost* field: an
+//! estimate of the distance `d` the tail can still reach from a residual target in each bin,
+//! `cost = D + e(ρ)`. `D` is the distance (in `(x, y, ℓθ)`, θ periodic) from the bin centre to
+//! the nearest occupied bin centre, so residual targets outside the tail's workspace rank by
+//! how far outside they are instead of all alike; `e(ρ)` is the mean nearest-neighbour distance
+//! of a Poisson cloud of that density (`0.554·(ℓ/ρ)^{1/3}` in 3-D, `0.5·ρ_xy^{−1/2}` for the
+//! position-only fields over the xy-marginal), floored at one frame a bin.
+
+use crate::convolution::{self, Kernel};
+use crate::enumerate::{EnumerateOptions, enumerate};
+use crate::error::Result;
+use crate::grid::{Grid, Spacing};
+use crate::histogram::Histogram;
+use crate::manipulator::Chain;
+use crate::se2::{Pose, wrap_angle};
+use kiddo::{ImmutableKdTree, SquaredEuclidean};
+use std::f64::consts::{PI, TAU};
+use std::sync::Arc;
+
+/// Options for computing the tail densities.
+#[derive(Debug, Clone, Copy)]
+pub struct TailOptions {
+    /// Bin spacing of every `ρ_m`.
+    pub spacing: Spacing,
+    /// Tails with at most this many configurations are enumerated exactly.
+    pub enumerate_limit: f64,
+    /// Memory limit for any one grid-sized step, in bytes.
+    pub memory_limit: u64,
+}
+
+/// One tail's density and cost fields, `f32`, C order over the grid (3-D) or its xy bins (2-D).
+#[derive(Debug, Clone, PartialEq)]
+pub struct TailField {
+    /// Number of modules `m` in the tail.
+    pub modules: usize,
+    /// How `ρ_m` was computed: `enumerate` or `discrete`.
+    pub method: String,
+    /// The grid.
+    pub grid: Grid,
+    /// `ln ρ_m` per bin (`−∞` where empty).
+    pub log_density: Vec<f32>,
+    /// Estimated reachable distance `d` per bin (see the module docs).
+    pub cost: Vec<f32>,
+    /// `ln` of the xy-marginal `∫ρ_m dθ` per xy bin.
+    pub log_density_xy: Vec<f32>,
+    /// Estimated reachable position error per xy bin.
+    pub cost_xy: Vec<f32>,
+}
+
+/// The tail histograms `ρ_1 … ρ_B` of `chain` (index `m − 1`; `ρ_B` is the whole chain, for
+/// pictures), with how each was made.
+///
+/// # Errors
+/// Memory limits of enumeration or convolution.
+pub fn tail_histograms(chain: &Chain, opts: &TailOptions) -> Result<Vec<(Histogram, &'static str)>> {
+    let b = chain.len();
+    let eopts = EnumerateOptions { max_configurations: f64::INFINITY, memory_limit: opts.memory_limit, progress: None };
+    let copts = convolution::Options { kernel: Kernel::MomentCorrected, memory_limit: opts.memory_limit, threads: 0 };
+    let mut modules: Vec<(Arc<crate::manipulator::Module>, Histogram)> = Vec::new();
+    let mut out: Vec<(Histogram, &'static str)> = Vec::with_capacity(b);
+    for m in 1..=b {
+        let tail = chain.slice(b - m..b);
+        if tail.configurations().as_f64() <= opts.enumerate_limit {
+            out.push((enumerate(&tail, opts.spacing, &eopts)?, "enumerate"));
+            continue;
+        }
+        let module = &chain.modules[b - m];
+        let mh = match modules.iter().find(|(x, _)| Arc::ptr_eq(x, module) || **x == **module) {
+            Some((_, h)) => h.clone(),
+            None => {
+                let h = enumerate(&Chain::new(vec![module.clone()]), opts.spacing, &eopts)?;
+                modules.push((module.clone(), h.clone()));
+                h
+            }
+        };
+        let prev = &out[m - 2].0;
+        let mut h = convolution::convolve(&mh, prev, &copts)?;
+        h.counts = None;
+        out.push((h, "discrete"));
+    }
+    Ok(out)
+}
+
+/// Distance from every query to the nearest of `points` in `(x, y, ℓθ)` (θ periodic with period
+/// `2π·ℓ` when `l > 0`); points and queries carry raw `(x, y, θ)`.
+fn nearest_distances(points: &[[f64; 3]], queries: &[[f64; 3]], l: f64) -> Vec<f64> {
+    if points.is_empty() {
+        return vec![f64::INFINITY; queries.len()];
+    }
+    let scaled: Vec<[f64; 3]> = points.iter().map(|p| [p[0], p[1], l * p[2]]).collect();
+    let tree: ImmutableKdTree<f64, 3> = ImmutableKdTree::new_from_slice(&scaled).expect("finite points");
+    use rayon::prelude::*;
+    queries
+        .par_iter()
+        .map(|q| {
+            let t = wrap_angle(q[2]);
+            let mut best = tree.query(&[q[0], q[1], l * t]).nearest_one::<SquaredEuclidean<f64>>().execute().distance;
+            if l > 0.0 {
+                let gap = l * (PI - t.abs());
+                if gap * gap < best {
+                    let image = if t >= 0.0 { t - TAU } else { t + TAU };
+                    let d =
+                        tree.query(&[q[0], q[1], l * image]).nearest_one::<SquaredEuclidean<f64>>().execute().distance;
+                    best = best.min(d);
+                }
+            }
+            best.sqrt()
+        })
+        .collect()
+}
+
+impl TailField {
+    /// The fields of one tail histogram for angle weight `ℓ`.
+    pub fn new(h: &Histogram, modules: usize, method: &str, angle_weight: f64) -> TailField {
+        let g = h.grid;
+        let (nx, ny, nt) = g.shape();
+        let vol = g.bin_volume();
+        let area = g.spacing.dx * g.spacing.dy;
+        // A bin is occupied when it holds at least half a frame (convolution leaves tiny and,
+        // with the moment-corrected kernel, slightly negative values at the edges).
+        let occupied = |v: f64| v * vol >= 0.5 * (-h.log_factor).exp();
+        let lf = h.log_factor;
+        let mut log_density = vec![f32::NEG_INFINITY; g.len()];
+        let mut xy = vec![0.0f64; nx * ny];
+        let mut occ: Vec<[f64; 3]> = Vec::new();
+        let mut empty: Vec<(usize, [f64; 3])> = Vec::new();
+        for i in 0..nx {
+            for j in 0..ny {
+                for k in 0..nt {
+                    let idx = (i * ny + j) * nt + k;
+                    let v = h.values.as_slice().expect("C order")[idx];
+                    let c = [g.x_centre(i), g.y_centre(j), g.theta_centre(k)];
+                    if occupied(v) {
+                        log_density[idx] = (v.ln() + lf) as f32;
+                        occ.push(c);
+                    } else {
+                        empty.push((idx, c));
+                    }
+                    if v > 0.0 {
+                        xy[i * ny + j] += v;
+                    }
+                }
+            }
+        }
+        let l = angle_weight;
+        let floor3 = -(vol.ln()); // ln of one frame a bin
+        let e3 = |ld: f64| 0.554 * ((l.max(1e-12).ln() - ld.max(floor3)) / 3.0).exp();
+        let mut cost = vec![0.0f32; g.len()];
+        for (c, ld) in cost.iter_mut().zip(&log_density) {
+            *c = e3(*ld as f64) as f32;
+        }
+        let queries: Vec<[f64; 3]> = empty.iter().map(|e| e.1).collect();
+        for ((idx, _), d) in empty.iter().zip(nearest_distances(&occ, &queries, l)) {
+            cost[*idx] += d as f32;
+        }
+        // Position-only fields over the xy-marginal.
+        let dt = g.spacing.dtheta();
+        let floor2 = -(area.ln());
+        let mut log_density_xy = vec![f32::NEG_INFINITY; nx * ny];
+        let mut occ2 = Vec::new();
+        let mut empty2 = Vec::new();
+        for i in 0..nx {
+            for j in 0..ny {
+                let v = xy[i * ny + j] * dt;
+                let c = [g.x_centre(i), g.y_centre(j), 0.0];
+                if v * area >= 0.5 * (-lf).exp() {
+                    log_density_xy[i * ny + j] = (v.ln() + lf) as f32;
+                    occ2.push(c);
+                } else {
+                    empty2.push((i * ny + j, c));
+                }
+            }
+        }
+        let e2 = |ld: f64| 0.5 * (-0.5 * ld.max(floor2)).exp();
+        let mut cost_xy: Vec<f32> = log_density_xy.iter().map(|ld| e2(*ld as f64) as f32).collect();
+        let q2: Vec<[f64; 3]> = empty2.iter().map(|e| e.1).collect();
+        for ((idx, _), d) in empty2.iter().zip(nearest_distances(&occ2, &q2, 0.0)) {
+            cost_xy[*idx] += d as f32;
+        }
+        TailField { modules, method: method.into(), grid: g, log_density, cost, log_density_xy, cost_xy }
+    }
+
+    /// `ln ρ_m` (3-D) or `ln` of its xy-marginal (`position_only`) in the bin holding `r`
+    /// (`−∞` outside the grid or in an empty bin).
+    #[inline]
+    pub fn log_density_at(&self, r: &Pose, position_only: bool) -> f64 {
+        let g = &self.grid;
+        let i = crate::grid::bin_index(r.x, g.spacing.dx) - g.i0;
+        let j = crate::grid::bin_index(r.y, g.spacing.dy) - g.j0;
+        if i < 0 || j < 0 || i >= g.nx as i64 || j >= g.ny as i64 {
+            return f64::NEG_INFINITY;
+        }
+        let ij = i as usize * g.ny + j as usize;
+        if position_only {
+            return self.log_density_xy[ij] as f64;
+        }
+        let k = crate::grid::angle_index(r.theta, g.spacing.angles);
+        self.log_density[ij * g.spacing.angles + k] as f64
+    }
+
+    /// The cost field at `r`, interpolated trilinearly (bilinearly for `position_only`) between
+    /// bin centres, θ periodic; outside the grid, the cost at the nearest border point plus the
+    /// distance to it.
+    #[inline]
+    pub fn cost_at(&self, r: &Pose, position_only: bool) -> f64 {
+        let g = &self.grid;
+        let u = r.x / g.spacing.dx - g.i0 as f64;
+        let v = r.y / g.spacing.dy - g.j0 as f64;
+        let (umax, vmax) = ((g.nx - 1) as f64, (g.ny - 1) as f64);
+        let (uc, vc) = (u.clamp(0.0, umax), v.clamp(0.0, vmax));
+        let outside = ((u - uc) * g.spacing.dx).hypot((v - vc) * g.spacing.dy);
+        let (i, j) =
+            ((uc.floor() as usize).min(g.nx.saturating_sub(2)), (vc.floor() as usize).min(g.ny.saturating_sub(2)));
+        let (fu, fv) = ((uc - i as f64).min(1.0), (vc - j as f64).min(1.0));
+        let (i1, j1) = ((i + 1).min(g.nx - 1), (j + 1).min(g.ny - 1));
+        let ny = g.ny;
+        if position_only {
+            let c = |a: usize, b: usize| self.cost_xy[a * ny + b] as f64;
+            let val =
+                (1.0 - fu) * ((1.0 - fv) * c(i, j) + fv * c(i, j1)) + fu * ((1.0 - fv) * c(i1, j) + fv * c(i1, j1));
+            return val + outside;
+        }
+        let nt = g.spacing.angles;
+        let w = r.theta.rem_euclid(TAU) / g.spacing.dtheta();
+        let k = (w.floor() as usize) % nt;
+        let fw = w - w.floor();
+        let k1 = (k + 1) % nt;
+        let c = |a: usize, b: usize, t: usize| self.cost[(a * ny + b) * nt + t] as f64;
+        let plane = |t: usize| {
+            (1.0 - fu) * ((1.0 - fv) * c(i, j, t) + fv * c(i, j1, t))
+                + fu * ((1.0 - fv) * c(i1, j, t) + fv * c(i1, j1, t))
+        };
+        (1.0 - fw) * plane(k) + fw * plane(k1) + outside
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::manipulator::{Module, linspace};
+
+    fn truss(states: usize, n: usize) -> Chain {
+        let l = linspace(states, 0.15, 0.25);
+        Chain::repeat(Module::truss("vgt", 0.2, &l, &l, &l, false).unwrap(), n)
+    }
+
+    #[test]
+    fn enumerated_tails_are_exact_and_convolved_tails_keep_the_mass() {
+        let chain = truss(2, 5);
+        let opts = TailOptions { spacing: Spacing::default(), enumerate_limit: 600.0, memory_limit: 1 << 30 };
+        let tails = tail_histograms(&chain, &opts).unwrap();
+        assert_eq!(
+            tails.iter().map(|t| t.1).collect::<Vec<_>>(),
+            ["enumerate", "enumerate", "enumerate", "discrete", "discrete"]
+        );
+        for (m, (h, _)) in tails.iter().enumerate() {
+            assert!((h.mass() / 8f64.powi(m as i32 + 1) - 1.0).abs() < 1e-9, "m = {}", m + 1);
+        }
+        let exact = enumerate(&chain.slice(1..5), Spacing::default(), &EnumerateOptions::default()).unwrap();
+        // One convolution of spiky binary-truss densities on the paper grid is coarse (~30% in the
+        // xy-marginal): good enough to rank by, which is all the solvers use it for.
+        assert!(tails[3].0.relative_l1_xy(&exact) < 0.4, "{}", tails[3].0.relative_l1_xy(&exact));
+    }
+
+    #[test]
+    fn cost_grows_with_the_distance_outside_the_workspace() {
+        let chain = truss(2, 3);
+        let h = enumerate(&chain, Spacing::default(), &EnumerateOptions::default()).unwrap();
+        let f = TailField::new(&h, 3, "enumerate", 0.2);
+        let frame = crate::ik::distance::end_frame(&chain, &[0, 3, 5]);
+        let inside = f.cost_at(&frame, false);
+        let far = f.cost_at(&Pose::new(frame.x + 2.0, frame.y, frame.theta), false);
+        let farther = f.cost_at(&Pose::new(frame.x + 3.0, frame.y, frame.theta), false);
+        assert!(inside < 0.1 && far > 1.5 && (farther - far - 1.0).abs() < 0.05, "{inside} {far} {farther}");
+        assert!(f.log_density_at(&frame, false).is_finite() && f.log_density_at(&frame, true).is_finite());
+        assert_eq!(f.log_density_at(&Pose::new(9.0, 9.0, 0.0), false), f64::NEG_INFINITY);
+        let p = f.cost_at(&Pose::new(frame.x, frame.y + 2.0, 1.0), true);
+        assert!(p > 1.5, "{p}");
+    }
+}

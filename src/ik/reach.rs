@@ -1,0 +1,88 @@
+//! Exact outer bounds of what a sub-chain can reach: the convex hull of the end positions of the
+//! modules `k..B`, for every `k` ([docs/ik.md](../../docs/ik.md), "Bounds"). The distance from a
+//! residual target's position to this hull is a lower bound of the `d` any completion reaches
+//! (`d ≥ position error ≥ distance to the hull`), which the exact solver prunes with.
+
+use crate::manipulator::{Chain, convex_hull};
+
+/// Hulls of the end positions of the modules `k..B`, `k = 0..=B` (`k = B`: the origin).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Reach {
+    hulls: Vec<Vec<[f64; 2]>>,
+}
+
+impl Reach {
+    /// The hulls of every suffix of `chain` (a few hundred operations a module:
+    /// `hull_k = hull(∪_s t_s + R(θ_s) hull_{k+1})`).
+    pub fn new(chain: &Chain) -> Reach {
+        let mut hulls = vec![vec![[0.0, 0.0]]];
+        for m in chain.modules.iter().rev() {
+            let prev = hulls.last().expect("non-empty");
+            let mut pts = Vec::with_capacity(prev.len() * m.len());
+            for s in &m.states {
+                let (sn, c) = s.theta.sin_cos();
+                for p in prev {
+                    pts.push([s.x + c * p[0] - sn * p[1], s.y + sn * p[0] + c * p[1]]);
+                }
+            }
+            hulls.push(convex_hull(pts));
+        }
+        hulls.reverse();
+        Reach { hulls }
+    }
+
+    /// Distance from `(x, y)` to the hull of the modules `k..B` (0 inside).
+    pub fn distance(&self, k: usize, x: f64, y: f64) -> f64 {
+        polygon_distance(&self.hulls[k], x, y)
+    }
+}
+
+/// Distance from a point to a convex polygon given counter-clockwise (0 inside); also right for
+/// the degenerate hulls of one or two points.
+pub fn polygon_distance(hull: &[[f64; 2]], x: f64, y: f64) -> f64 {
+    let seg = |a: [f64; 2], b: [f64; 2]| {
+        let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+        let len2 = dx * dx + dy * dy;
+        let t = if len2 > 0.0 { (((x - a[0]) * dx + (y - a[1]) * dy) / len2).clamp(0.0, 1.0) } else { 0.0 };
+        (x - a[0] - t * dx).hypot(y - a[1] - t * dy)
+    };
+    match hull.len() {
+        0 => f64::INFINITY,
+        1 => (x - hull[0][0]).hypot(y - hull[0][1]),
+        2 => seg(hull[0], hull[1]),
+        n => {
+            let mut inside = true;
+            let mut best = f64::INFINITY;
+            for i in 0..n {
+                let (a, b) = (hull[i], hull[(i + 1) % n]);
+                if (b[0] - a[0]) * (y - a[1]) - (b[1] - a[1]) * (x - a[0]) < 0.0 {
+                    inside = false;
+                }
+                best = best.min(seg(a, b));
+            }
+            if inside { 0.0 } else { best }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::manipulator::{Module, linspace};
+
+    #[test]
+    fn bound_holds_for_every_frame() {
+        let l = linspace(2, 0.15, 0.25);
+        let chain = Chain::repeat(Module::truss("t", 0.2, &l, &l, &l, false).unwrap(), 3);
+        let reach = Reach::new(&chain);
+        let frames = chain.frames();
+        for (x, y) in [(0.0, 0.5), (0.3, 0.2), (2.0, 0.0), (-1.0, -1.0)] {
+            let exact = frames.iter().map(|f| (f.x - x).hypot(f.y - y)).fold(f64::INFINITY, f64::min);
+            let lb = reach.distance(0, x, y);
+            assert!(lb <= exact + 1e-12, "({x}, {y}): bound {lb} > nearest {exact}");
+        }
+        assert!(reach.distance(0, 5.0, 0.0) > 4.0);
+        assert_eq!(reach.distance(3, 0.0, 0.0), 0.0);
+        assert!((polygon_distance(&[[0.0, 0.0], [1.0, 0.0]], 0.5, 2.0) - 2.0).abs() < 1e-12);
+    }
+}

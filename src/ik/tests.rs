@@ -1,0 +1,177 @@
+//! The solvers against their slow twin: brute force over every configuration.
+
+use super::distance::errors;
+use super::*;
+use crate::manipulator::{Chain, Module, linspace};
+use crate::se2::Pose;
+use rand::{RngExt, SeedableRng};
+use std::f64::consts::PI;
+use std::sync::Arc;
+
+fn truss_chain(n: usize) -> Chain {
+    let l = linspace(2, 0.15, 0.25);
+    Chain::repeat(Module::truss("vgt", 0.2, &l, &l, &l, false).unwrap(), n)
+}
+
+/// A mixed chain: truss, revolute, truss, prismatic, revolute.
+fn mixed_chain() -> Chain {
+    let l = linspace(2, 0.15, 0.25);
+    let t = Arc::new(Module::truss("vgt", 0.2, &l, &l, &l, false).unwrap());
+    let r = Arc::new(Module::revolute("r", 0.15, &linspace(5, -1.2, 1.2)).unwrap());
+    let p = Arc::new(Module::prismatic("p", &[0.05, 0.1, 0.2]).unwrap());
+    Chain::new(vec![t.clone(), r.clone(), t, p, r])
+}
+
+/// Least d over every configuration.
+fn brute(chain: &Chain, t: &Pose, l: f64, po: bool) -> f64 {
+    chain.frames().iter().map(|f| errors(&f.pose(), t, l, po).distance).fold(f64::INFINITY, f64::min)
+}
+
+fn targets(chain: &Chain, n: usize, seed: u64) -> Vec<Pose> {
+    let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(seed);
+    let b = chain.position_bounds();
+    let frames = chain.frames();
+    (0..n)
+        .map(|i| match i % 3 {
+            // reachable frames, slightly perturbed frames, and uniform in (and beyond) the box
+            0 => frames[rng.random_range(0..frames.len())].pose(),
+            1 => {
+                let f = frames[rng.random_range(0..frames.len())].pose();
+                Pose::new(
+                    f.x + rng.random_range(-0.03..0.03),
+                    f.y + rng.random_range(-0.03..0.03),
+                    f.theta + rng.random_range(-0.2..0.2),
+                )
+            }
+            _ => Pose::new(
+                rng.random_range(b.x_min - 0.3..b.x_max + 0.3),
+                rng.random_range(b.y_min - 0.3..b.y_max + 0.3),
+                rng.random_range(-PI..PI),
+            ),
+        })
+        .collect()
+}
+
+fn check_all(chain: &Chain, exact_tail: Option<usize>, l: f64) {
+    let plan =
+        Plan::build(chain, &PlanOptions { angle_weight: Some(l), exact_tail, ..PlanOptions::default() }).unwrap();
+    let solve = |t: &Pose, solver, po, beam| {
+        plan.solve(t, &SolveOptions { solver, position_only: po, beam, ..SolveOptions::default() }).unwrap()
+    };
+    for po in [false, true] {
+        for t in targets(chain, 90, 7 + exact_tail.unwrap_or(0) as u64) {
+            let want = brute(chain, &t, l, po);
+            let exact = solve(&t, Solver::Exact, po, 1);
+            assert!(
+                (exact.distance - want).abs() < 1e-12,
+                "exact {} vs brute force {want} at {t:?} (po {po})",
+                exact.distance
+            );
+            let (g, e) = plan.evaluate(&exact.states, &t, po);
+            assert_eq!((g, e.distance), (exact.reached, exact.distance));
+            for w in [1, 4, 64] {
+                let beam = solve(&t, Solver::Beam, po, w);
+                assert!(beam.distance >= exact.distance - 1e-12, "beam {w} beat the optimum at {t:?}");
+                assert_eq!(beam.states.len(), chain.len());
+            }
+            let greedy = solve(&t, Solver::Greedy, po, 1);
+            assert!(greedy.distance >= exact.distance - 1e-12);
+        }
+    }
+}
+
+#[test]
+fn exact_equals_brute_force_on_a_truss_chain() {
+    for m in [1, 2, 3, 5] {
+        check_all(&truss_chain(5), Some(m), 0.2);
+    }
+}
+
+#[test]
+fn exact_equals_brute_force_on_a_mixed_chain() {
+    check_all(&mixed_chain(), Some(2), 0.3);
+    check_all(&mixed_chain(), None, 1.0);
+}
+
+#[test]
+fn beam_wide_enough_is_exact_and_reachable_targets_are_hit() {
+    let chain = truss_chain(5);
+    let plan =
+        Plan::build(&chain, &PlanOptions { angle_weight: Some(0.2), exact_tail: Some(2), ..PlanOptions::default() })
+            .unwrap();
+    let frames = chain.frames();
+    for t in targets(&chain, 60, 3) {
+        let beam = plan.solve(&t, &SolveOptions { beam: 512, ..SolveOptions::default() }).unwrap();
+        assert!((beam.distance - brute(&chain, &t, 0.2, false)).abs() < 1e-12);
+    }
+    let t = frames[1234].pose();
+    let s = plan.solve(&t, &SolveOptions { solver: Solver::Exact, ..SolveOptions::default() }).unwrap();
+    assert!(s.distance < 1e-9 && !s.outside);
+    let far = plan.solve(&Pose::new(5.0, 0.0, 0.0), &SolveOptions::default()).unwrap();
+    assert!(far.outside && far.distance > 3.0);
+}
+
+#[test]
+fn bad_queries_are_refused() {
+    let chain = truss_chain(3);
+    let plan = Plan::build(&chain, &PlanOptions { exact_tail: Some(1), ..PlanOptions::default() }).unwrap();
+    let e = plan.solve(&Pose::new(f64::NAN, 0.0, 0.0), &SolveOptions::default()).unwrap_err();
+    assert!(e.to_string().contains("`x`"), "{e}");
+    let po = SolveOptions { position_only: true, ..SolveOptions::default() };
+    assert!(plan.solve(&Pose::new(0.0, 0.5, f64::NAN), &po).is_ok());
+    let e = plan
+        .solve(
+            &Pose::new(0.0, 0.5, 0.0),
+            &SolveOptions { solver: Solver::Exact, max_exact_queries: 10.0, ..SolveOptions::default() },
+        )
+        .unwrap_err();
+    assert!(e.to_string().contains("64 configurations") && e.to_string().contains("--solver beam"), "{e}");
+    assert!(plan.solve(&Pose::new(0.0, 0.5, 0.0), &SolveOptions { beam: 0, ..SolveOptions::default() }).is_err());
+    assert!(Plan::build(&chain, &PlanOptions { exact_tail: Some(4), ..PlanOptions::default() }).is_err());
+    assert!(Plan::build(&chain, &PlanOptions { angle_weight: Some(-1.0), ..PlanOptions::default() }).is_err());
+}
+
+#[test]
+fn plans_round_trip_and_refuse_other_chains() {
+    let chain = mixed_chain();
+    let plan = Plan::build(&chain, &PlanOptions { exact_tail: Some(2), ..PlanOptions::default() }).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    plan.save(dir.path()).unwrap();
+    let back = Plan::load(dir.path(), &chain, 1 << 30).unwrap();
+    assert_eq!(back.fields, plan.fields);
+    assert_eq!((back.angle_weight(), back.exact_tail()), (plan.angle_weight(), plan.exact_tail()));
+    for t in targets(&chain, 30, 11) {
+        assert_eq!(
+            back.solve(&t, &SolveOptions::default()).unwrap(),
+            plan.solve(&t, &SolveOptions::default()).unwrap()
+        );
+    }
+    let other = truss_chain(5);
+    let e = Plan::load(dir.path(), &other, 1 << 30).unwrap_err();
+    assert!(e.to_string().contains("different manipulator") && e.to_string().contains("ik-plan"), "{e}");
+    let pj = dir.path().join("plan.json");
+    let text = std::fs::read_to_string(&pj).unwrap().replace("\"format_version\": 1", "\"format_version\": 0");
+    std::fs::write(&pj, text).unwrap();
+    let e = Plan::load(dir.path(), &chain, 1 << 30).unwrap_err();
+    assert!(e.to_string().contains("format version 0"), "{e}");
+    std::fs::write(dir.path().join("fields.f32"), b"xx").unwrap();
+    assert!(Plan::load(dir.path(), &chain, 1 << 30).is_err());
+}
+
+#[test]
+fn paths_prefer_few_changes() {
+    let chain = truss_chain(5);
+    let plan =
+        Plan::build(&chain, &PlanOptions { angle_weight: Some(0.2), exact_tail: Some(3), ..PlanOptions::default() })
+            .unwrap();
+    let start = crate::ik::distance::end_frame(&chain, &[1, 2, 3, 4, 5]);
+    let path: Vec<Pose> = (0..6).map(|i| Pose::new(start.x + 0.002 * i as f64, start.y, start.theta)).collect();
+    let loose = plan.solve_path(&path, &SolveOptions::default(), 0.05).unwrap();
+    let tight = plan.solve_path(&path, &SolveOptions::default(), 0.0).unwrap();
+    let total = |p: &[(Solution, usize)]| p.iter().map(|s| s.1).sum::<usize>();
+    assert!(total(&loose) <= total(&tight));
+    for ((a, _), t) in loose.iter().zip(&path) {
+        let best = plan.solve(t, &SolveOptions::default()).unwrap();
+        assert!(a.distance <= best.distance + 0.05 + 1e-12);
+    }
+}

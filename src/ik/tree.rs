@@ -1,0 +1,205 @@
+//! A k-d tree of every end frame of a (sub)chain, for exact nearest-frame queries under the
+//! distance `d` ([docs/ik.md](../../docs/ik.md), "Why meet in the middle is exact").
+//!
+//! Frames are points `(x, y, ℓθ)` in a `kiddo` tree (θ wrapped to `[−π, π)`), so Euclidean
+//! distance there is `d` except for the wrap in θ. The design enters every frame a second and a
+//! third time at `θ ± 2π`; we store each frame once and instead query the query's image at
+//! `θ ∓ 2π` whenever that image could be nearer than the best frame found so far. The minimum is
+//! the same (for θ values in one turn the copy `θ_g ± 2π` is near `θ_q` exactly when `θ_g` is near
+//! the image `θ_q ∓ 2π`), at a third of the memory — 2^24 frames stay at ~0.5 GB instead of 1.5.
+
+use crate::error::{Error, Result};
+use crate::manipulator::Chain;
+use crate::se2::{Frame, Pose, wrap_angle};
+use kiddo::{ImmutableKdTree, SquaredEuclidean};
+use std::f64::consts::PI;
+use std::num::NonZero;
+
+/// Bytes a tree needs per frame (point, item index and the tree's own layout), for the
+/// memory check before building.
+pub const BYTES_PER_FRAME: u64 = 48;
+
+/// The largest tree: item indices are `u32`.
+pub const MAX_FRAMES: u64 = u32::MAX as u64;
+
+/// A nearest frame: its configuration index (mixed radix over the sub-chain's modules, the last
+/// module fastest) and its squared distance.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Nearest {
+    /// Configuration index in state order.
+    pub index: u64,
+    /// `d²` to the query.
+    pub distance2: f64,
+}
+
+/// A k-d tree over every end frame of a chain.
+pub struct FrameTree {
+    tree: ImmutableKdTree<f64, 3>,
+    radix: Vec<usize>,
+    angle_weight: f64,
+    len: u64,
+}
+
+impl std::fmt::Debug for FrameTree {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "FrameTree {{ frames: {}, modules: {:?}, angle_weight: {} }}",
+            self.len, self.radix, self.angle_weight
+        )
+    }
+}
+
+/// Memory a tree of `frames` frames needs, in bytes.
+pub fn tree_bytes(frames: u64) -> u64 {
+    frames.saturating_mul(BYTES_PER_FRAME)
+}
+
+impl FrameTree {
+    /// The tree of every end frame of `chain` with angle weight `ℓ` (`ℓ = 0`: positions only).
+    ///
+    /// # Errors
+    /// [`Error::TooMuchMemory`] when the tree would exceed `memory_limit` bytes or `2^32` frames;
+    /// [`Error::InvalidValue`] for an empty chain or a negative or non-finite `ℓ`.
+    pub fn build(chain: &Chain, angle_weight: f64, memory_limit: u64) -> Result<FrameTree> {
+        if !(angle_weight.is_finite() && angle_weight >= 0.0) {
+            return Err(Error::invalid("IK", "angle_weight", format!("must be finite and ≥ 0, got {angle_weight}")));
+        }
+        if chain.is_empty() {
+            return Err(Error::invalid("IK tail tree", "modules", "the tail must hold at least one module"));
+        }
+        let count = chain.configurations();
+        let frames = count.exact.filter(|&n| n <= MAX_FRAMES as u128).map(|n| n as u64);
+        let needed = frames.map(tree_bytes).unwrap_or(u64::MAX);
+        if frames.is_none() || needed > memory_limit {
+            return Err(Error::TooMuchMemory {
+                what: format!("a k-d tree of the {count} end frames of {} modules", chain.len()),
+                needed_mib: count.as_f64() * BYTES_PER_FRAME as f64 / 1048576.0,
+                limit_mib: memory_limit as f64 / 1048576.0,
+                hint: "; use a shorter exact tail (--exact-tail) or raise --memory-limit".into(),
+            });
+        }
+        let n = frames.expect("checked");
+        // Prefix sharing: the frames of all but the last module once, then one composition each.
+        let last = chain.modules.last().expect("non-empty");
+        let head = chain.slice(0..chain.len() - 1).frames();
+        let states: Vec<Frame> = last.states.iter().map(Frame::from_pose).collect();
+        let mut points = Vec::with_capacity(n as usize);
+        for p in &head {
+            for s in &states {
+                let f = p.compose(s);
+                points.push([f.x, f.y, angle_weight * f.theta]);
+            }
+        }
+        drop(head);
+        let tree = ImmutableKdTree::new_from_slice(&points)
+            .map_err(|e| Error::invalid("IK tail tree", "frames", format!("the k-d tree could not be built: {e:?}")))?;
+        Ok(FrameTree { tree, radix: chain.modules.iter().map(|m| m.len()).collect(), angle_weight, len: n })
+    }
+
+    /// Number of frames.
+    pub fn len(&self) -> u64 {
+        self.len
+    }
+
+    /// Never true (a tree holds at least one frame).
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    /// The angle weight the tree was built with.
+    pub fn angle_weight(&self) -> f64 {
+        self.angle_weight
+    }
+
+    /// The states (one per module, base first) of configuration `index`.
+    pub fn states(&self, index: u64) -> Vec<usize> {
+        let mut out = vec![0; self.radix.len()];
+        let mut rest = index;
+        for (o, &k) in out.iter_mut().zip(&self.radix).rev() {
+            *o = (rest % k as u64) as usize;
+            rest /= k as u64;
+        }
+        out
+    }
+
+    /// The nearest frame to `query` under `d` (θ wrap exact) with `d² < bound2`, if any.
+    pub fn nearest_within(&self, query: &Pose, bound2: f64) -> Option<Nearest> {
+        let theta = wrap_angle(query.theta);
+        let l = self.angle_weight;
+        let mut best: Option<Nearest> = None;
+        let mut bound = bound2;
+        let probe = |t: f64, best: &mut Option<Nearest>, bound: &mut f64| {
+            let p = [query.x, query.y, l * t];
+            if bound.is_finite() {
+                let r = self
+                    .tree
+                    .query(&p)
+                    .nearest_n::<SquaredEuclidean<f64>>(NonZero::<usize>::MIN)
+                    .within(*bound)
+                    .execute();
+                if let Some(hit) = r.first()
+                    && hit.distance < *bound
+                {
+                    *bound = hit.distance;
+                    *best = Some(Nearest { index: hit.item as u64, distance2: hit.distance });
+                }
+            } else {
+                let hit = self.tree.query(&p).nearest_one::<SquaredEuclidean<f64>>().execute();
+                *bound = hit.distance;
+                *best = Some(Nearest { index: hit.item as u64, distance2: hit.distance });
+            }
+        };
+        probe(theta, &mut best, &mut bound);
+        if l > 0.0 {
+            let gap = l * (PI - theta.abs());
+            if gap * gap < bound {
+                let image = if theta >= 0.0 { theta - 2.0 * PI } else { theta + 2.0 * PI };
+                probe(image, &mut best, &mut bound);
+            }
+        }
+        best
+    }
+
+    /// The nearest frame to `query` under `d`.
+    pub fn nearest(&self, query: &Pose) -> Nearest {
+        self.nearest_within(query, f64::INFINITY).expect("a tree holds at least one frame")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ik::distance::errors;
+    use crate::manipulator::{Module, linspace};
+    use rand::{RngExt, SeedableRng};
+
+    #[test]
+    fn nearest_matches_a_scan_including_the_wrap() {
+        let r = Module::revolute("r", 0.3, &linspace(7, -3.0, 3.0)).unwrap();
+        let chain = Chain::repeat(r, 3);
+        let frames = chain.frames();
+        let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(5);
+        for l in [0.0, 0.2, 1.0] {
+            let tree = FrameTree::build(&chain, l, 1 << 30).unwrap();
+            for _ in 0..300 {
+                let q = Pose::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0), rng.random_range(-PI..PI));
+                let scan =
+                    frames.iter().map(|f| errors(&f.pose(), &q, l, l == 0.0).distance).fold(f64::INFINITY, f64::min);
+                let hit = tree.nearest(&q);
+                assert!((hit.distance2.sqrt() - scan).abs() < 1e-12, "ℓ = {l}: {} vs {scan}", hit.distance2.sqrt());
+                let states = tree.states(hit.index);
+                let g = crate::ik::distance::end_frame(&chain, &states);
+                assert!((errors(&g, &q, l, l == 0.0).distance - scan).abs() < 1e-12);
+                assert!(tree.nearest_within(&q, scan * scan * 0.999).is_none());
+            }
+        }
+    }
+
+    #[test]
+    fn refuses_past_the_memory_limit() {
+        let p = Module::prismatic("p", &[0.1, 0.2]).unwrap();
+        let e = FrameTree::build(&Chain::repeat(p, 20), 0.1, 1 << 20).unwrap_err();
+        assert!(e.to_string().contains("k-d tree") && e.to_string().contains("--exact-tail"), "{e}");
+    }
+}
