@@ -10,7 +10,7 @@
 //! * [`density`] — the tail densities `ρ_m` and the cost fields ranked by;
 //! * [`reach`] — exact position hulls of every suffix (lower bounds of `d`);
 //! * [`plan`] — [`Plan::build`], [`Plan::solve`], [`Plan::solve_batch`], [`Plan::solve_path`];
-//! * [`file`] — [`Plan::save`] / [`Plan::load`] with fingerprint and format version;
+//! * [`mod@file`] — [`Plan::save`] / [`Plan::load`] with fingerprint and format version;
 //! * [`exact`], [`greedy`], [`beam`] — the solvers.
 //!
 //! ## Example
