@@ -48,6 +48,10 @@ pub enum Command {
     /// Relative L1 distance of one result from another (xy-marginal and 3-D), mass and
     /// negative mass: how far an estimate is from a reference.
     Diff(DiffArgs),
+    /// Build an inverse-kinematics plan (tail densities, settings, fingerprint) for `ik --plan`.
+    IkPlan(super::ik::IkPlanArgs),
+    /// Inverse kinematics: the module states reaching a target frame best (docs/ik.md).
+    Ik(super::ik::IkArgs),
 }
 
 /// Workspace methods on the command line.

@@ -7,6 +7,7 @@
 mod args;
 mod commands;
 mod compare;
+mod ik;
 mod paper;
 mod report;
 mod result;
@@ -43,5 +44,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Fit(a) => series::fit(&rep, &a),
         Command::Evaluate(a) => series::evaluate(&rep, &a),
         Command::Diff(a) => commands::diff(&a),
+        Command::IkPlan(a) => ik::ik_plan(&rep, &a),
+        Command::Ik(a) => ik::ik(&rep, &a),
     }
 }
