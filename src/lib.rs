@@ -52,6 +52,7 @@ pub mod render;
 pub mod sample;
 pub mod se2;
 pub mod segment;
+pub mod spatial;
 pub mod spec;
 pub mod workspace;
 

@@ -71,6 +71,9 @@ pub struct Spec {
 #[serde(deny_unknown_fields)]
 struct RawSpec {
     name: String,
+    /// Checked by [`crate::spatial::spec::space_of`] before parsing.
+    #[serde(default, rename = "space")]
+    _space: Option<String>,
     grid: Option<RawGrid>,
     #[serde(default)]
     module: Vec<RawModule>,
@@ -373,6 +376,14 @@ impl Spec {
 
     /// Parses a spec from text; `source` names it in messages, `base_dir` resolves `file` keys.
     pub fn parse(text: &str, source: &str, base_dir: &Path) -> Result<Spec> {
+        use crate::spatial::spec::{Space, space_of};
+        if space_of(text, source)? == Space::Se3 {
+            return Err(Error::invalid(
+                source,
+                "space",
+                "is \"SE3\": a spatial spec (crate::spatial::spec::SpatialSpec)",
+            ));
+        }
         let raw: RawSpec = toml::from_str(text)
             .map_err(|e| Error::Parse { path: PathBuf::from(source), message: e.to_string().trim_end().to_string() })?;
         let spacing = match raw.grid {

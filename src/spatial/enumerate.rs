@@ -1,0 +1,366 @@
+//! Exact enumeration of every end frame of a spatial chain into voxels × orientation cells.
+//!
+//! The same scheme as the planar [`crate::enumerate`]: the chain is cut into a prefix and a leaf
+//! block of at most [`LEAF_BLOCK`] frames, both enumerated with prefix sharing, and every end
+//! frame is one product `prefix · leaf` computed in a vectorisable loop over the leaves
+//! (only the entries the bin rule reads are formed: the position, the tool axis and four
+//! entries of the rotation). Prefixes are spread over the cores with rayon, each worker counts
+//! into its own integer array ([`crate::counter::parallel_counts`]), so counts are exact.
+
+use super::cell_binner::CellBinner;
+use super::histogram::SpatialHistogram;
+use super::module::SpatialChain;
+use super::orientation::OrientationGrid;
+use super::orientation::offset;
+use super::se3::{Pose3, mat_mul};
+use super::voxel::{VoxelGrid, VoxelSpacing};
+use crate::counter::{Counter, parallel_counts};
+use crate::error::Result;
+use crate::progress::{Progress, tick};
+
+/// The leaf block holds the largest run of final modules whose frame count is at most this.
+pub const LEAF_BLOCK: usize = 1 << 13;
+
+/// Options of [`enumerate`].
+#[derive(Debug, Clone, Copy)]
+pub struct SpatialEnumerateOptions<'a> {
+    /// Refuse chains with more configurations than this.
+    pub max_configurations: f64,
+    /// Refuse when the counting arrays would exceed this many bytes.
+    pub memory_limit: u64,
+    /// Advanced by the number of frames binned.
+    pub progress: Option<&'a Progress>,
+}
+
+impl Default for SpatialEnumerateOptions<'_> {
+    fn default() -> Self {
+        SpatialEnumerateOptions {
+            max_configurations: crate::enumerate::DEFAULT_MAX_CONFIGURATIONS,
+            memory_limit: crate::grid::DEFAULT_MEMORY_LIMIT,
+            progress: None,
+        }
+    }
+}
+
+/// The voxel grid holding every end position of `chain` (from
+/// [`SpatialChain::position_bounds`], one voxel of padding a side).
+pub fn chain_voxels(chain: &SpatialChain, spacing: VoxelSpacing) -> VoxelGrid {
+    VoxelGrid::covering(spacing, &chain.position_bounds(), 1)
+}
+
+/// Bytes of the counting arrays a binning run over `voxels × cells` needs with `threads`
+/// workers (u32 or u64 counters per worker, plus the summed u64 array).
+pub fn counting_bytes(voxels: &VoxelGrid, orientation: &OrientationGrid, threads: u64, wide: bool) -> u64 {
+    let bins = voxels.len() as u64 * orientation.len() as u64;
+    bins.saturating_mul(threads.saturating_mul(if wide { 8 } else { 4 }) + 8)
+}
+
+/// Refuses with [`crate::Error::TooMuchMemory`] when counting on `voxels × cells` would exceed
+/// `limit`.
+///
+/// # Errors
+/// [`crate::Error::TooMuchMemory`] naming the shape.
+pub fn check_counting_memory(
+    voxels: &VoxelGrid,
+    orientation: &OrientationGrid,
+    wide: bool,
+    limit: u64,
+    what: &str,
+) -> Result<()> {
+    let threads = rayon::current_num_threads() as u64;
+    let per_voxel = counting_bytes(&VoxelGrid { nx: 1, ny: 1, nz: 1, ..*voxels }, orientation, threads, wide);
+    voxels.check_memory(per_voxel, 1, limit, &format!("{what} with {} orientation cells", orientation.len()))
+}
+
+/// Exact histogram of every end frame of `chain`, cropped to the occupied voxels.
+///
+/// # Errors
+/// [`crate::Error::TooManyConfigurations`] past `opts.max_configurations` (the planar check),
+/// [`crate::Error::TooMuchMemory`] when the counting arrays would not fit `opts.memory_limit`.
+pub fn enumerate(
+    chain: &SpatialChain,
+    spacing: VoxelSpacing,
+    orientation: OrientationGrid,
+    opts: &SpatialEnumerateOptions,
+) -> Result<SpatialHistogram> {
+    let count = chain.configurations();
+    if count.as_f64() > opts.max_configurations {
+        return Err(crate::Error::TooManyConfigurations {
+            configurations: count.to_string(),
+            limit: opts.max_configurations,
+        });
+    }
+    let voxels = chain_voxels(chain, spacing);
+    let total = count.as_f64();
+    let wide = total >= u32::MAX as f64;
+    check_counting_memory(&voxels, &orientation, wide, opts.memory_limit, "exact enumeration")?;
+    let counts = enumerate_counts(chain, &voxels, &orientation, opts.progress);
+    Ok(SpatialHistogram::from_dense(voxels, orientation, &counts, true).cropped())
+}
+
+/// The bin rule in hot-loop form: reciprocals and offsets precomputed, positions outside the
+/// grid clamped to the border voxels (callers pass grids that hold every frame).
+#[derive(Debug, Clone)]
+pub struct VoxelBinner {
+    inv: [f64; 3],
+    off: [f64; 3],
+    max: [i64; 3],
+    ny: u64,
+    nz: u64,
+}
+
+impl VoxelBinner {
+    /// The binner of a grid.
+    pub fn new(g: &VoxelGrid) -> VoxelBinner {
+        VoxelBinner {
+            inv: [1.0 / g.spacing.dx, 1.0 / g.spacing.dy, 1.0 / g.spacing.dz],
+            off: [0.5 - g.i0 as f64, 0.5 - g.j0 as f64, 0.5 - g.k0 as f64],
+            max: [g.nx as i64 - 1, g.ny as i64 - 1, g.nz as i64 - 1],
+            ny: g.ny as u64,
+            nz: g.nz as u64,
+        }
+    }
+
+    /// [`VoxelBinner::index`] as an exact `f64` (for vector loops).
+    #[inline(always)]
+    pub fn index_f64(&self, x: f64, y: f64, z: f64) -> f64 {
+        let i = (x * self.inv[0] + self.off[0]).floor().clamp(0.0, self.max[0] as f64);
+        let j = (y * self.inv[1] + self.off[1]).floor().clamp(0.0, self.max[1] as f64);
+        let k = (z * self.inv[2] + self.off[2]).floor().clamp(0.0, self.max[2] as f64);
+        (i * self.ny as f64 + j) * self.nz as f64 + k
+    }
+
+    /// The flat voxel index of `(x, y, z)` (the rule of [`VoxelGrid::locate`], clamped).
+    #[inline(always)]
+    pub fn index(&self, x: f64, y: f64, z: f64) -> u64 {
+        let i = ((x * self.inv[0] + self.off[0]).floor() as i64).clamp(0, self.max[0]) as u64;
+        let j = ((y * self.inv[1] + self.off[1]).floor() as i64).clamp(0, self.max[1]) as u64;
+        let k = ((z * self.inv[2] + self.off[2]).floor() as i64).clamp(0, self.max[2]) as u64;
+        (i * self.ny + j) * self.nz + k
+    }
+}
+
+/// Splits a chain into (prefix, leaf block) with the leaf block as large as allowed.
+fn split_point(chain: &SpatialChain) -> usize {
+    let mut size = 1usize;
+    let mut split = chain.len();
+    while split > 0 {
+        let s = size.saturating_mul(chain.modules[split - 1].len());
+        if s > LEAF_BLOCK && split < chain.len() {
+            break;
+        }
+        size = s;
+        split -= 1;
+    }
+    split
+}
+
+/// Leaf frames as arrays: position `q` and the three rotation columns.
+struct Leaves {
+    q: [Vec<f64>; 3],
+    col: [[Vec<f64>; 3]; 3],
+}
+
+impl Leaves {
+    fn new(frames: &[Pose3]) -> Leaves {
+        let get = |f: &dyn Fn(&Pose3) -> f64| frames.iter().map(f).collect::<Vec<f64>>();
+        Leaves {
+            q: [get(&|p| p.p[0]), get(&|p| p.p[1]), get(&|p| p.p[2])],
+            col: std::array::from_fn(|c| std::array::from_fn(|r| get(&|p: &Pose3| p.r[r][c]))),
+        }
+    }
+
+    fn len(&self) -> usize {
+        self.q[0].len()
+    }
+}
+
+/// Exact counts over `voxels × cells` (voxel-major) of every end frame of `chain`.
+pub fn enumerate_counts(
+    chain: &SpatialChain,
+    voxels: &VoxelGrid,
+    orientation: &OrientationGrid,
+    progress: Option<&Progress>,
+) -> Vec<u64> {
+    let split = split_point(chain);
+    let prefixes = chain.slice(0..split).frames();
+    let leaves = Leaves::new(&chain.slice(split..chain.len()).frames());
+    let total = prefixes.len() as u64 * leaves.len() as u64;
+    if let Some(p) = progress {
+        p.start(total);
+    }
+    let bins = voxels.len() * orientation.len();
+    let binner = VoxelBinner::new(voxels);
+    if total < u32::MAX as u64 {
+        bin_all::<u32>(&prefixes, &leaves, &binner, orientation, bins, progress)
+    } else {
+        bin_all::<u64>(&prefixes, &leaves, &binner, orientation, bins, progress)
+    }
+}
+
+fn bin_all<C: Counter>(
+    prefixes: &[Pose3],
+    leaves: &Leaves,
+    binner: &VoxelBinner,
+    orientation: &OrientationGrid,
+    bins: usize,
+    progress: Option<&Progress>,
+) -> Vec<u64> {
+    assert!(bins < i32::MAX as usize, "expected fewer than 2^31 bins, got {bins}");
+    let n_leaf = leaves.len();
+    let chunk = (1usize << 20).div_ceil(n_leaf).max(1);
+    let tasks = prefixes.len().div_ceil(chunk) as u64;
+    let cells = CellBinner::new(orientation);
+    let ncell = orientation.len() as f64;
+    parallel_counts::<C, _>(tasks, bins, |task, hist: &mut [C]| {
+        let start = task as usize * chunk;
+        let part = &prefixes[start..(start + chunk).min(prefixes.len())];
+        let mut idx = vec![0u32; n_leaf];
+        for p in part {
+            leaf_indices_dispatch(p, leaves, binner, &cells, ncell, &mut idx);
+            for &k in &idx {
+                hist[k as usize].add(1);
+            }
+        }
+        tick(progress, (part.len() * n_leaf) as u64);
+    })
+}
+
+/// [`leaf_indices`] compiled for AVX2 where the processor has it (same operations, no FMA
+/// contraction, so both paths give identical keys).
+fn leaf_indices_dispatch(p: &Pose3, leaves: &Leaves, vb: &VoxelBinner, cb: &CellBinner, ncell: f64, idx: &mut [u32]) {
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx2") {
+        // SAFETY: AVX2 was just detected on this processor.
+        return unsafe { leaf_indices_avx2(p, leaves, vb, cb, ncell, idx) };
+    }
+    leaf_indices(p, leaves, vb, cb, ncell, idx)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn leaf_indices_avx2(p: &Pose3, leaves: &Leaves, vb: &VoxelBinner, cb: &CellBinner, ncell: f64, idx: &mut [u32]) {
+    leaf_indices(p, leaves, vb, cb, ncell, idx)
+}
+
+/// Bin keys `voxel · n_cells + cell` of `p · leaf` for every leaf, all in `f64` (exact below
+/// 2^31) so that the loop vectorises.
+#[inline(always)]
+fn leaf_indices(p: &Pose3, leaves: &Leaves, vb: &VoxelBinner, cb: &CellBinner, ncell: f64, idx: &mut [u32]) {
+    let r = &p.r;
+    // The cell rule reads `Q·R` (super::orientation::offset); Q is folded into the prefix.
+    let m = &mat_mul(&offset(), r);
+    let [qx, qy, qz] = &leaves.q;
+    let [c0, c1, c2] = &leaves.col;
+    let n = idx.len();
+    let (qx, qy, qz) = (&qx[..n], &qy[..n], &qz[..n]);
+    let (c0, c1, c2) = (
+        [&c0[0][..n], &c0[1][..n], &c0[2][..n]],
+        [&c1[0][..n], &c1[1][..n], &c1[2][..n]],
+        [&c2[0][..n], &c2[1][..n], &c2[2][..n]],
+    );
+    for s in 0..n {
+        let (u, v, w) = (qx[s], qy[s], qz[s]);
+        let x = p.p[0] + r[0][0] * u + r[0][1] * v + r[0][2] * w;
+        let y = p.p[1] + r[1][0] * u + r[1][1] * v + r[1][2] * w;
+        let z = p.p[2] + r[2][0] * u + r[2][1] * v + r[2][2] * w;
+        let dot = |row: &[f64; 3], c: &[&[f64]; 3]| row[0] * c[0][s] + row[1] * c[1][s] + row[2] * c[2][s];
+        let axis = [dot(&m[0], &c2), dot(&m[1], &c2), dot(&m[2], &c2)];
+        let cell = cb.cell(axis, dot(&m[2], &c0), dot(&m[2], &c1), dot(&m[1], &c0), dot(&m[1], &c1));
+        idx[s] = (vb.index_f64(x, y, z) * ncell + cell) as u32;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::manipulator::linspace;
+    use crate::spatial::module::SpatialModule;
+    use crate::spatial::module::tests::twisted_truss;
+    use std::f64::consts::FRAC_PI_2;
+    use std::sync::Arc;
+
+    /// Independent count: every frame of `SpatialChain::frames` located with `VoxelGrid::locate`
+    /// and `OrientationGrid::cell`.
+    fn brute_force(chain: &SpatialChain, h: &SpatialHistogram) -> Vec<(u64, f64)> {
+        let n = h.orientation.len() as u64;
+        let mut pairs: Vec<(u64, f64)> = chain
+            .frames()
+            .iter()
+            .map(|f| {
+                (h.voxels.locate(&f.p).expect("inside the grid") as u64 * n + h.orientation.cell(&f.r) as u64, 1.0)
+            })
+            .collect();
+        pairs.sort_by_key(|p| p.0);
+        pairs
+    }
+
+    #[test]
+    fn matches_brute_force() {
+        let r = SpatialModule::revolute3("r", [1.0, 0.0, 1.0], [0.0, 0.1, 0.05], &linspace(7, -1.2, 1.2)).unwrap();
+        let p = SpatialModule::prismatic3("p", [0.0, 1.0, 1.0], &[0.0, 0.07, 0.15]).unwrap();
+        let chain = SpatialChain::new(vec![
+            Arc::new(twisted_truss(3, FRAC_PI_2)),
+            Arc::new(r),
+            Arc::new(twisted_truss(4, FRAC_PI_2)),
+            Arc::new(p),
+            Arc::new(twisted_truss(2, 0.3)),
+        ]);
+        let h = enumerate(
+            &chain,
+            VoxelSpacing { dx: 0.0313, dy: 0.0419, dz: 0.0527 },
+            OrientationGrid::new(1),
+            &Default::default(),
+        )
+        .unwrap();
+        assert!((h.total() - chain.configurations().as_f64()).abs() < 0.5);
+        let reference = SpatialHistogram::from_pairs(h.voxels, h.orientation, brute_force(&chain, &h));
+        // Only frames within rounding of a cell or voxel face may differ (the fast kernel's
+        // atan2 is within 1e-16 of the library's).
+        let l1 = h.moved_to(&reference.voxels).l1_bins(&reference);
+        assert!(l1 <= 2.0, "{l1} frames binned differently of {}", h.total());
+        assert!(h.relative_l1_position(&reference) < 1e-5);
+    }
+
+    /// Issue check 1: 4 twisted paper modules (16.7M frames): the position marginal equals an
+    /// independent count of every frame's voxel.
+    #[test]
+    fn paper_four_twisted_position_marginal() {
+        let chain = SpatialChain::repeat(twisted_truss(4, FRAC_PI_2), 4);
+        let h = enumerate(&chain, VoxelSpacing::cubic(0.05), OrientationGrid::new(1), &Default::default()).unwrap();
+        assert_eq!(h.total(), 16_777_216.0);
+        // Independent: every position `a.p + a.R b.p` of the 4096 × 4096 pairs of two-module
+        // frames, with nalgebra matrices, located with `VoxelGrid::locate`.
+        let two: Vec<(nalgebra::Vector3<f64>, nalgebra::Matrix3<f64>)> = chain
+            .slice(0..2)
+            .frames()
+            .iter()
+            .map(|f| (nalgebra::Vector3::from(f.p), nalgebra::Matrix3::from_fn(|i, j| f.r[i][j])))
+            .collect();
+        let g = h.voxels;
+        use rayon::prelude::*;
+        let counts = two
+            .par_iter()
+            .fold(
+                || vec![0.0f64; g.len()],
+                |mut c, (pa, ra)| {
+                    for (pb, _) in &two {
+                        let t = pa + ra * pb;
+                        c[g.locate(&[t.x, t.y, t.z]).expect("inside")] += 1.0;
+                    }
+                    c
+                },
+            )
+            .reduce(
+                || vec![0.0; g.len()],
+                |mut a, b| {
+                    a.iter_mut().zip(&b).for_each(|(x, y)| *x += y);
+                    a
+                },
+            );
+        let vm = h.voxel_mass();
+        let diff: f64 = vm.iter().zip(counts.iter()).map(|(a, b)| (a - b).abs()).sum();
+        // Only frames within rounding (1e-15) of a voxel face can differ.
+        assert!(diff <= 4.0, "{diff} frames in different voxels");
+    }
+}

@@ -1,0 +1,217 @@
+//! Centred position voxels ([docs/se3.md](../../docs/se3.md), "Grids"): voxel `(i, j, k)` is
+//! centred at `(i·Δx, j·Δy, k·Δz)` and holds the positions with `i = floor(x/Δx + 1/2)`, same
+//! for y and z (the planar rule of [`crate::grid::bin_index`], per axis). A grid covers
+//! `i0..i0+nx`, `j0..j0+ny`, `k0..k0+nz`; arrays over it are `(nx, ny, nz)` in C order.
+
+use crate::error::{Error, Result};
+use crate::grid::bin_index;
+
+/// Voxel edge lengths: the `dx, dy, dz` of a spatial spec's `[grid]`.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct VoxelSpacing {
+    /// Edge along x.
+    pub dx: f64,
+    /// Edge along y.
+    pub dy: f64,
+    /// Edge along z.
+    pub dz: f64,
+}
+
+impl Default for VoxelSpacing {
+    /// `Δx = Δy = Δz = 0.1`.
+    fn default() -> Self {
+        VoxelSpacing { dx: 0.1, dy: 0.1, dz: 0.1 }
+    }
+}
+
+impl VoxelSpacing {
+    /// The same edge on all three axes.
+    pub fn cubic(d: f64) -> VoxelSpacing {
+        VoxelSpacing { dx: d, dy: d, dz: d }
+    }
+
+    /// Checks that every edge is finite and positive.
+    ///
+    /// # Errors
+    /// [`Error::InvalidValue`] naming the edge.
+    pub fn validate(&self, context: &str) -> Result<()> {
+        for (name, v) in [("dx", self.dx), ("dy", self.dy), ("dz", self.dz)] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(Error::invalid(context, name, format!("must be a finite positive length, got {v}")));
+            }
+        }
+        Ok(())
+    }
+
+    /// The volume of one voxel.
+    pub fn volume(&self) -> f64 {
+        self.dx * self.dy * self.dz
+    }
+}
+
+/// An axis-aligned box of positions, `lo[a] ≤ x_a ≤ hi[a]`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Box3 {
+    /// Least coordinates.
+    pub lo: [f64; 3],
+    /// Greatest coordinates.
+    pub hi: [f64; 3],
+}
+
+impl Box3 {
+    /// The empty box (every union with it is the other box).
+    pub const EMPTY: Box3 = Box3 { lo: [f64::INFINITY; 3], hi: [f64::NEG_INFINITY; 3] };
+
+    /// The smallest box holding both.
+    pub fn union(&self, o: &Box3) -> Box3 {
+        let mut b = *self;
+        for a in 0..3 {
+            b.lo[a] = b.lo[a].min(o.lo[a]);
+            b.hi[a] = b.hi[a].max(o.hi[a]);
+        }
+        b
+    }
+
+    /// The box holding both the point and this box.
+    pub fn with(&self, p: &[f64; 3]) -> Box3 {
+        self.union(&Box3 { lo: *p, hi: *p })
+    }
+
+    /// The overlap of two boxes (both bound the same set, so it bounds it too).
+    pub fn intersect(&self, o: &Box3) -> Box3 {
+        let mut b = *self;
+        for a in 0..3 {
+            b.lo[a] = b.lo[a].max(o.lo[a]);
+            b.hi[a] = b.hi[a].min(o.hi[a]);
+        }
+        b
+    }
+}
+
+/// A finite voxel grid.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct VoxelGrid {
+    /// Edges.
+    pub spacing: VoxelSpacing,
+    /// First x index.
+    pub i0: i64,
+    /// Voxels along x.
+    pub nx: usize,
+    /// First y index.
+    pub j0: i64,
+    /// Voxels along y.
+    pub ny: usize,
+    /// First z index.
+    pub k0: i64,
+    /// Voxels along z.
+    pub nz: usize,
+}
+
+impl VoxelGrid {
+    /// The grid whose voxels hold every position in `b`, padded by `pad` voxels a side.
+    pub fn covering(spacing: VoxelSpacing, b: &Box3, pad: i64) -> VoxelGrid {
+        let d = [spacing.dx, spacing.dy, spacing.dz];
+        let lo: Vec<i64> = (0..3).map(|a| bin_index(b.lo[a], d[a]) - pad).collect();
+        let hi: Vec<i64> = (0..3).map(|a| bin_index(b.hi[a], d[a]) + pad).collect();
+        let n = |a: usize| (hi[a] - lo[a] + 1).max(0) as usize;
+        VoxelGrid { spacing, i0: lo[0], nx: n(0), j0: lo[1], ny: n(1), k0: lo[2], nz: n(2) }
+    }
+
+    /// Number of voxels.
+    pub fn len(&self) -> usize {
+        self.nx * self.ny * self.nz
+    }
+
+    /// True without voxels.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// `(nx, ny, nz)`.
+    pub fn shape(&self) -> (usize, usize, usize) {
+        (self.nx, self.ny, self.nz)
+    }
+
+    /// The flat C-order index of the voxel holding `p`, or `None` outside.
+    pub fn locate(&self, p: &[f64; 3]) -> Option<usize> {
+        let i = bin_index(p[0], self.spacing.dx) - self.i0;
+        let j = bin_index(p[1], self.spacing.dy) - self.j0;
+        let k = bin_index(p[2], self.spacing.dz) - self.k0;
+        if i < 0 || j < 0 || k < 0 || i >= self.nx as i64 || j >= self.ny as i64 || k >= self.nz as i64 {
+            return None;
+        }
+        Some((i as usize * self.ny + j as usize) * self.nz + k as usize)
+    }
+
+    /// `(i, j, k)` relative indices of a flat voxel index.
+    pub fn unravel(&self, v: usize) -> (usize, usize, usize) {
+        (v / (self.ny * self.nz), (v / self.nz) % self.ny, v % self.nz)
+    }
+
+    /// The centre of flat voxel `v`.
+    pub fn centre(&self, v: usize) -> [f64; 3] {
+        let (i, j, k) = self.unravel(v);
+        [
+            (self.i0 + i as i64) as f64 * self.spacing.dx,
+            (self.j0 + j as i64) as f64 * self.spacing.dy,
+            (self.k0 + k as i64) as f64 * self.spacing.dz,
+        ]
+    }
+
+    /// The smallest grid holding both (equal spacings).
+    ///
+    /// # Panics
+    /// When the spacings differ.
+    pub fn union(&self, o: &VoxelGrid) -> VoxelGrid {
+        assert_eq!(self.spacing, o.spacing, "expected equal voxel spacings");
+        let (i0, j0, k0) = (self.i0.min(o.i0), self.j0.min(o.j0), self.k0.min(o.k0));
+        let e = |a0: i64, n: usize, b0: i64, m: usize| (a0 + n as i64).max(b0 + m as i64);
+        VoxelGrid {
+            spacing: self.spacing,
+            i0,
+            nx: (e(self.i0, self.nx, o.i0, o.nx) - i0) as usize,
+            j0,
+            ny: (e(self.j0, self.ny, o.j0, o.ny) - j0) as usize,
+            k0,
+            nz: (e(self.k0, self.nz, o.k0, o.nz) - k0) as usize,
+        }
+    }
+
+    /// Refuses with [`Error::TooMuchMemory`] when `bytes_per_voxel` bytes for each voxel (times
+    /// `copies`) exceed `limit`.
+    ///
+    /// # Errors
+    /// [`Error::TooMuchMemory`] naming the shape and the estimate.
+    pub fn check_memory(&self, bytes_per_voxel: u64, copies: u64, limit: u64, what: &str) -> Result<()> {
+        let need = (self.len() as u64).saturating_mul(bytes_per_voxel).saturating_mul(copies);
+        if need > limit {
+            return Err(Error::TooMuchMemory {
+                what: format!("{what} on a {}×{}×{} voxel grid ({copies} cop(ies))", self.nx, self.ny, self.nz),
+                needed_mib: need as f64 / 1048576.0,
+                limit_mib: limit as f64 / 1048576.0,
+                hint: "; use larger dx, dy, dz or a lower orientation_level in [grid], or raise --memory-limit".into(),
+            });
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn covering_and_locate() {
+        let b = Box3 { lo: [-0.31, 0.0, 0.04], hi: [0.49, 1.0, 0.06] };
+        let g = VoxelGrid::covering(VoxelSpacing::cubic(0.05), &b, 0);
+        assert_eq!((g.i0, g.nx, g.k0, g.nz), (-6, 17, 1, 1));
+        assert!(g.locate(&[-0.31, 0.0, 0.05]).is_some());
+        assert!(g.locate(&[0.53, 0.0, 0.05]).is_none());
+        let v = g.locate(&[0.1, 0.52, 0.06]).unwrap();
+        let c = g.centre(v);
+        assert!((c[0] - 0.1).abs() < 1e-12 && (c[1] - 0.5).abs() < 1e-12 && (c[2] - 0.05).abs() < 1e-12);
+        assert!(g.check_memory(8, 1, 1 << 20, "x").is_ok());
+        assert!(g.check_memory(8, 1, 10, "x").unwrap_err().to_string().contains("17×21×1"));
+        assert!(VoxelSpacing { dx: 0.1, dy: 0.0, dz: 0.1 }.validate("t").unwrap_err().to_string().contains("dy"));
+    }
+}
