@@ -37,6 +37,7 @@
 pub mod binning;
 pub mod convolution;
 pub mod counter;
+pub mod design;
 pub mod enumerate;
 pub mod error;
 pub mod grid;

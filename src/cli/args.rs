@@ -52,6 +52,9 @@ pub enum Command {
     IkPlan(super::ik::IkPlanArgs),
     /// Inverse kinematics: the module states reaching a target frame best (docs/ik.md).
     Ik(super::ik::IkArgs),
+    /// Design for a prescribed density: module parameters (--vary PATH=LO..HI) that match a
+    /// target density or make a region dense; design.toml, design.json, density, design.png.
+    Design(super::design::DesignArgs),
 }
 
 /// Workspace methods on the command line.

@@ -8,6 +8,7 @@ mod args;
 mod commands;
 mod compare;
 mod ik;
+mod design;
 mod paper;
 mod report;
 mod result;
@@ -46,5 +47,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Diff(a) => commands::diff(&a),
         Command::IkPlan(a) => ik::ik_plan(&rep, &a),
         Command::Ik(a) => ik::ik(&rep, &a),
+        Command::Design(a) => design::design(cli.quiet, &a),
     }
 }

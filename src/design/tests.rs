@@ -1,0 +1,133 @@
+//! Design tests: planted recovery against an exactly enumerated target, infeasible points,
+//! region objectives, result files.
+
+use super::*;
+use crate::enumerate::{EnumerateOptions, enumerate};
+use crate::spec::Spec;
+use std::path::Path;
+
+/// A 3-module truss chain (27^3 = 19683 configurations: exact enumeration in milliseconds).
+fn small(min: f64, max: f64) -> String {
+    format!(
+        "name = \"small\"\n[grid]\ndx = 0.05\ndy = 0.05\nangles = 36\n[[module]]\nname = \"vgt\"\nkind = \"truss\"\n\
+         width = 0.2\nlegs = {{ states = 3, min = {min}, max = {max} }}\n[[chain]]\nmodule = \"vgt\"\ncount = 3\n"
+    )
+}
+
+fn exact_target(min: f64, max: f64) -> Objective {
+    let spec = Spec::parse(&small(min, max), "target.toml", Path::new(".")).unwrap();
+    let h = enumerate(&spec.chain, spec.spacing, &EnumerateOptions::default()).unwrap();
+    Objective::match_histogram(h, false, "exact target").unwrap()
+}
+
+fn vary(list: &[&str]) -> Vec<Vary> {
+    list.iter().map(|s| Vary::parse(s).unwrap()).collect()
+}
+
+#[test]
+fn planted_recovery_of_leg_range() {
+    let objective = exact_target(0.15, 0.25);
+    let problem = Problem::new(
+        &small(0.17, 0.23),
+        "start.toml",
+        Path::new("."),
+        &vary(&["vgt.legs.min=0.10..0.30", "vgt.legs.max=0.10..0.30"]),
+    )
+    .unwrap();
+    let d = design(&problem, &objective, &Options { evaluations: 300, ..Options::default() }).unwrap();
+    assert!(d.start.score.value > 0.3, "the start is far from the target: {}", d.start.score.value);
+    assert!(d.best.score.value < 0.02, "recovered to {} ({:?})", d.best.score.value, d.best.values);
+    assert!((d.best.values[0] - 0.15).abs() < 0.004 && (d.best.values[1] - 0.25).abs() < 0.004, "{:?}", d.best.values);
+    assert!(d.evaluations.len() <= 300);
+    assert_eq!(d.evaluations[0].values, vec![0.17, 0.23]);
+    // The best is the best of the recorded evaluations (the search method is exact here).
+    let recorded = d.evaluations.iter().filter_map(|e| e.score.map(|s| s.value)).fold(f64::INFINITY, f64::min);
+    assert_eq!(recorded, d.best.search_score.value);
+    // Seeded: the same run again.
+    let again = design(&problem, &objective, &Options { evaluations: 300, ..Options::default() }).unwrap();
+    assert_eq!(again.best.values, d.best.values);
+}
+
+#[test]
+fn infeasible_points_are_points_not_errors_nor_answers() {
+    // Legs down to 0.01 cannot close a truss of width 0.2; min > max is no range either.
+    let objective = exact_target(0.15, 0.25);
+    let problem = Problem::new(
+        &small(0.17, 0.23),
+        "start.toml",
+        Path::new("."),
+        &vary(&["vgt.legs.min=0.01..0.30", "vgt.legs.max=0.01..0.30"]),
+    )
+    .unwrap();
+    let d = design(&problem, &objective, &Options { evaluations: 120, sigma: 0.6, ..Options::default() }).unwrap();
+    let reasons: Vec<&String> = d.evaluations.iter().filter_map(|e| e.infeasible.as_ref()).collect();
+    assert!(!reasons.is_empty(), "a wide search meets infeasible points");
+    assert!(reasons.iter().any(|r| r.contains("infeasible truss") || r.contains("min")), "{reasons:?}");
+    assert_eq!(d.infeasible(), reasons.len());
+    // The answer is feasible and better than the start.
+    assert!(problem.spec_at(&d.best.values).is_ok());
+    assert!(d.best.search_score.value <= d.start.search_score.value);
+    // An infeasible start is an error naming the reason.
+    let bad = Problem::new(&small(0.17, 0.23), "s.toml", Path::new("."), &vary(&["vgt.width=0.1..2.0"])).unwrap();
+    let mut t = bad.table_at(&[1.5]);
+    let text = toml::to_string(&mut t).unwrap();
+    let e = Spec::parse(&text, "s.toml", Path::new(".")).unwrap_err().to_string();
+    assert!(e.contains("infeasible"), "{e}");
+}
+
+#[test]
+fn problem_errors() {
+    let s = small(0.15, 0.25);
+    let p = |v: &[&str]| Problem::new(&s, "s.toml", Path::new("."), &vary(v)).unwrap_err().to_string();
+    assert!(p(&[]).contains("no parameters"));
+    assert!(p(&["vgt.width=0.1..0.3", "vgt.width=0.1..0.4"]).contains("twice"));
+    assert!(p(&["arm.width=0.1..0.3"]).contains("names no module"));
+    let problem = Problem::new(&s, "s.toml", Path::new("."), &vary(&["vgt.width=0.15..0.3"])).unwrap();
+    let objective = exact_target(0.15, 0.25);
+    let e = design(&problem, &objective, &Options { evaluations: 0, ..Options::default() }).unwrap_err();
+    assert!(e.to_string().contains("evaluations"));
+    // A target on another angle count.
+    let other = Spec::parse(&s.replace("angles = 36", "angles = 40"), "o.toml", Path::new(".")).unwrap();
+    let h = enumerate(&other.chain, other.spacing, &EnumerateOptions::default()).unwrap();
+    let o = Objective::match_histogram(h, false, "other").unwrap();
+    let e = design(&problem, &o, &Options::default()).unwrap_err().to_string();
+    assert!(e.contains("40 angle bins") && e.contains("36"), "{e}");
+}
+
+#[test]
+fn region_design_raises_the_minimum_and_writes_a_runnable_result() {
+    // Where the start design is thin: far to the right of the 3-module arm.
+    let region = Region { boxes: vec![RegionBox::parse("0.15..0.25,0.35..0.45").unwrap()], frames: vec![] };
+    let problem = Problem::new(
+        &small(0.15, 0.25),
+        "s.toml",
+        Path::new("."),
+        &vary(&["vgt.legs.min=0.10..0.30", "vgt.legs.max=0.10..0.30", "vgt.legs.states=2..4"]),
+    )
+    .unwrap();
+    // The start leaves most of the box's (x, y, θ) bins unreached: with --require-reach it is
+    // an infeasible start, an error naming why.
+    let strict = Objective::Region { region: region.clone(), aggregate: Aggregate::Min, require_reach: true };
+    let e = design(&problem, &strict, &Options { evaluations: 5, ..Options::default() }).unwrap_err().to_string();
+    assert!(e.contains("start design is infeasible") && e.contains("unreached"), "{e}");
+    let objective = Objective::Region { region, aggregate: Aggregate::Mean, require_reach: false };
+    let d = design(&problem, &objective, &Options { evaluations: 150, ..Options::default() }).unwrap();
+    assert!(d.start.score.value > 0.0);
+    assert!(d.best.score.value > 1.5 * d.start.score.value, "{} vs {}", d.best.score.value, d.start.score.value);
+    assert!(d.best.values[2].fract() == 0.0);
+    let dir = tempfile::tempdir().unwrap();
+    write(dir.path(), &d, &objective, "s.toml").unwrap();
+    for f in ["design.toml", "design.json", "density.npy", "density.json", "design.png", "xy.png"] {
+        assert!(dir.path().join(f).exists(), "{f}");
+    }
+    // design.toml is a spec: the same chain, the same density.
+    let again = Spec::from_file(&dir.path().join("design.toml")).unwrap();
+    let h =
+        crate::workspace::workspace(&again.chain, again.spacing, choose(&again.chain), &Default::default()).unwrap();
+    let (written, _) = crate::output::read_histogram(dir.path()).unwrap();
+    assert!(h.histogram.relative_l1(&written) < 1e-12);
+    let j: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("design.json")).unwrap()).unwrap();
+    assert_eq!(j["evaluations"].as_array().unwrap().len(), d.evaluations.len());
+    assert_eq!(j["parameters"][2]["integer"], true);
+}
