@@ -5,11 +5,11 @@
 //! Given a spec, the numeric module fields that may change with their bounds ([`Vary`],
 //! [`parameter`]) and an [`Objective`] (match a target density, or make a region dense),
 //! [`design`] searches the bounded parameter box with CMA-ES ([`optimiser`]), evaluating each
-//! candidate by the fast density method ([`evaluate`]), and re-evaluates the start and the best
+//! candidate by the fast density method ([`evaluation_method`]), and re-evaluates the start and the best
 //! design at the default `workspace` settings. A candidate whose truss cannot close (or that
 //! breaks any other rule of a spec, or cannot be computed within the limits) is an infeasible
 //! point: the optimiser sees a penalty above every feasible cost, the run records why, and such a
-//! point is never the answer. [`write`] writes `design.toml`, `design.json`, `density.npy` /
+//! point is never the answer. [`write()`] writes `design.toml`, `design.json`, `density.npy` /
 //! `density.json` and `design.png`.
 //!
 //! ```no_run

@@ -227,7 +227,7 @@ impl Objective {
             return Err(Error::invalid(&source, "density", format!("holds a non-finite value {v}")));
         }
         let m = target.value_mass();
-        if !(m > 0.0) || !target.log_factor.is_finite() {
+        if m.is_nan() || m <= 0.0 || !target.log_factor.is_finite() {
             return Err(Error::invalid(&source, "density", format!("must have a positive total mass, got {m}")));
         }
         Ok(Objective::Match { target, absolute, source })
@@ -310,7 +310,7 @@ impl Objective {
                     } else {
                         0.0
                     };
-                    if !(v > 1e-9 * vmax) {
+                    if v.is_nan() || v <= 1e-9 * vmax {
                         unreached += 1;
                     }
                     let d = v.max(0.0) * f;

@@ -69,8 +69,7 @@ fn infeasible_points_are_points_not_errors_nor_answers() {
     assert!(d.best.search_score.value <= d.start.search_score.value);
     // An infeasible start is an error naming the reason.
     let bad = Problem::new(&small(0.17, 0.23), "s.toml", Path::new("."), &vary(&["vgt.width=0.1..2.0"])).unwrap();
-    let mut t = bad.table_at(&[1.5]);
-    let text = toml::to_string(&mut t).unwrap();
+    let text = toml::to_string(&bad.table_at(&[1.5])).unwrap();
     let e = Spec::parse(&text, "s.toml", Path::new(".")).unwrap_err().to_string();
     assert!(e.contains("infeasible"), "{e}");
 }
