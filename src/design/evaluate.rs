@@ -20,7 +20,7 @@ pub fn evaluation_method(chain: &Chain) -> Method {
     if chain.configurations().as_f64() <= DEFAULT_SEGMENT_CONFIGURATIONS {
         Method::Enumerate
     } else {
-        Method::Discrete { segment: 0, refine: 1, refine_theta: 1, kernel: Kernel::MomentCorrected }
+        Method::Discrete { segment: None, refine: 1, refine_theta: Some(1), kernel: Kernel::MomentCorrected }
     }
 }
 
