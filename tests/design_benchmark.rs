@@ -228,7 +228,7 @@ fn design_benchmark() {
         d["infeasible"],
         d["search_seconds"].as_f64().unwrap(),
     );
-    std::fs::copy(rout.join("design.png"), "docs/design-region.png").ok();
+    std::fs::copy(rout.join("design.png"), Path::new(&out_md).with_file_name("design-region.png")).unwrap();
     assert!((after / before - s1 / s0).abs() < 1e-6 * (s1 / s0), "independent run confirms the factor");
 
     // 3. Mixed chain.
