@@ -7,8 +7,8 @@
 mod args;
 mod commands;
 mod compare;
-mod ik;
 mod design;
+mod ik;
 mod paper;
 mod report;
 mod result;
