@@ -17,7 +17,7 @@ use std::time::Instant;
 /// The default bound on the exact tail's frames (`--exact-tail` picks the largest tail within it).
 pub const DEFAULT_MAX_TAIL_FRAMES: u64 = 1 << 24;
 
-/// The default beam width (measured: `docs/BENCHMARKS-ik.md`).
+/// The default beam width (16; not yet chosen by measurement — the IK benchmark is still to come).
 pub const DEFAULT_BEAM: usize = 16;
 
 /// The default limit on the head configurations the exact solver visits.
@@ -102,7 +102,7 @@ impl Default for SolveOptions {
 /// A solved query.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Solution {
-    /// One state index per module, base first (CONVENTIONS.md state order).
+    /// One state index per module, base first (the state order of `docs/conventions.md#the-planar-truss-module`).
     pub states: Vec<usize>,
     /// The end frame of `states` (angle in `[−π, π)`).
     pub reached: Pose,
