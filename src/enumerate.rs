@@ -98,7 +98,7 @@ struct Leaves {
 /// when the per-thread histograms would not fit in `opts.memory_limit`.
 pub fn enumerate(chain: &Chain, spacing: Spacing, opts: &EnumerateOptions) -> Result<Histogram> {
     check_enumerable(chain, opts.max_configurations)?;
-    let grid = chain.grid(spacing);
+    let grid = chain.grid(spacing)?;
     let threads = rayon::current_num_threads() as u64;
     // Per-thread u32 or u64 counters plus the f64 result (8 bytes a bin each at most).
     grid.check_memory(threads + 2, opts.memory_limit, "exact enumeration")?;

@@ -75,6 +75,16 @@ pub enum Error {
         /// Advice, starting with "; " or empty.
         hint: String,
     },
+    /// A grid whose bin indices or bin count do not fit the library's index arithmetic
+    /// (coordinates beyond [`crate::grid::MAX_INDEX`] bins from the origin, or more than
+    /// [`crate::grid::MAX_BINS`] bins).
+    #[error("{context}: {reason}")]
+    GridTooLarge {
+        /// What the grid is for, or which coordinate overflowed.
+        context: String,
+        /// The offending values.
+        reason: String,
+    },
     /// A chain has too many configurations for exact enumeration.
     #[error(
         "{configurations} configurations exceed the enumeration limit of {limit:.3e}; \

@@ -11,6 +11,15 @@ use std::f64::consts::PI;
 /// Default memory limit for one grid-sized array, in bytes (4 GiB). Override per call.
 pub const DEFAULT_MEMORY_LIMIT: u64 = 4 << 30;
 
+/// Largest magnitude of a bin index (`2^40`): every grid's indices `i0..i0+nx` lie within
+/// `±MAX_INDEX`, so index sums never overflow `i64` and bin centres `i·Δx` are exact in `f64`.
+/// Coordinates farther than `MAX_INDEX` bins from the origin are refused, naming the value.
+pub const MAX_INDEX: i64 = 1 << 40;
+
+/// Most bins a grid may have (`2^31 − 1`, 16 GiB of `f64`): the binning kernels use 32-bit
+/// flat indices. Larger grids are refused by [`Grid::new`] whatever the memory limit.
+pub const MAX_BINS: usize = i32::MAX as usize;
+
 /// Bin spacing, without an extent: the `[grid]` section of a spec.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Spacing {
@@ -30,15 +39,34 @@ impl Default for Spacing {
 }
 
 impl Spacing {
-    /// Checks that the spacing is finite and positive and that there is at least one angle.
+    /// Checks that the spacing is finite and positive, that there is at least one angle and
+    /// that the bin volume `Δx·Δy·Δθ` and the reciprocals `1/Δx`, `1/Δy` are finite and
+    /// positive (`dx = 1e-300` is refused here, not as a NaN density later).
+    ///
+    /// # Errors
+    /// [`Error::InvalidValue`] naming `context` and the field.
     pub fn validate(&self, context: &str) -> Result<()> {
         for (name, v) in [("dx", self.dx), ("dy", self.dy)] {
             if !(v.is_finite() && v > 0.0) {
                 return Err(Error::invalid(context, name, format!("must be a finite positive length, got {v}")));
             }
+            if !(1.0 / v).is_finite() || !(1e-150..=1e150).contains(&v) {
+                return Err(Error::invalid(context, name, format!("must lie within 1e-150..=1e150, got {v}")));
+            }
         }
         if self.angles == 0 {
             return Err(Error::invalid(context, "angles", "must be at least 1, got 0"));
+        }
+        if self.angles > MAX_BINS {
+            return Err(Error::invalid(context, "angles", format!("must be at most {MAX_BINS}, got {}", self.angles)));
+        }
+        let v = self.dx * self.dy * self.dtheta();
+        if !(v.is_normal() && v > 0.0) {
+            return Err(Error::invalid(
+                context,
+                "dx",
+                format!("gives a bin volume dx·dy·dθ = {v:e}, which is not a normal positive number"),
+            ));
         }
         Ok(())
     }
@@ -56,8 +84,30 @@ impl Spacing {
 
 /// Index of the centred bin holding coordinate `v` for spacing `d`: `floor(v·(1/d) + 1/2)`
 /// (the reciprocal form is what every kernel uses, so all methods agree to the last bin).
+///
+/// Saturates at `i64::MIN`/`i64::MAX` (NaN gives 0) for coordinates beyond `i64`; use
+/// [`checked_bin_index`] where the coordinate is not known to lie on a valid grid.
 pub fn bin_index(v: f64, d: f64) -> i64 {
     (v * (1.0 / d) + 0.5).floor() as i64
+}
+
+/// [`bin_index`], or an error naming `what` when the index is not finite or lies beyond
+/// [`MAX_INDEX`] (for example `x = 1e19` at `Δx = 0.05`).
+///
+/// # Errors
+/// [`Error::GridTooLarge`].
+pub fn checked_bin_index(v: f64, d: f64, what: &str) -> Result<i64> {
+    let f = (v * (1.0 / d) + 0.5).floor();
+    if !(f.is_finite() && f.abs() <= MAX_INDEX as f64) {
+        return Err(Error::GridTooLarge {
+            context: what.to_string(),
+            reason: format!(
+                "coordinate {v:e} is {:.3e} bins of {d} from the origin, beyond the supported {MAX_INDEX} (2^40) bins",
+                v / d
+            ),
+        });
+    }
+    Ok(f as i64)
 }
 
 /// Index of the angle bin holding `theta` for `n` angles: `floor(θ/Δθ + 1/2) mod n`.
@@ -110,14 +160,60 @@ impl Bounds {
 }
 
 impl Grid {
+    /// A grid, checked: the spacing is valid ([`Spacing::validate`]), `nx, ny ≥ 1`, every index
+    /// lies within `±`[`MAX_INDEX`] and the bin count `nx·ny·Nθ` is at most [`MAX_BINS`]. All
+    /// grid arithmetic of the library goes through here, so no later product or sum overflows.
+    ///
+    /// # Errors
+    /// [`Error::InvalidValue`] for a bad spacing or an empty extent, [`Error::GridTooLarge`]
+    /// for indices or bin counts out of range.
+    pub fn new(spacing: Spacing, i0: i64, nx: usize, j0: i64, ny: usize) -> Result<Grid> {
+        spacing.validate("grid")?;
+        if nx == 0 || ny == 0 {
+            return Err(Error::invalid("grid", "nx", format!("has an empty extent nx = {nx}, ny = {ny}")));
+        }
+        let too_large = |reason: String| Error::GridTooLarge { context: "grid".into(), reason };
+        for (name, first, n) in [("x", i0, nx), ("y", j0, ny)] {
+            let last = i64::try_from(n).ok().and_then(|n| first.checked_add(n - 1));
+            match last {
+                Some(last) if first.abs() <= MAX_INDEX && last.abs() <= MAX_INDEX => {}
+                _ => {
+                    return Err(too_large(format!(
+                        "{name} bins {first} + 0..{n} reach beyond the supported index range ±{MAX_INDEX} (2^40)"
+                    )));
+                }
+            }
+        }
+        let bins = nx.checked_mul(ny).and_then(|b| b.checked_mul(spacing.angles));
+        match bins {
+            Some(b) if b <= MAX_BINS => Ok(Grid { spacing, i0, nx, j0, ny }),
+            _ => Err(too_large(format!(
+                "{nx}×{ny}×{} = {:.3e} bins ({:.1} MiB of f64) is more than the {MAX_BINS} (2^31 − 1) bins a grid \
+                 may have; use a coarser [grid] (larger dx, dy or fewer angles)",
+                spacing.angles,
+                nx as f64 * ny as f64 * spacing.angles as f64,
+                nx as f64 * ny as f64 * spacing.angles as f64 * 8.0 / 1048576.0
+            ))),
+        }
+    }
+
     /// The grid whose bins hold every position in `bounds`, padded by `pad` bins on each side
     /// (one bin of padding absorbs rounding differences between kernels).
-    pub fn covering(spacing: Spacing, bounds: &Bounds, pad: i64) -> Grid {
-        let i0 = bin_index(bounds.x_min, spacing.dx) - pad;
-        let i1 = bin_index(bounds.x_max, spacing.dx) + pad;
-        let j0 = bin_index(bounds.y_min, spacing.dy) - pad;
-        let j1 = bin_index(bounds.y_max, spacing.dy) + pad;
-        Grid { spacing, i0, nx: (i1 - i0 + 1) as usize, j0, ny: (j1 - j0 + 1) as usize }
+    ///
+    /// # Errors
+    /// [`Error::GridTooLarge`] when a bound is not finite, lies beyond [`MAX_INDEX`] bins or
+    /// the grid would have more than [`MAX_BINS`] bins; as [`Grid::new`] otherwise.
+    pub fn covering(spacing: Spacing, bounds: &Bounds, pad: i64) -> Result<Grid> {
+        spacing.validate("grid")?;
+        let pad = pad.clamp(0, 1 << 20);
+        let i0 = checked_bin_index(bounds.x_min, spacing.dx, "positions (x_min)")? - pad;
+        let i1 = checked_bin_index(bounds.x_max, spacing.dx, "positions (x_max)")? + pad;
+        let j0 = checked_bin_index(bounds.y_min, spacing.dy, "positions (y_min)")? - pad;
+        let j1 = checked_bin_index(bounds.y_max, spacing.dy, "positions (y_max)")? + pad;
+        if i1 < i0 || j1 < j0 {
+            return Err(Error::invalid("grid", "bounds", format!("are empty: {bounds:?}")));
+        }
+        Grid::new(spacing, i0, (i1 - i0 + 1) as usize, j0, (j1 - j0 + 1) as usize)
     }
 
     /// Number of angle bins.
@@ -171,13 +267,16 @@ impl Grid {
         Some((i as usize * self.ny + j as usize) * self.spacing.angles + k)
     }
 
-    /// Bytes taken by one `f64` array over this grid.
+    /// Bytes taken by one `f64` array over this grid (saturating: never overflows).
     pub fn bytes_f64(&self) -> u64 {
-        (self.nx as u64) * (self.ny as u64) * (self.spacing.angles as u64) * 8
+        (self.nx as u64).saturating_mul(self.ny as u64).saturating_mul(self.spacing.angles as u64).saturating_mul(8)
     }
 
     /// Refuses with [`Error::TooMuchMemory`] when `copies` f64 arrays over this grid would
     /// exceed `limit` bytes.
+    ///
+    /// # Errors
+    /// [`Error::TooMuchMemory`], naming `what` and the grid's shape.
     pub fn check_memory(&self, copies: u64, limit: u64, what: &str) -> Result<()> {
         let need = self.bytes_f64().saturating_mul(copies);
         if need > limit {
@@ -201,15 +300,31 @@ impl Grid {
 
     /// The smallest grid holding both.
     ///
+    /// # Errors
+    /// [`Error::GridTooLarge`] when the union has more than [`MAX_BINS`] bins or an extent
+    /// beyond [`MAX_INDEX`] (both grids must come from [`Grid::new`]).
+    ///
     /// # Panics
     /// When the spacings differ.
-    pub fn union(&self, other: &Grid) -> Grid {
+    pub fn union(&self, other: &Grid) -> Result<Grid> {
         assert!(self.same_spacing(other), "expected equal spacings, got {:?} and {:?}", self.spacing, other.spacing);
+        let end = |g: &Grid, first: i64, n: usize| {
+            i64::try_from(n).ok().and_then(|n| first.checked_add(n)).ok_or_else(|| Error::GridTooLarge {
+                context: "grid".into(),
+                reason: format!("extent {first} + {n} overflows ({:?})", g),
+            })
+        };
         let i0 = self.i0.min(other.i0);
         let j0 = self.j0.min(other.j0);
-        let i1 = (self.i0 + self.nx as i64).max(other.i0 + other.nx as i64);
-        let j1 = (self.j0 + self.ny as i64).max(other.j0 + other.ny as i64);
-        Grid { spacing: self.spacing, i0, nx: (i1 - i0) as usize, j0, ny: (j1 - j0) as usize }
+        let i1 = end(self, self.i0, self.nx)?.max(end(other, other.i0, other.nx)?);
+        let j1 = end(self, self.j0, self.ny)?.max(end(other, other.j0, other.ny)?);
+        let span = |a: i64, b: i64| {
+            b.checked_sub(a).and_then(|d| usize::try_from(d).ok()).ok_or_else(|| Error::GridTooLarge {
+                context: "grid".into(),
+                reason: format!("index span {a}..{b} overflows"),
+            })
+        };
+        Grid::new(self.spacing, i0, span(i0, i1)?, j0, span(j0, j1)?)
     }
 }
 
@@ -232,7 +347,7 @@ mod tests {
     #[test]
     fn covering_holds_bounds() {
         let b = Bounds { x_min: -0.31, x_max: 0.49, y_min: 0.0, y_max: 1.0 };
-        let g = Grid::covering(Spacing::default(), &b, 0);
+        let g = Grid::covering(Spacing::default(), &b, 0).unwrap();
         assert_eq!(g.i0, -6);
         assert_eq!(g.nx, 6 + 10 + 1);
         assert!(g.locate(-0.31, 0.0, 0.0).is_some());
@@ -240,5 +355,29 @@ mod tests {
         assert!(g.locate(0.53, 1.0, 3.0).is_none());
         assert!(g.check_memory(1, 1 << 20, "x").is_ok());
         assert!(g.check_memory(1, 100, "x").is_err());
+    }
+
+    /// Issue 8, defects 1–3: coordinates whose bin index overflows, saturating indices, a tiny
+    /// dx with a NaN bin volume and grids past 2^31 bins are refused, not panics or garbage.
+    #[test]
+    fn grid_arithmetic_is_checked() {
+        let s = Spacing::default();
+        for (lo, hi) in [(0.0, 1e19), (-1e300, 1e300), (0.0, f64::INFINITY), (f64::NAN, 0.0), (0.0, 1e18)] {
+            let b = Bounds { x_min: lo, x_max: hi, y_min: 0.0, y_max: 1.0 };
+            let e = Grid::covering(s, &b, 1).unwrap_err();
+            assert!(matches!(e, Error::GridTooLarge { .. }), "{lo} {hi}: {e}");
+        }
+        // 2e5 × 2e5 × 50 bins: indices fine, count past 2^31.
+        let b = Bounds { x_min: -5000.0, x_max: 5000.0, y_min: -5000.0, y_max: 5000.0 };
+        let e = Grid::covering(s, &b, 1).unwrap_err().to_string();
+        assert!(e.contains("2^31"), "{e}");
+        assert!(Grid::new(s, i64::MAX - 1, 3, 0, 1).is_err());
+        assert!(Grid::new(s, 0, usize::MAX, 0, usize::MAX).is_err());
+        assert!(Grid::new(s, 0, 0, 0, 1).is_err());
+        for dx in [1e-300, 1e-160, 5e-324, 1e300] {
+            assert!(Spacing { dx, ..s }.validate("t").is_err(), "{dx}");
+        }
+        let g = Grid::new(s, -3, 7, 2, 4).unwrap();
+        assert_eq!(g.union(&Grid::new(s, 10, 2, -1, 1).unwrap()).unwrap(), Grid::new(s, -3, 15, -1, 7).unwrap());
     }
 }

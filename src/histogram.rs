@@ -119,7 +119,8 @@ impl Histogram {
                 }
                 let src = self.values.slice(ndarray::s![i, j, ..]);
                 let mut dst = out.slice_mut(ndarray::s![ti as usize, tj as usize, ..]);
-                Zip::from(&mut dst).and(&src).for_each(|d, s| *d = s * f);
+                // A zero stays zero even when the factor overflows (0·∞ would be NaN).
+                Zip::from(&mut dst).and(&src).for_each(|d, s| *d = if *s == 0.0 { 0.0 } else { s * f });
             }
         }
         out
@@ -127,22 +128,28 @@ impl Histogram {
 
     /// Relative L1 distance of the xy-marginals, `Σ|est − ref| / Σ|ref|` over the union of both
     /// grids ([conventions, "Accuracy measures"](../docs/conventions.md#accuracy-measures)); `self` is the estimate.
+    /// Infinite (never NaN) when the estimate's log factor exceeds the reference's by more
+    /// than `f64` can scale.
     ///
     /// # Panics
-    /// When the spacings differ.
+    /// When the spacings differ, or the union of both grids exceeds [`crate::grid::MAX_BINS`]
+    /// (check with [`Grid::union`] first for untrusted inputs).
     pub fn relative_l1_xy(&self, reference: &Histogram) -> f64 {
-        let g = self.grid.union(&reference.grid);
+        let g = self.grid.union(&reference.grid).expect("the union of two histograms' grids fits (documented)");
         let a = self.values_on(&g, reference.log_factor).sum_axis(Axis(2));
         let b = reference.values_on(&g, reference.log_factor).sum_axis(Axis(2));
         relative_l1(a.view().into_dyn(), b.view().into_dyn())
     }
 
     /// Relative L1 distance over all three axes; `self` is the estimate.
+    /// Infinite (never NaN) when the estimate's log factor exceeds the reference's by more
+    /// than `f64` can scale.
     ///
     /// # Panics
-    /// When the spacings differ.
+    /// When the spacings differ, or the union of both grids exceeds [`crate::grid::MAX_BINS`]
+    /// (check with [`Grid::union`] first for untrusted inputs).
     pub fn relative_l1(&self, reference: &Histogram) -> f64 {
-        let g = self.grid.union(&reference.grid);
+        let g = self.grid.union(&reference.grid).expect("the union of two histograms' grids fits (documented)");
         let a = self.values_on(&g, reference.log_factor);
         let b = reference.values_on(&g, reference.log_factor);
         relative_l1(a.view().into_dyn(), b.view().into_dyn())

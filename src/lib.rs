@@ -44,6 +44,7 @@ pub mod grid;
 pub mod hermite;
 pub mod histogram;
 pub mod ik;
+pub mod input;
 pub mod manipulator;
 pub mod moments;
 pub mod output;

@@ -6,8 +6,9 @@
 //! * `density.json` — `grid` (`i0, nx, j0, ny, angles, dx, dy`: x bin `i` of the array is
 //!   centred at `(i0 + i)·dx`, angle bin `k` at `k·2π/angles` wrapped to `[−π, π)`),
 //!   `configurations` (exact, as a decimal string, when it fits 128 bits), `log10_configurations`,
-//!   `method`, `settings`, `samples`, `noise_l1` / `noise_l1_xy` (Monte Carlo), `mass`,
-//!   `log_factor`, `seconds`, `spec`, `tool_version`.
+//!   `method`, `settings`, `samples`, `noise_l1` / `noise_l1_xy` (Monte Carlo), `mass` (of the
+//!   stored values: the total is `mass · e^log_factor`), `log_factor`, `seconds`, `spec`,
+//!   `tool_version`. Every number is finite: nothing is written as `null`.
 //!
 //! Files are written to temporary names in the target directory and renamed into place only
 //! when all of them are complete, so an error never leaves a half-written result.
@@ -54,6 +55,10 @@ impl From<Grid> for GridJson {
 
 impl GridJson {
     /// Back to a grid, validated.
+    ///
+    /// # Errors
+    /// [`Error::InvalidValue`] naming `context` for a bad spacing, an empty extent or a grid
+    /// that [`Grid::new`] refuses (indices near `i64::MAX`, more than 2^31 bins).
     pub fn to_grid(&self, context: &str) -> Result<Grid> {
         let spacing = Spacing { dx: self.dx, dy: self.dy, angles: self.angles };
         spacing.validate(context)?;
@@ -64,7 +69,8 @@ impl GridJson {
                 format!("has an empty extent nx = {}, ny = {}", self.nx, self.ny),
             ));
         }
-        Ok(Grid { spacing, i0: self.i0, nx: self.nx, j0: self.j0, ny: self.ny })
+        Grid::new(spacing, self.i0, self.nx, self.j0, self.ny)
+            .map_err(|e| Error::invalid(context, "grid", e.to_string()))
     }
 }
 
@@ -88,7 +94,9 @@ pub struct Metadata {
     pub noise_l1: Option<f64>,
     /// Expected relative L1 sampling error of the xy-marginal, if sampled.
     pub noise_l1_xy: Option<f64>,
-    /// `∫ ρ dμ` of the written density (times `e^log_factor`).
+    /// `∫ ρ dμ` of the values stored in `density.npy`; the total mass is
+    /// `mass · e^log_factor` (the same number when `log_factor` is 0, as for every result
+    /// whose density fits `f64`), so it stays finite past 1.8e308 configurations.
     pub mass: f64,
     /// The array holds `density · e^−log_factor`.
     pub log_factor: f64,
@@ -164,9 +172,34 @@ pub fn write_density(files: &mut AtomicFiles, dir: &Path, hist: &Histogram) -> R
 }
 
 /// Writes `density.json` into the file set.
+///
+/// # Errors
+/// [`Error::InvalidValue`] when a number is not finite (JSON would write `null`, and the
+/// file could not be read back), [`Error::Io`] when the file cannot be written.
 pub fn write_metadata(files: &mut AtomicFiles, dir: &Path, meta: &Metadata) -> Result<()> {
+    let path = dir.join("density.json");
+    let ctx = path.display().to_string();
+    let g = &meta.grid;
+    for (field, v) in [
+        ("mass", Some(meta.mass)),
+        ("log_factor", Some(meta.log_factor)),
+        ("log10_configurations", Some(meta.log10_configurations)),
+        ("seconds", Some(meta.seconds)),
+        ("noise_l1", meta.noise_l1),
+        ("noise_l1_xy", meta.noise_l1_xy),
+        ("grid.dx", Some(g.dx)),
+        ("grid.dy", Some(g.dy)),
+    ] {
+        if let Some(v) = v.filter(|v| !v.is_finite()) {
+            return Err(Error::invalid(
+                &ctx,
+                field,
+                format!("is {v}, which JSON cannot hold; refusing to write a file that cannot be read back"),
+            ));
+        }
+    }
     let text = serde_json::to_string_pretty(meta).expect("metadata serialises");
-    files.write(&dir.join("density.json"), format!("{text}\n").as_bytes())
+    files.write(&path, format!("{text}\n").as_bytes())
 }
 
 /// Reads a result written by [`write_density`] and [`write_metadata`]: `path` is the
@@ -176,14 +209,41 @@ pub fn write_metadata(files: &mut AtomicFiles, dir: &Path, meta: &Metadata) -> R
 /// Unreadable files, bad JSON (the field and line), a `.npy` whose shape disagrees with the
 /// grid, non-finite values.
 pub fn read_histogram(path: &Path) -> Result<(Histogram, Metadata)> {
+    read_histogram_limited(path, crate::grid::DEFAULT_MEMORY_LIMIT)
+}
+
+/// Largest `density.json` read, in bytes (16 MiB).
+pub const MAX_METADATA_BYTES: u64 = 16 << 20;
+
+/// [`read_histogram`] refusing arrays larger than `memory_limit` bytes. The `.npy` header is
+/// not trusted: the grid of `density.json` must pass [`Grid::new`], and the file's length must
+/// match the data the grid needs, before anything grid-sized is allocated.
+///
+/// # Errors
+/// As [`read_histogram`], plus [`Error::TooMuchMemory`] past `memory_limit` and
+/// [`Error::Parse`] naming `density.npy` when its length disagrees with the grid.
+pub fn read_histogram_limited(path: &Path, memory_limit: u64) -> Result<(Histogram, Metadata)> {
     let dir = if path.is_dir() { path.to_path_buf() } else { path.parent().unwrap_or(Path::new(".")).to_path_buf() };
     let json_path = dir.join("density.json");
     let npy_path = dir.join("density.npy");
-    let text = std::fs::read_to_string(&json_path).map_err(|e| Error::io(&json_path, e))?;
+    let text = crate::input::read_text(&json_path, MAX_METADATA_BYTES)?;
     let meta: Metadata =
         serde_json::from_str(&text).map_err(|e| Error::Parse { path: json_path.clone(), message: e.to_string() })?;
     let ctx = json_path.display().to_string();
     let grid = meta.grid.to_grid(&ctx)?;
+    grid.check_memory(1, memory_limit, &format!("reading {}", npy_path.display()))?;
+    let file_len = std::fs::metadata(&npy_path).map_err(|e| Error::io(&npy_path, e))?.len();
+    let data = grid.bytes_f64();
+    // A .npy file is a header of at most a few KiB (64 KiB allowed) followed by the data.
+    if file_len < data || file_len - data > 65536 + 16 {
+        return Err(Error::Parse {
+            path: npy_path,
+            message: format!(
+                "is {file_len} bytes, but the grid {:?} in density.json needs {data} bytes of f64 data plus a header",
+                grid.shape()
+            ),
+        });
+    }
     let values: ndarray::Array3<f64> = ndarray_npy::read_npy(&npy_path)
         .map_err(|e| Error::Parse { path: npy_path.clone(), message: format!("not a 3-D f64 .npy array: {e}") })?;
     if values.dim() != grid.shape() {

@@ -183,12 +183,13 @@ const BATCH: usize = 512;
 /// on [`Chain::grid`]`(spacing)`.
 ///
 /// # Errors
-/// [`Error::InvalidValue`] for zero samples, [`Error::TooMuchMemory`] past the memory limit.
+/// [`Error::InvalidValue`] for zero samples, [`Error::TooMuchMemory`] past the memory limit,
+/// [`Error::GridTooLarge`] as [`Chain::grid`].
 pub fn sample(chain: &Chain, spacing: Spacing, opts: &SampleOptions) -> Result<Sampled> {
     if opts.samples == 0 {
         return Err(Error::invalid("sample", "samples", "must be at least 1, got 0"));
     }
-    let grid = chain.grid(spacing);
+    let grid = chain.grid(spacing)?;
     let threads = rayon::current_num_threads() as u64;
     grid.check_memory(threads + 2, opts.memory_limit, "Monte Carlo sampling")?;
     let tables = pieces(chain);

@@ -22,12 +22,18 @@ pub struct Run {
 /// The default segment length: the largest `S ≤ len/2` (at least 1) whose first segment has
 /// at most [`DEFAULT_SEGMENT_CONFIGURATIONS`] configurations, so that at least two segments are
 /// convolved.
+///
+/// Linear in the chain length: the prefix count only grows, so the scan stops at the first
+/// prefix past the limit.
 pub fn default_segment_length(chain: &Chain) -> usize {
     let mut best = 1;
-    for s in 1..=(chain.len() / 2).max(1) {
-        if chain.slice(0..s.min(chain.len())).configurations().as_f64() <= DEFAULT_SEGMENT_CONFIGURATIONS {
-            best = s;
+    let mut count = 1.0f64;
+    for (s, m) in chain.modules.iter().take((chain.len() / 2).max(1)).enumerate() {
+        count *= m.len() as f64;
+        if count > DEFAULT_SEGMENT_CONFIGURATIONS {
+            break;
         }
+        best = s + 1;
     }
     best
 }

@@ -49,6 +49,20 @@ use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
+/// Most modules a chain may have in all (over every `[[chain]]` entry): position bounds cost
+/// up to `states × 1024` operations a module ([`Chain::position_bounds`]), so this keeps
+/// `info` within seconds.
+pub const MAX_CHAIN_MODULES: usize = 10_000;
+
+/// Most states one module may have (a truss has `left × right × diagonal` states).
+pub const MAX_MODULE_STATES: usize = 1 << 20;
+
+/// Largest spec file read, in bytes (16 MiB).
+pub const MAX_SPEC_BYTES: u64 = 16 << 20;
+
+/// Largest CSV state table read, in bytes (256 MiB).
+pub const MAX_TABLE_BYTES: u64 = 256 << 20;
+
 /// The spec of the paper's Section 4 manipulator, built into the binary.
 pub const PAPER_SECTION_4: &str = include_str!("../examples/paper-section-4.toml");
 
@@ -181,9 +195,58 @@ fn values(ctx: &str, field: &str, v: RawValues, nonneg: bool) -> Result<Vec<f64>
                     ));
                 }
             }
+            if list.len() > MAX_MODULE_STATES {
+                return Err(Error::invalid(
+                    ctx,
+                    field,
+                    format!("holds {} values, more than the limit of {MAX_MODULE_STATES}", list.len()),
+                ));
+            }
             Ok(list)
         }
     }
+}
+
+/// The spec field that sets a module's geometry, for messages.
+fn geometry_field(kind: &crate::manipulator::ModuleKind) -> &'static str {
+    match kind {
+        crate::manipulator::ModuleKind::Truss { .. } => "legs",
+        crate::manipulator::ModuleKind::Revolute { .. } => "length",
+        crate::manipulator::ModuleKind::Prismatic => "extensions",
+        crate::manipulator::ModuleKind::Table => "states",
+    }
+}
+
+/// Refuses chains whose positions reach beyond [`crate::grid::MAX_INDEX`] bins of the grid,
+/// naming the module (and field) that reaches farthest. `O(total states)`.
+fn check_reach(source: &str, spacing: Spacing, chain: &Chain) -> Result<()> {
+    let reach = |m: &Module| m.states.iter().map(|p| p.x.hypot(p.y)).fold(0.0f64, f64::max);
+    let mut total = 0.0f64;
+    let mut worst: Option<(&Module, f64)> = None;
+    for m in &chain.modules {
+        let r = reach(m);
+        total += r;
+        if worst.is_none_or(|(_, w)| r > w) {
+            worst = Some((m, r));
+        }
+    }
+    let d = spacing.dx.min(spacing.dy);
+    let bins = total / d;
+    let fits = bins <= crate::grid::MAX_INDEX as f64; // false for NaN
+    if !fits {
+        let (m, r) = worst.expect("a chain that reaches anywhere has a module");
+        return Err(Error::invalid(
+            format!("{source}: module \"{}\"", m.name),
+            geometry_field(&m.kind),
+            format!(
+                "reaches {r:e} from the module's base; the chain of {} modules reaches up to {total:e}, \
+                 {bins:.3e} bins of {d} from the origin, beyond the supported 2^40 bins \
+                 (use smaller values or a coarser [grid])",
+                chain.len()
+            ),
+        ));
+    }
+    Ok(())
 }
 
 /// Keys each kind accepts (besides `name` and `kind`).
@@ -260,6 +323,16 @@ impl RawModule {
                         ));
                     }
                 };
+                let n = l.len() as u128 * r.len() as u128 * d.len() as u128;
+                if n > MAX_MODULE_STATES as u128 {
+                    return Err(Error::invalid(
+                        &ctx,
+                        "legs",
+                        format!(
+                            "give {n} states (left × right × diagonal), more than the limit of {MAX_MODULE_STATES}"
+                        ),
+                    ));
+                }
                 Module::truss(self.name.clone(), width, &l, &r, &d, self.mirrored.unwrap_or(false)).map_err(|e| match e
                 {
                     Error::InfeasibleTruss { module, left, right, diagonal, width, reason, .. } => {
@@ -326,13 +399,24 @@ fn table_rows(ctx: &str, rows: Vec<Vec<f64>>) -> Result<Vec<Pose>> {
         .collect()
 }
 
+/// True for the one header line a state table may start with: the names `x, y, theta`
+/// (any case, `θ` for theta), comma separated.
+fn is_header(fields: &[&str]) -> bool {
+    let names: Vec<String> = fields.iter().map(|f| f.to_lowercase()).collect();
+    names.len() == 3 && names[0] == "x" && names[1] == "y" && (names[2] == "theta" || names[2] == "θ")
+}
+
 /// Reads a CSV table of states: `x,y,theta` per line; blank lines and lines starting with `#`
-/// are skipped, and so is a first line that does not parse as numbers (a header).
+/// are skipped, a UTF-8 byte order mark is ignored, and the first line may be the header
+/// `x,y,theta` (recognised by its names, never guessed from a failed parse: any other line
+/// that is not three numbers is an error).
 ///
 /// # Errors
-/// The path and line number of the first bad line.
+/// [`Error::Io`] when the file cannot be read, exceeds [`MAX_TABLE_BYTES`] or is not UTF-8;
+/// [`Error::Parse`] with the path and line number of the first bad line.
 pub fn read_states_csv(path: &Path) -> Result<Vec<Pose>> {
-    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    let text = crate::input::read_text(path, MAX_TABLE_BYTES)?;
+    let text = text.strip_prefix('\u{feff}').unwrap_or(&text);
     let mut out = Vec::new();
     let mut first = true;
     for (n, line) in text.lines().enumerate() {
@@ -345,9 +429,16 @@ pub fn read_states_csv(path: &Path) -> Result<Vec<Pose>> {
         let bad =
             |reason: String| Error::Parse { path: path.to_path_buf(), message: format!("line {}: {reason}", n + 1) };
         let is_first = std::mem::replace(&mut first, false);
+        if out.len() >= MAX_MODULE_STATES {
+            return Err(bad(format!("more than the limit of {MAX_MODULE_STATES} states")));
+        }
         match parsed {
-            None if is_first => continue, // a header line
-            None => return Err(bad(format!("expected three numbers x,y,theta, got \"{line}\""))),
+            None if is_first && is_header(&fields) => continue,
+            None => {
+                return Err(bad(format!(
+                    "expected three numbers x,y,theta (or the header x,y,theta on the first line), got \"{line}\""
+                )));
+            }
             Some(v) if v.len() != 3 => return Err(bad(format!("expected 3 fields x,y,theta, got {}", v.len()))),
             Some(v) if v.iter().any(|x| !x.is_finite()) => {
                 return Err(bad(format!("values must be finite, got \"{line}\"")));
@@ -362,9 +453,13 @@ pub fn read_states_csv(path: &Path) -> Result<Vec<Pose>> {
 }
 
 impl Spec {
-    /// Reads and validates a spec file.
+    /// Reads and validates a spec file (at most [`MAX_SPEC_BYTES`]).
+    ///
+    /// # Errors
+    /// As [`Spec::parse`], plus [`Error::Io`] when the file cannot be read, is larger than
+    /// [`MAX_SPEC_BYTES`] or is not UTF-8.
     pub fn from_file(path: &Path) -> Result<Spec> {
-        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        let text = crate::input::read_text(path, MAX_SPEC_BYTES)?;
         let base = path.parent().unwrap_or(Path::new("."));
         Spec::parse(&text, &path.display().to_string(), base)
     }
@@ -375,6 +470,13 @@ impl Spec {
     }
 
     /// Parses a spec from text; `source` names it in messages, `base_dir` resolves `file` keys.
+    ///
+    /// # Errors
+    /// [`Error::Parse`] for bad TOML, unknown or missing keys and wrong types (with the line);
+    /// [`Error::InvalidValue`] naming the module and field for values out of their domain
+    /// (including coordinates too far for the grid's index range, more than
+    /// [`MAX_MODULE_STATES`] states or [`MAX_CHAIN_MODULES`] modules); [`Error::UnknownModule`]
+    /// and [`Error::InfeasibleTruss`].
     pub fn parse(text: &str, source: &str, base_dir: &Path) -> Result<Spec> {
         use crate::spatial::spec::{Space, space_of};
         if space_of(text, source)? == Space::Se3 {
@@ -434,10 +536,18 @@ impl Spec {
                         format!("must be in 1..=1000000, got {count}"),
                     ));
                 }
+                if list.len() + count as usize > MAX_CHAIN_MODULES {
+                    return Err(Error::invalid(
+                        format!("{source}: chain entry {}", idx + 1),
+                        "count",
+                        format!("brings the chain past the limit of {MAX_CHAIN_MODULES} modules in all"),
+                    ));
+                }
                 list.extend(std::iter::repeat_n(m.clone(), count as usize));
             }
             Chain::new(list)
         };
+        check_reach(source, spacing, &chain)?;
         Ok(Spec { name: raw.name, spacing, modules, chain, source: source.to_string() })
     }
 }
@@ -480,6 +590,54 @@ mod tests {
         // Unknown keys report the line.
         let e = parse(&format!("{base}length = 0.1\nangles = [0.0]\ncolour = 1\n")).unwrap_err().to_string();
         assert!(e.contains("line 7"), "{e}");
+    }
+
+    /// Issue 8, defect 1: coordinates whose bin index overflows are refused naming the field.
+    #[test]
+    fn far_reaching_modules_are_refused_with_the_field() {
+        let cases = [
+            ("kind = \"prismatic\"\nextensions = [0.0, 1e19]", "extensions"),
+            ("kind = \"prismatic\"\nextensions = [0.0, 1e18]", "extensions"),
+            ("kind = \"table\"\nstates = [[1e300, -1e300, 0.0], [0.0, 0.0, 0.0]]", "states"),
+            ("kind = \"table\"\nstates = [[1e300, 0, 0], [-1e300, 0, 0]]", "states"),
+            ("kind = \"revolute\"\nlength = 1e300\nangles = [0.0, 1.0]", "length"),
+        ];
+        for (module, field) in cases {
+            let e = parse(&format!("name = \"x\"\n[[module]]\nname = \"m\"\n{module}\n")).unwrap_err().to_string();
+            assert!(e.contains(&format!("`{field}`")) && e.contains("2^40"), "{module}: {e}");
+        }
+        // Issue 8, defect 2: a tiny dx (NaN bin volume) is refused at the spec.
+        let e = parse(
+            "name = \"x\"\n[grid]\ndx = 1e-300\n[[module]]\nname = \"m\"\nkind = \"prismatic\"\nextensions = [0.1]\n",
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("dx"), "{e}");
+        // Chains and modules past their size limits.
+        let e = parse("name = \"x\"\n[[module]]\nname = \"m\"\nkind = \"prismatic\"\nextensions = [0.1]\n[[chain]]\nmodule = \"m\"\ncount = 1000000\n[[chain]]\nmodule = \"m\"\ncount = 1\n")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("chain entry 1") && e.contains("10000 modules"), "{e}");
+        let e = parse("name = \"x\"\n[[module]]\nname = \"m\"\nkind = \"truss\"\nwidth = 0.2\nlegs = { states = 1000, min = 0.15, max = 0.25 }\n")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("`legs`") && e.contains("1000000000 states"), "{e}");
+    }
+
+    /// Issue 8, defect 12: a BOM or a typo in the first row is not taken for a header.
+    #[test]
+    fn csv_headers_are_recognised_explicitly() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("s.csv");
+        std::fs::write(&p, "\u{feff}0.1,0,0\n0.2,0,0\n").unwrap();
+        assert_eq!(read_states_csv(&p).unwrap().len(), 2, "a BOM is skipped, the row kept");
+        std::fs::write(&p, "\u{feff}x, y, theta\n0.1,0,0\n0.2,0,0\n").unwrap();
+        assert_eq!(read_states_csv(&p).unwrap().len(), 2);
+        std::fs::write(&p, "0.1,0,0o\n0.2,0,0\n").unwrap();
+        let e = read_states_csv(&p).unwrap_err().to_string();
+        assert!(e.contains("s.csv") && e.contains("line 1"), "{e}");
+        std::fs::write(&p, "x,y,z\n0.2,0,0\n").unwrap();
+        assert!(read_states_csv(&p).unwrap_err().to_string().contains("line 1"));
     }
 
     #[test]

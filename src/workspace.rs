@@ -328,7 +328,7 @@ pub fn workspace(chain: &Chain, spacing: Spacing, method: Method, limits: &Limit
             by_hermite_series(chain, spacing, segment, settings, limits)?
         }
     };
-    let histogram = on_chain_grid(c.histogram, chain, spacing);
+    let histogram = on_chain_grid(c.histogram, chain, spacing)?;
     Ok(Workspace {
         histogram,
         method: c.method,
@@ -341,18 +341,18 @@ pub fn workspace(chain: &Chain, spacing: Spacing, method: Method, limits: &Limit
 
 /// The histogram on a grid holding at least the chain's exact extent (methods may spill
 /// beyond it, and must not lose what they spilled).
-fn on_chain_grid(histogram: Histogram, chain: &Chain, spacing: Spacing) -> Histogram {
-    let target = chain.grid(spacing).union(&histogram.grid);
+fn on_chain_grid(histogram: Histogram, chain: &Chain, spacing: Spacing) -> Result<Histogram> {
+    let target = chain.grid(spacing)?.union(&histogram.grid)?;
     if target == histogram.grid {
-        return histogram;
+        return Ok(histogram);
     }
     let values = histogram.values_on(&target, histogram.log_factor);
-    Histogram {
+    Ok(Histogram {
         grid: target,
         values,
         log_factor: histogram.log_factor,
         counts: None, // exact counts belong to the grid they were made on
-    }
+    })
 }
 
 /// [`Method::Sample`].
@@ -429,6 +429,7 @@ fn by_discrete_convolution(
         let powers = parts.iter().map(|(h, c)| convolution::power(h, *c, &copts)).collect::<Result<Vec<_>>>()?;
         (convolution::chain(&powers, &copts)?, rt)
     };
+    convolution::sanity::check_result(&fine_result, &chain.moments(), convolutions)?;
     let mut h = if refine == 1 && rt_left == 1 {
         fine_result
     } else {
@@ -463,6 +464,8 @@ fn by_hermite_series(
     let sizes = Sizes::cube(h.order);
     sizes.validate("Hermite order")?;
     let cut = h.truncate.map(Sizes::cube);
+    let counts: Vec<u64> = runs.iter().map(|r| r.count as u64).collect();
+    crate::hermite::budget::check_chain(sizes, &counts, cut, limits.memory_limit)?;
     let factors: usize = runs.iter().map(|r| r.count).sum();
     let scale = if h.scale == Scale::Auto { Scale::AutoFor { factors: factors as u64 } } else { h.scale };
     let mut parts: Vec<(Series, Moments)> = Vec::new();
@@ -478,7 +481,7 @@ fn by_hermite_series(
         acc = crate::hermite::reduced_product(&acc, part, cut, h.truncation);
         convolutions += 1;
     }
-    let grid = chain.grid(spacing);
+    let grid = chain.grid(spacing)?;
     grid.check_memory(2, limits.memory_limit, "Hermite bin averages")?;
     let method = Method::Hermite {
         segment: Some(segment),

@@ -25,7 +25,7 @@ fn fit_square_evaluate_and_store() {
     assert_eq!(c, sq);
     // Bin averages on a grid covering the 4-module workspace carry (nearly) all the mass.
     let four = Chain::repeat(paper_truss(4), 4);
-    let grid = Grid::covering(Spacing::default(), &four.position_bounds(), 30);
+    let grid = Grid::covering(Spacing::default(), &four.position_bounds(), 30).unwrap();
     let h = sq.bin_averages(&grid);
     assert!(((h.mass() - sq.mass()) / sq.mass()).abs() < 1e-6, "{} vs {}", h.mass(), sq.mass());
     // Truncation back to the paper's size, and a file round trip.

@@ -47,7 +47,8 @@ pub fn info(rep: &Reporter, a: &InfoArgs) -> anyhow::Result<()> {
     }
     let count = chain.configurations();
     rep.say(format!("configurations: {count} (log10 = {:.4})", count.log10()));
-    let grid = chain.grid(spec.spacing);
+    let grid =
+        chain.grid(spec.spacing).with_context(|| format!("{}: cannot lay a grid over the chain", spec.source))?;
     let s = grid.spacing;
     rep.say(format!("grid: dx = {}, dy = {}, {} angles (dθ = {:.5} rad)", s.dx, s.dy, s.angles, s.dtheta()));
     rep.say(format!(

@@ -182,7 +182,7 @@ impl<'a> Paper<'a> {
     /// Figs. 8–9 pictures, and their rows against the reference.
     fn square_stages(&mut self, sq: Squared, ref_h: &Histogram) -> anyhow::Result<Vec<Stage>> {
         let n = PAPER_ORDER;
-        let full_grid = self.spec.chain.grid(self.spec.spacing);
+        let full_grid = self.spec.chain.grid(self.spec.spacing)?;
         let sq_h = sq.full.bin_averages(&full_grid);
         let cut_h = sq.cut.bin_averages(&full_grid);
         let sz = sq.full.sizes();

@@ -223,7 +223,7 @@ pub fn write_result(dir: &Path, o: &Outcome) -> anyhow::Result<()> {
         samples: o.samples,
         noise_l1: o.noise.map(|n| n.0),
         noise_l1_xy: o.noise.map(|n| n.1),
-        mass: hist.mass(),
+        mass: hist.value_mass(),
         log_factor: hist.log_factor,
         seconds: o.seconds,
         spec: o.name.clone(),

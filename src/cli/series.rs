@@ -52,7 +52,7 @@ fn default_grid(series: &Series, dx: f64, angles: usize) -> anyhow::Result<Grid>
     let n = series.sizes().nx.max(series.sizes().ny) as f64;
     let half = ((2.0 * n + 1.0).sqrt() + 3.0) * series.scale();
     let b = wsdensity::grid::Bounds { x_min: -half, x_max: half, y_min: -half, y_max: half };
-    Ok(Grid::covering(spacing, &b, 0))
+    Ok(Grid::covering(spacing, &b, 0)?)
 }
 
 pub fn evaluate(rep: &Reporter, a: &EvaluateArgs) -> anyhow::Result<()> {

@@ -115,7 +115,7 @@ pub fn coarsen_axes(h: &Histogram, rx: usize, ry: usize, rt: usize) -> Result<Hi
     let (cj0, cny) = range(g.j0, g.ny, ryi);
     let nc = n / rt;
     let spacing = Spacing { dx: g.spacing.dx * rx as f64, dy: g.spacing.dy * ry as f64, angles: nc };
-    let grid = Grid { spacing, i0: ci0, nx: cnx, j0: cj0, ny: cny };
+    let grid = Grid::new(spacing, ci0, cnx, cj0, cny)?;
     let v = coarsen_axis(&h.values, 0, g.i0, rxi, ci0, cnx, false);
     let v = coarsen_axis(&v, 1, g.j0, ryi, cj0, cny, false);
     let v = coarsen_axis(&v, 2, 0, rti, 0, nc, true);

@@ -139,7 +139,7 @@ impl AngleMeasure {
         kernel: Kernel,
         memory_limit: u64,
     ) -> Result<AngleMeasure> {
-        let grid = Grid::covering(Spacing { angles: 1, ..spacing }, &chain.position_bounds(), 2);
+        let grid = Grid::covering(Spacing { angles: 1, ..spacing }, &chain.position_bounds(), 2)?;
         let bytes = (grid.nx * grid.ny * angles.len() * 8) as u64;
         if bytes > memory_limit {
             return Err(Error::TooMuchMemory {

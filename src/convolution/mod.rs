@@ -140,18 +140,24 @@ pub(crate) fn reach(b: &Grid, kernel: Kernel) -> (i64, i64) {
 /// `1 + Δθ²/24` for [`Kernel::MomentCorrected`]).
 ///
 /// # Errors
-/// [`Error::Mismatch`] when the spacings differ.
+/// [`Error::Mismatch`] when the spacings differ, [`Error::GridTooLarge`] when the widened
+/// grid exceeds the index range or [`crate::grid::MAX_BINS`].
 pub fn output_grid(a: &Grid, b: &Grid, kernel: Kernel) -> Result<Grid> {
     check_compatible(a, b)?;
     let (ox, oy) = reach(b, kernel);
-    Ok(Grid {
-        spacing: a.spacing,
-        i0: a.i0 - ox,
-        nx: a.nx + 2 * ox as usize,
-        j0: a.j0 - oy,
-        ny: a.ny + 2 * oy as usize,
-    })
+    let grow = |first: i64, n: usize, o: i64| -> Option<(i64, usize)> {
+        let o = o.clamp(0, crate::grid::MAX_INDEX);
+        Some((first.checked_sub(o)?, n.checked_add(2 * o as usize)?))
+    };
+    let too_large = || crate::Error::GridTooLarge {
+        context: "convolution output grid".into(),
+        reason: format!("{a:?} widened by ({ox}, {oy}) bins overflows"),
+    };
+    let (i0, nx) = grow(a.i0, a.nx, ox).ok_or_else(too_large)?;
+    let (j0, ny) = grow(a.j0, a.ny, oy).ok_or_else(too_large)?;
+    Grid::new(a.spacing, i0, nx, j0, ny)
 }
 
+pub mod sanity;
 #[cfg(test)]
 mod tests;

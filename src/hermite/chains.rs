@@ -16,7 +16,11 @@ use crate::powers::binary_power;
 /// `series^{*b}` with the process-wide plan cache.
 ///
 /// # Errors
-/// [`Error::InvalidValue`] when `b == 0` (the identity, a delta, is not a series).
+/// [`Error::InvalidValue`] when `b == 0` (the identity, a delta, is not a series), a
+/// truncation size is zero or the result is degenerate ([`Series::check_density`]);
+/// [`Error::TooMuchMemory`] when a step would exceed [`crate::grid::DEFAULT_MEMORY_LIMIT`]
+/// ([`super::budget::check_power`], checked before any work: untruncated powers grow
+/// `≈ b·N` terms per axis).
 pub fn power(series: &Series, b: u64, truncate: Option<Sizes>) -> Result<Series> {
     power_with(super::convolver::global_convolver(), series, b, truncate)
 }
@@ -37,6 +41,7 @@ pub fn power_counted(conv: &Convolver, series: &Series, b: u64, truncate: Option
     if b == 0 {
         return Err(Error::invalid("Hermite power", "modules", "must be at least 1, got 0"));
     }
+    super::budget::check_power(series.sizes(), b, truncate, crate::grid::DEFAULT_MEMORY_LIMIT)?;
     let cut = |s: Series| match truncate {
         Some(z) => s.truncate(z),
         None => s,
@@ -46,6 +51,7 @@ pub fn power_counted(conv: &Convolver, series: &Series, b: u64, truncate: Option
         count += 1;
         Ok(cut(conv.convolve(x, y)))
     })?;
+    p.check_density(&format!("Hermite power {b}"))?;
     Ok((p, count))
 }
 

@@ -9,6 +9,9 @@ use std::path::Path;
 /// The format tag written to and required in every series file.
 pub const FORMAT: &str = "wsdensity-hermite-series-1";
 
+/// Largest series file read, in bytes (1 GiB; a series of 60³ terms is about 9 MB).
+pub const MAX_SERIES_BYTES: u64 = 1 << 30;
+
 /// A series file's contents: the series and its free-form provenance object.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SeriesFile {
@@ -23,9 +26,11 @@ pub struct SeriesFile {
 ///
 /// # Errors
 /// [`Error::Io`] when the file cannot be written; [`Error::InvalidValue`] when `provenance` is
-/// neither an object nor null.
+/// neither an object nor null, or the series fails [`Series::check_finite`] (nothing is ever
+/// written with a NaN or `null`).
 pub fn write_series(path: impl AsRef<Path>, series: &Series, provenance: &Value) -> Result<()> {
     let path = path.as_ref();
+    series.check_finite(&format!("{}: refusing to write", path.display()))?;
     let provenance = match provenance {
         Value::Null => Value::Object(Map::new()),
         Value::Object(_) => provenance.clone(),
@@ -71,12 +76,13 @@ pub fn read_series(path: impl AsRef<Path>) -> Result<Series> {
 /// a finite `log_factor` and an object (or absent) `provenance`.
 ///
 /// # Errors
-/// [`Error::Io`] when the file cannot be read, [`Error::Parse`] for malformed JSON, and
-/// [`Error::InvalidValue`] naming the file and the field for everything else.
+/// [`Error::Io`] when the file cannot be read or exceeds [`MAX_SERIES_BYTES`],
+/// [`Error::Parse`] for malformed JSON, and [`Error::InvalidValue`] naming the file and the
+/// field for everything else (including a shape whose size overflows or disagrees).
 pub fn read_series_file(path: impl AsRef<Path>) -> Result<SeriesFile> {
     let path = path.as_ref();
     let ctx = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    let text = crate::input::read_text(path, MAX_SERIES_BYTES)?;
     let doc: Value =
         serde_json::from_str(&text).map_err(|e| Error::Parse { path: path.to_path_buf(), message: e.to_string() })?;
     let obj = doc.as_object().ok_or_else(|| Error::invalid(&ctx, "(top level)", "must be a JSON object"))?;
@@ -115,7 +121,10 @@ pub fn read_series_file(path: impl AsRef<Path>) -> Result<SeriesFile> {
             .ok_or_else(|| Error::invalid(&ctx, "shape", format!("entries must be positive integers, got {v}")))?
             as usize;
     }
-    let len = dims[0] * dims[1] * dims[2];
+    let len = dims[0]
+        .checked_mul(dims[1])
+        .and_then(|n| n.checked_mul(dims[2]))
+        .ok_or_else(|| Error::invalid(&ctx, "shape", format!("{dims:?} overflows")))?;
     let coefficients = |name: &str| -> Result<Array3<f64>> {
         let arr = field(name)?.as_array().ok_or_else(|| Error::invalid(&ctx, name, "must be an array of numbers"))?;
         if arr.len() != len {

@@ -73,9 +73,7 @@ pub fn resolve_scale(scale: Scale, sizes: Sizes, moments: impl FnOnce() -> Momen
         Scale::Auto => auto_scale(moments().second, sizes),
         Scale::AutoFor { factors } => super::auto_scale_for(&moments(), factors, sizes),
     };
-    if !(l.is_finite() && l > 0.0) {
-        return Err(Error::invalid(context, "scale", format!("must be a finite positive length, got {l}")));
-    }
+    super::series::check_scale(context, l)?;
     Ok(l)
 }
 
@@ -163,8 +161,10 @@ impl Series {
     /// Fits a series to an exact list of frames, each of weight 1.
     ///
     /// # Errors
-    /// [`Error::InvalidValue`] for a zero size or a scale that is not finite and positive
-    /// (also when [`Scale::Auto`] meets an empty or degenerate list).
+    /// [`Error::InvalidValue`] for a zero size or a scale that is not finite and positive or
+    /// outside [`super::SCALE_RANGE`] (also when [`Scale::Auto`] meets an empty or degenerate
+    /// list); [`Error::TooMuchMemory`] when [`super::budget::fit_bytes`] exceeds
+    /// [`crate::grid::DEFAULT_MEMORY_LIMIT`].
     pub fn fit_frames(frames: &[Frame], sizes: Sizes, scale: Scale) -> Result<Series> {
         Series::fit_weighted_frames(frames, None, sizes, scale)
     }
@@ -190,6 +190,11 @@ impl Series {
     ) -> Result<Series> {
         let ctx = "Hermite fit to frames";
         sizes.validate(ctx)?;
+        super::budget::check(
+            super::budget::fit_bytes(sizes, rayon::current_num_threads() as u64),
+            crate::grid::DEFAULT_MEMORY_LIMIT,
+            &format!("{ctx} with {sizes} terms"),
+        )?;
         if let Some(w) = weights
             && w.len() != frames.len()
         {
@@ -266,6 +271,11 @@ impl Series {
     pub fn fit_histogram(hist: &Histogram, sizes: Sizes, scale: Scale) -> Result<Series> {
         let ctx = "Hermite fit to a histogram";
         sizes.validate(ctx)?;
+        super::budget::check(
+            super::budget::fit_bytes(sizes, rayon::current_num_threads() as u64),
+            crate::grid::DEFAULT_MEMORY_LIMIT,
+            &format!("{ctx} with {sizes} terms"),
+        )?;
         let g = &hist.grid;
         let w: Array3<f64> = match &hist.counts {
             Some(c) => c.mapv(|v| v as f64),
@@ -311,6 +321,11 @@ impl Series {
     pub fn fit_histogram_rule(hist: &Histogram, sizes: Sizes, scale: Scale, xy: bool, theta: bool) -> Result<Series> {
         let ctx = "Hermite fit to a histogram (bin-integrated)";
         sizes.validate(ctx)?;
+        super::budget::check(
+            super::budget::fit_bytes(sizes, rayon::current_num_threads() as u64),
+            crate::grid::DEFAULT_MEMORY_LIMIT,
+            &format!("{ctx} with {sizes} terms"),
+        )?;
         let g = &hist.grid;
         let w: Array3<f64> = match &hist.counts {
             Some(c) => c.mapv(|v| v as f64),

@@ -47,6 +47,7 @@
 //! (free-form). [`write_series`] writes atomically; [`read_series`] validates every field and
 //! names the file and the field in its errors.
 
+pub mod budget;
 mod chains;
 mod convolver;
 mod evaluate;
@@ -76,7 +77,7 @@ pub use scale_rule::{
     Moments, RECOMMENDED_FIT_SPACING, RECOMMENDED_ORDER, Truncation, auto_scale_for, projection_scale,
     recommended_scale, reduce,
 };
-pub use series::{Series, Sizes};
+pub use series::{SCALE_RANGE, Series, Sizes, check_scale};
 
 #[cfg(test)]
 pub(crate) mod test_support {

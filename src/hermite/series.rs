@@ -57,6 +57,28 @@ impl std::fmt::Display for Sizes {
     }
 }
 
+/// Smallest and largest scale `L` a series may have: `1/(πL²)` and `L²` must stay normal
+/// `f64` numbers, or fits underflow to zero coefficients (NaN mass) or overflow to infinity.
+pub const SCALE_RANGE: (f64, f64) = (1e-150, 1e150);
+
+/// Refuses a scale that is not finite, positive and within [`SCALE_RANGE`].
+///
+/// # Errors
+/// [`Error::InvalidValue`] naming `context` and `scale`.
+pub fn check_scale(context: &str, l: f64) -> Result<()> {
+    if !(l.is_finite() && l > 0.0) {
+        return Err(Error::invalid(context, "scale", format!("must be a finite positive length, got {l}")));
+    }
+    if !(SCALE_RANGE.0..=SCALE_RANGE.1).contains(&l) {
+        return Err(Error::invalid(
+            context,
+            "scale",
+            format!("must lie within {:e}..={:e}, got {l:e}", SCALE_RANGE.0, SCALE_RANGE.1),
+        ));
+    }
+    Ok(())
+}
+
 /// A Hermite–Fourier series on SE(2) (paper §3.2.1; [conventions](../../docs/conventions.md#hermite-fourier-series)):
 ///
 /// `ρ(x, y, θ) = e^λ Σ_{i<nx, j<ny, k<nk} h_i(x/L) h_j(y/L) [a_ijk cos kθ + b_ijk sin kθ]`
@@ -77,7 +99,7 @@ impl Series {
     ///
     /// # Errors
     /// [`Error::InvalidValue`] when the shapes differ or have a zero axis, the scale is not a
-    /// finite positive number, the log factor or a coefficient is not finite, or `b_ij0 ≠ 0`.
+    /// finite positive number within [`SCALE_RANGE`], the log factor or a coefficient is not finite, or `b_ij0 ≠ 0`.
     pub fn new(a: Array3<f64>, b: Array3<f64>, scale: f64, log_factor: f64) -> Result<Series> {
         let ctx = "Hermite series";
         if a.shape() != b.shape() {
@@ -85,9 +107,7 @@ impl Series {
         }
         let (nx, ny, nk) = a.dim();
         Sizes::new(nx, ny, nk).validate(ctx)?;
-        if !(scale.is_finite() && scale > 0.0) {
-            return Err(Error::invalid(ctx, "scale", format!("must be a finite positive length, got {scale}")));
-        }
+        check_scale(ctx, scale)?;
         if !log_factor.is_finite() {
             return Err(Error::invalid(ctx, "log_factor", format!("must be finite, got {log_factor}")));
         }
@@ -158,6 +178,45 @@ impl Series {
     /// Mutable sine coefficients; `b[.., .., 0]` is ignored by every computation and should stay 0.
     pub fn b_mut(&mut self) -> &mut Array3<f64> {
         &mut self.b
+    }
+
+    /// Refuses a series with a non-finite coefficient, scale or log factor (the signature of
+    /// an overflowed fit; JSON would write such numbers as `null`).
+    ///
+    /// # Errors
+    /// [`Error::InvalidValue`] naming `context` and what is wrong.
+    pub fn check_finite(&self, context: &str) -> Result<()> {
+        for (name, arr) in [("a", &self.a), ("b", &self.b)] {
+            if let Some((idx, v)) = arr.indexed_iter().find(|(_, v)| !v.is_finite()) {
+                return Err(Error::invalid(context, name, format!("{idx:?} is not finite: {v}")));
+            }
+        }
+        check_scale(context, self.scale)?;
+        if !self.log_factor.is_finite() {
+            return Err(Error::invalid(context, "log_factor", format!("must be finite, got {}", self.log_factor)));
+        }
+        Ok(())
+    }
+
+    /// [`Series::check_finite`], and a positive finite log mass: what a workspace density must
+    /// have (a power cut to too few terms degenerates to zero or negative mass).
+    ///
+    /// # Errors
+    /// [`Error::InvalidValue`] naming `context` and what is wrong.
+    pub fn check_density(&self, context: &str) -> Result<()> {
+        self.check_finite(context)?;
+        let lm = self.log_mass();
+        if !lm.is_finite() {
+            return Err(Error::invalid(
+                context,
+                "mass",
+                format!(
+                    "is not a positive finite number (log mass {lm}): the series is degenerate \
+                     (too few terms for this scale or power; try a larger --truncate or --order)"
+                ),
+            ));
+        }
+        Ok(())
     }
 
     /// The largest coefficient magnitude (without the log factor).

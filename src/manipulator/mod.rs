@@ -256,28 +256,114 @@ impl Chain {
 
     /// The grid with the given spacing that holds every end frame of the chain (one bin of
     /// padding on each side absorbs rounding): the grid every method reports on.
-    pub fn grid(&self, spacing: Spacing) -> Grid {
-        Grid::covering(spacing, &self.position_bounds(), 1)
+    ///
+    /// # Errors
+    /// [`Error::GridTooLarge`] when the chain reaches beyond [`crate::grid::MAX_INDEX`] bins or
+    /// the grid would exceed [`crate::grid::MAX_BINS`] bins; [`Error::InvalidValue`] for a bad
+    /// spacing.
+    pub fn grid(&self, spacing: Spacing) -> Result<Grid> {
+        Grid::covering(spacing, &self.position_bounds(), 1).map_err(|e| match e {
+            Error::GridTooLarge { context, reason } => {
+                Error::GridTooLarge { context: format!("the chain's workspace grid, {context}"), reason }
+            }
+            e => e,
+        })
     }
 
     /// A box holding the position of every end frame (exact up to rounding: the bounding box of
     /// the convex hull of all end positions, computed from the distal end with
     /// `hull_k = hull(∪_s t_s + R(θ_s) hull_{k+1})`, so it costs a few hundred operations a
     /// module whatever the configuration count).
+    ///
+    /// Hulls of more than [`MAX_HULL_VERTICES`] vertices are simplified by dropping vertices
+    /// closest to their neighbours' chord; the largest such distance `e` is carried along
+    /// (rotations and translations map the disc of radius `e` to itself, so the errors of
+    /// successive modules add, never multiply) and the box is widened by the sum. So the box
+    /// always holds every position, and the cost is `O(states · MAX_HULL_VERTICES)` a module.
     pub fn position_bounds(&self) -> Bounds {
+        let mut slack = 0.0f64;
         let mut hull: Vec<[f64; 2]> = vec![[0.0, 0.0]];
+        // Points are gathered in chunks of at most this many, each folded into the hull so
+        // far, so memory stays bounded for modules with millions of states.
+        const CHUNK: usize = 1 << 20;
         for m in self.modules.iter().rev() {
-            let mut pts = Vec::with_capacity(hull.len() * m.len());
+            let mut pts = Vec::with_capacity((hull.len().saturating_mul(m.len())).min(CHUNK + hull.len()));
+            let mut folded = 0;
             for s in &m.states {
                 let (sn, c) = s.theta.sin_cos();
                 for p in &hull {
                     pts.push([s.x + c * p[0] - sn * p[1], s.y + sn * p[0] + c * p[1]]);
                 }
+                if pts.len() - folded > CHUNK {
+                    pts = convex_hull(pts);
+                    folded = pts.len();
+                }
             }
             hull = convex_hull(pts);
+            if hull.len() > MAX_HULL_VERTICES {
+                let (h, e) = simplify_hull(hull, MAX_HULL_VERTICES);
+                hull = h;
+                slack += e;
+            }
         }
-        Bounds::of_points(hull)
+        let b = Bounds::of_points(hull);
+        if slack == 0.0 {
+            return b;
+        }
+        let pad = slack * (1.0 + 1e-9);
+        Bounds { x_min: b.x_min - pad, x_max: b.x_max + pad, y_min: b.y_min - pad, y_max: b.y_max + pad }
     }
+}
+
+/// Largest hull [`Chain::position_bounds`] carries from one module to the next.
+pub const MAX_HULL_VERTICES: usize = 1024;
+
+/// Drops vertices of a convex polygon (counter-clockwise) until at most `max` remain, each
+/// time a vertex whose distance to the chord of its neighbours is within a tolerance that
+/// doubles as needed (never two neighbours in one pass, so each removed triangle lies within
+/// that distance of the result). Returns the polygon and the largest distance removed: the
+/// original lies within that distance of the result.
+fn simplify_hull(mut hull: Vec<[f64; 2]>, max: usize) -> (Vec<[f64; 2]>, f64) {
+    let b = Bounds::of_points(hull.iter().copied());
+    let size = (b.x_max - b.x_min).max(b.y_max - b.y_min).max(f64::MIN_POSITIVE);
+    let mut tol = size * 1e-12;
+    let mut slack = 0.0f64;
+    let dist = |a: [f64; 2], p: [f64; 2], c: [f64; 2]| {
+        let (ux, uy) = (c[0] - a[0], c[1] - a[1]);
+        let len = ux.hypot(uy);
+        let cross = (p[0] - a[0]) * uy - (p[1] - a[1]) * ux;
+        if len > 0.0 { cross.abs() / len } else { (p[0] - a[0]).hypot(p[1] - a[1]) }
+    };
+    while hull.len() > max {
+        let n = hull.len();
+        let mut keep = vec![true; n];
+        let mut removed = 0;
+        let mut pass = 0.0f64;
+        for i in 0..n {
+            let prev = (i + n - 1) % n;
+            let next = (i + 1) % n;
+            if !keep[prev] || !keep[next] || n - removed <= max.max(3) {
+                continue;
+            }
+            let d = dist(hull[prev], hull[i], hull[next]);
+            if d <= tol {
+                keep[i] = false;
+                removed += 1;
+                pass = pass.max(d);
+            }
+        }
+        if removed == 0 {
+            tol *= 2.0;
+            continue;
+        }
+        slack += pass;
+        let mut k = 0;
+        hull.retain(|_| {
+            k += 1;
+            keep[k - 1]
+        });
+    }
+    (hull, slack)
 }
 
 /// The convex hull of points (Andrew's monotone chain), counter-clockwise, without collinear
@@ -308,6 +394,26 @@ pub fn convex_hull(mut pts: Vec<[f64; 2]>) -> Vec<[f64; 2]> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Issue 8, defect 10 sibling: hulls are simplified soundly (bounds still hold every
+    /// frame) so long chains and many-state modules cost `O(states · 1024)` a module.
+    #[test]
+    fn simplified_hulls_still_bound_every_frame() {
+        let circle: Vec<[f64; 2]> =
+            (0..5000).map(|i| (i as f64 * std::f64::consts::TAU / 5000.0).sin_cos()).map(|(s, c)| [c, s]).collect();
+        let (h, slack) = simplify_hull(convex_hull(circle.clone()), 64);
+        assert!(h.len() <= 64 && slack > 0.0 && slack < 0.01, "{} {slack}", h.len());
+        let b = Bounds::of_points(h);
+        assert!(b.x_max + slack >= 1.0 && b.x_min - slack <= -1.0);
+        let angles: Vec<f64> = (0..1500).map(|i| -1.5 + 3.0 * i as f64 / 1499.0).collect();
+        let m = Module::revolute("r", 0.3, &angles).unwrap();
+        let chain = Chain::repeat(m, 2);
+        let b = chain.position_bounds();
+        for f in chain.frames() {
+            assert!(f.x >= b.x_min && f.x <= b.x_max && f.y >= b.y_min && f.y <= b.y_max, "{f:?} outside {b:?}");
+        }
+        assert!(b.x_max - b.x_min < 1.21 && b.y_max < 0.6 + 1e-3, "{b:?}");
+    }
 
     #[test]
     fn hull_of_square() {

@@ -18,7 +18,7 @@ pub fn paper_frames(states: usize, count: usize) -> Vec<Frame> {
 
 /// The histogram of frames on the grid covering them (pad 0); exact counts.
 pub fn bin_frames(frames: &[Frame], spacing: Spacing) -> Histogram {
-    let g = Grid::covering(spacing, &Bounds::of_points(frames.iter().map(|f| [f.x, f.y])), 0);
+    let g = Grid::covering(spacing, &Bounds::of_points(frames.iter().map(|f| [f.x, f.y])), 0).unwrap();
     let mut counts = vec![0u64; g.len()];
     for f in frames {
         counts[g.locate(f.x, f.y, f.theta).expect("grid covers the frames")] += 1;
@@ -29,7 +29,7 @@ pub fn bin_frames(frames: &[Frame], spacing: Spacing) -> Histogram {
 /// The grid covering every product `lower[i]·upper[j]` (from the convex-hull bound of the
 /// chain, plus one bin).
 pub fn product_grid(chain: &Chain, spacing: Spacing) -> Grid {
-    Grid::covering(spacing, &chain.position_bounds(), 1)
+    Grid::covering(spacing, &chain.position_bounds(), 1).unwrap()
 }
 
 fn parallel_counts(n_jobs: usize, grid: &Grid, job: impl Fn(usize, &mut [u64]) + Sync) -> Vec<u64> {
