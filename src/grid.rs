@@ -188,8 +188,9 @@ impl Grid {
         match bins {
             Some(b) if b <= MAX_BINS => Ok(Grid { spacing, i0, nx, j0, ny }),
             _ => Err(too_large(format!(
-                "{nx}×{ny}×{} = {:.3e} bins ({:.1} MiB of f64) is more than the {MAX_BINS} (2^31 − 1) bins a grid \
-                 may have; use a coarser [grid] (larger dx, dy or fewer angles)",
+                "{nx}×{ny}×{} = {:.3e} bins ({:.1} MiB of f64) exceeds the fixed limit of {MAX_BINS} (2^31 − 1) \
+                 bins per grid, which --memory-limit does not raise; use a coarser [grid] (larger dx, dy or \
+                 fewer angles)",
                 spacing.angles,
                 nx as f64 * ny as f64 * spacing.angles as f64,
                 nx as f64 * ny as f64 * spacing.angles as f64 * 8.0 / 1048576.0

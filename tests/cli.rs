@@ -113,6 +113,13 @@ fn bad_specs_are_named() {
                 "name = \"x\"\n[grid]\ndx = 1e-5\ndy = 1e-5\nangles = 5000\n{}legs = {{ states = 2, min = 0.15, max = 0.25 }}\n",
                 &base[11..]
             ),
+            vec!["MiB", "fixed limit", "2^31", "does not raise", "coarser [grid]"],
+        ),
+        (
+            format!(
+                "name = \"x\"\n[grid]\ndx = 1e-4\ndy = 1e-4\nangles = 200\n{}legs = {{ states = 2, min = 0.15, max = 0.25 }}\n",
+                &base[11..]
+            ),
             vec!["MiB", "limit", "--memory-limit"],
         ),
         (

@@ -366,7 +366,7 @@ pub struct SampleArgs {
 impl MemoryArgs {
     /// The limit in bytes (the flag is in MiB).
     pub fn bytes(&self) -> u64 {
-        self.memory_limit << 20
+        self.memory_limit.saturating_mul(1 << 20)
     }
 }
 

@@ -63,7 +63,7 @@ pub(crate) fn draw(
             (!absolute, Panel { title: "target".into(), xy: shape(target, !absolute), grid: target.grid, mask: false })
         }
         (Objective::Region { .. }, Prepared::Region(bins)) => {
-            let g = d.best.workspace.histogram.grid.union(&d.start.workspace.histogram.grid);
+            let g = d.best.workspace.histogram.grid.union(&d.start.workspace.histogram.grid)?;
             let (i0, i1) = bins.iter().fold((i64::MAX, i64::MIN), |(a, b), x| (a.min(x.0), b.max(x.0)));
             let (j0, j1) = bins.iter().fold((i64::MAX, i64::MIN), |(a, b), x| (a.min(x.1), b.max(x.1)));
             let g = Grid {
