@@ -21,6 +21,8 @@ use plotters::style::FontStyle;
 const FONT: &str = "sans-serif";
 const W: u32 = 1800;
 const H: u32 = 520;
+/// Width of the colour bar with its ticks and label (px).
+const BAR: u32 = 120;
 
 fn register_fonts() {
     static ONCE: std::sync::Once = std::sync::Once::new();
@@ -47,6 +49,37 @@ fn shape(h: &Histogram, unit_mass: bool) -> Array2<f64> {
         return xy;
     }
     xy * h.log_factor.exp()
+}
+
+/// The colour bar of the heatmaps: reversed viridis from 0 to `hi`, with ticks and `label`.
+fn colour_bar<DB: DrawingBackend>(
+    area: &DrawingArea<DB, plotters::coord::Shift>,
+    hi: f64,
+    label: &str,
+) -> std::result::Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+    let mut chart = ChartBuilder::on(area)
+        .margin_top(40)
+        .margin_bottom(46)
+        .margin_right(6)
+        .y_label_area_size(70)
+        .build_cartesian_2d(0.0..1.0, 0.0..hi)?;
+    chart
+        .configure_mesh()
+        .disable_mesh()
+        .disable_x_axis()
+        .y_desc(label)
+        .y_labels(6)
+        .y_label_formatter(&|v| if hi >= 1e3 || hi < 1e-2 { format!("{v:.1e}") } else { format!("{v:.2}") })
+        .label_style((FONT, 13))
+        .axis_desc_style((FONT, 13))
+        .draw()?;
+    let steps = 200;
+    chart.draw_series((0..steps).map(|s| {
+        let (a, b) = (hi * s as f64 / steps as f64, hi * (s + 1) as f64 / steps as f64);
+        let c = ViridisRGB::get_color(1.0 - (s as f64 + 0.5) / steps as f64);
+        Rectangle::new([(0.0, a), (1.0, b)], c.filled())
+    }))?;
+    Ok(())
 }
 
 /// Draws `design.png` as PNG bytes.
@@ -125,8 +158,11 @@ pub(crate) fn draw(
         root.fill(&WHITE).map_err(|e| err(e.to_string()))?;
         let (left, right) = root.split_horizontally(560);
         // History.
+        // A match figure falls by orders of magnitude: it is drawn on a log10 axis.
+        let log = !objective.maximises();
+        let to_axis = |v: f64| if log { v.max(1e-12).log10() } else { v };
         let feasible: Vec<(f64, f64)> =
-            d.evaluations.iter().filter_map(|e| e.score.map(|s| (e.index as f64, s.value))).collect();
+            d.evaluations.iter().filter_map(|e| e.score.map(|s| (e.index as f64, to_axis(s.value)))).collect();
         let mut best_line = Vec::new();
         let mut best: Option<f64> = None;
         for &(i, v) in &feasible {
@@ -144,8 +180,8 @@ pub(crate) fn draw(
         let pad = ((ymax - ymin) * 0.05).max(ymax.abs() * 1e-6).max(1e-300);
         let n = d.evaluations.len().max(2) as f64;
         let ylabel = match objective {
-            Objective::Match { absolute: true, .. } => "relative L1 of the densities",
-            Objective::Match { .. } => "relative L1 of the unit-mass densities",
+            Objective::Match { absolute: true, .. } => "relative L1 of the densities (log scale)",
+            Objective::Match { .. } => "relative L1 of the unit-mass densities (log scale)",
             Objective::Region { aggregate: super::Aggregate::Min, .. } => "min density over the region",
             Objective::Region { .. } => "mean density over the region",
         };
@@ -163,7 +199,12 @@ pub(crate) fn draw(
                 .y_desc(ylabel)
                 .label_style((FONT, 14))
                 .y_label_formatter(&|v| {
-                    if objective.maximises() { format!("{v:.2e}") } else { format!("{:.2}%", 100.0 * v) }
+                    if log {
+                        let p = 100.0 * 10f64.powf(*v);
+                        if p >= 10.0 { format!("{p:.0}%") } else if p >= 1.0 { format!("{p:.1}%") } else { format!("{p:.2}%") }
+                    } else {
+                        format!("{v:.2e}")
+                    }
                 })
                 .draw()
                 .map_err(|e| err(e.to_string()))?;
@@ -199,8 +240,11 @@ pub(crate) fn draw(
                 .draw()
                 .map_err(|e| err(e.to_string()))?;
         }
-        // Heatmaps.
-        let areas = right.split_evenly((1, 3));
+        // Heatmaps and their shared colour bar.
+        let (maps, bar) = right.split_horizontally(right.dim_in_pixel().0 - BAR);
+        colour_bar(&bar, hi, if unit { "∫ρ dθ of the unit-mass density (1/length²)" } else { "∫ρ dθ (frames per length²)" })
+            .map_err(|e| err(e.to_string()))?;
+        let areas = maps.split_evenly((1, 3));
         for (area, p) in areas.iter().zip(&panels) {
             let mut chart = ChartBuilder::on(area)
                 .caption(&p.title, (FONT, 20))
