@@ -164,10 +164,9 @@ fn frames_objective_with_mean_and_min_aggregates_is_the_density_at_the_frames() 
     wsd().args(["workspace", s(&sp), "--out", s(&ws)]).assert().success();
     let dens = density_at(&ws, &frames);
     assert!(dens.iter().all(|&v| v > 0.0), "the start reaches every frame: {dens:?}");
-    for (aggregate, expect) in [
-        ("mean", dens.iter().sum::<f64>() / 3.0),
-        ("min", dens.iter().copied().fold(f64::INFINITY, f64::min)),
-    ] {
+    for (aggregate, expect) in
+        [("mean", dens.iter().sum::<f64>() / 3.0), ("min", dens.iter().copied().fold(f64::INFINITY, f64::min))]
+    {
         let out = d.join(format!("design-{aggregate}"));
         wsd()
             .args(["design", s(&sp), "--objective", "region", "--frames", s(&csv), "--aggregate", aggregate])
@@ -247,8 +246,12 @@ fn absolute_compares_densities_and_the_default_their_shapes() {
     for (absolute, expect) in [(false, 0.0), (true, 0.5)] {
         let out = d.join(format!("design-{absolute}"));
         let mut cmd = wsd();
-        cmd.args(["design", s(&sp), "--target", s(&target), "--vary", "vgt.width=0.15..0.25"])
-            .args(["--evaluations", "3", "--out", s(&out)]);
+        cmd.args(["design", s(&sp), "--target", s(&target), "--vary", "vgt.width=0.15..0.25"]).args([
+            "--evaluations",
+            "3",
+            "--out",
+            s(&out),
+        ]);
         if absolute {
             cmd.arg("--absolute");
         }
@@ -345,6 +348,8 @@ fn time_limit_stops_the_search() {
     let j = design_json(&out);
     assert_eq!(j["evaluation_count"], 1, "only the start");
     assert!(j["termination"].as_str().unwrap().contains("budget"), "{}", j["termination"]);
-    assert!(fails(&["design", s(&sp), "--target", s(&target), "--vary", "vgt.width=0.15..0.25", "--time-limit", "0"])
-        .contains("time-limit"));
+    assert!(
+        fails(&["design", s(&sp), "--target", s(&target), "--vary", "vgt.width=0.15..0.25", "--time-limit", "0"])
+            .contains("time-limit")
+    );
 }

@@ -1,10 +1,16 @@
 //! One design evaluation: a candidate's density by the fast method, and its score.
 //!
 //! The optimiser's evaluations use [`evaluation_method`]: exact enumeration for chains of at
-//! most [`DEFAULT_SEGMENT_CONFIGURATIONS`] configurations (a few tens of milliseconds), otherwise
-//! discrete convolution on the spec's own grid (R = 1, the moment-corrected kernel: about 0.3%
-//! relative L1 of the xy-marginal on the paper's arm, one 0.05 s convolution for 8 modules; see
-//! `BENCHMARKS-discrete.md`). The best design is then computed again by
+//! most [`DEFAULT_SEGMENT_CONFIGURATIONS`] configurations, otherwise discrete convolution on the
+//! spec's own grid (R = 1, the moment-corrected kernel) of segments of at most
+//! [`SEARCH_SEGMENT_CONFIGURATIONS`] configurations. Shorter segments than `workspace`'s default
+//! because a search evaluates hundreds of designs and the segments' enumeration is paid every
+//! time: on the paper's 8-module arm, 3-module segments (262,144 frames, two convolutions) cost
+//! 0.21 s of CPU per evaluation against 0.36–0.40 s for the default 4-module ones (16,777,216
+//! frames, one convolution), at 1.08% instead of 0.80% relative L1 (3-D) from a 10^9-sample Monte
+//! Carlo density; on a ±0.001 grid (step 0.00025) around the true leg range both have their
+//! minimum of the match objective at the truth, so the search is not biased by the cheaper
+//! method. The best design is then computed again by
 //! [`crate::workspace::choose`] — the default `workspace` settings — and that figure reported.
 //! Both reuse [`crate::workspace::workspace`]; nothing here computes densities itself.
 
@@ -15,13 +21,20 @@ use crate::segment::DEFAULT_SEGMENT_CONFIGURATIONS;
 use crate::spec::Spec;
 use crate::workspace::{Limits, Method, workspace};
 
+/// Most configurations of one segment in the search's convolutions (2^18; see the module docs).
+pub const SEARCH_SEGMENT_CONFIGURATIONS: f64 = 262_144.0;
+
 /// The method of the optimiser's evaluations for `chain`.
 pub fn evaluation_method(chain: &Chain) -> Method {
     if chain.configurations().as_f64() <= DEFAULT_SEGMENT_CONFIGURATIONS {
-        Method::Enumerate
-    } else {
-        Method::Discrete { segment: None, refine: 1, refine_theta: Some(1), kernel: Kernel::MomentCorrected }
+        return Method::Enumerate;
     }
+    // The longest segment (at most half the chain) within the search's limit; at least 1.
+    let segment = (1..=(chain.len() / 2).max(1))
+        .filter(|&s| chain.slice(0..s).configurations().as_f64() <= SEARCH_SEGMENT_CONFIGURATIONS)
+        .max()
+        .unwrap_or(1);
+    Method::Discrete { segment: Some(segment), refine: 1, refine_theta: Some(1), kernel: Kernel::MomentCorrected }
 }
 
 /// A scored candidate, or why it is infeasible.

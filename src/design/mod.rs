@@ -34,7 +34,7 @@ mod report;
 #[cfg(test)]
 mod tests;
 
-pub use evaluate::evaluation_method;
+pub use evaluate::{SEARCH_SEGMENT_CONFIGURATIONS, evaluation_method};
 pub use objective::{Aggregate, Objective, Region, RegionBox, Score};
 pub use parameter::{Parameter, Vary};
 pub use problem::Problem;

@@ -201,7 +201,13 @@ pub(crate) fn draw(
                 .y_label_formatter(&|v| {
                     if log {
                         let p = 100.0 * 10f64.powf(*v);
-                        if p >= 10.0 { format!("{p:.0}%") } else if p >= 1.0 { format!("{p:.1}%") } else { format!("{p:.2}%") }
+                        if p >= 10.0 {
+                            format!("{p:.0}%")
+                        } else if p >= 1.0 {
+                            format!("{p:.1}%")
+                        } else {
+                            format!("{p:.2}%")
+                        }
                     } else {
                         format!("{v:.2e}")
                     }
@@ -242,8 +248,12 @@ pub(crate) fn draw(
         }
         // Heatmaps and their shared colour bar.
         let (maps, bar) = right.split_horizontally(right.dim_in_pixel().0 - BAR);
-        colour_bar(&bar, hi, if unit { "∫ρ dθ of the unit-mass density (1/length²)" } else { "∫ρ dθ (frames per length²)" })
-            .map_err(|e| err(e.to_string()))?;
+        colour_bar(
+            &bar,
+            hi,
+            if unit { "∫ρ dθ of the unit-mass density (1/length²)" } else { "∫ρ dθ (frames per length²)" },
+        )
+        .map_err(|e| err(e.to_string()))?;
         let areas = maps.split_evenly((1, 3));
         for (area, p) in areas.iter().zip(&panels) {
             let mut chart = ChartBuilder::on(area)

@@ -130,3 +130,16 @@ fn region_design_raises_the_minimum_and_writes_a_runnable_result() {
     assert_eq!(j["evaluations"].as_array().unwrap().len(), d.evaluations.len());
     assert_eq!(j["parameters"][2]["integer"], true);
 }
+
+#[test]
+fn search_method_is_exact_for_small_chains_and_short_segments_for_long_ones() {
+    let small = Spec::parse(&small(0.15, 0.25), "s.toml", Path::new(".")).unwrap();
+    assert_eq!(evaluation_method(&small.chain), crate::workspace::Method::Enumerate);
+    let paper = Spec::parse(crate::spec::PAPER_SECTION_4, "paper", Path::new(".")).unwrap();
+    // 64^3 = 2^18 frames a segment: 3 modules, where `workspace` would take 4.
+    match evaluation_method(&paper.chain) {
+        crate::workspace::Method::Discrete { segment: Some(3), refine: 1, refine_theta: Some(1), .. } => {}
+        m => panic!("{m:?}"),
+    }
+    assert_eq!(crate::segment::default_segment_length(&paper.chain), 4);
+}
