@@ -69,7 +69,7 @@ fn colour_bar<DB: DrawingBackend>(
         .disable_x_axis()
         .y_desc(label)
         .y_labels(6)
-        .y_label_formatter(&|v| if hi >= 1e3 || hi < 1e-2 { format!("{v:.1e}") } else { format!("{v:.2}") })
+        .y_label_formatter(&|v| if !(1e-2..1e3).contains(&hi) { format!("{v:.1e}") } else { format!("{v:.2}") })
         .label_style((FONT, 13))
         .axis_desc_style((FONT, 13))
         .draw()?;
