@@ -87,6 +87,16 @@ impl Spacing {
 ///
 /// Saturates at `i64::MIN`/`i64::MAX` (NaN gives 0) for coordinates beyond `i64`; use
 /// [`checked_bin_index`] where the coordinate is not known to lie on a valid grid.
+///
+/// Bins are centred on multiples of the spacing ([conventions, "Grids and bins"](../docs/conventions.md#grids-and-bins)):
+///
+/// ```
+/// use wsdensity::grid::{angle_index, bin_index};
+/// assert_eq!([-0.026, -0.024, 0.0, 0.024, 0.026, 0.074, 0.076].map(|x| bin_index(x, 0.05)), [-1, 0, 0, 0, 1, 1, 2]);
+/// // 50 angles of 7.2°: bin 0 holds [−3.6°, 3.6°), angles wrap.
+/// let deg = std::f64::consts::PI / 180.0;
+/// assert_eq!([-3.5 * deg, 3.7 * deg, -3.7 * deg, 180.0 * deg].map(|t| angle_index(t, 50)), [0, 1, 49, 25]);
+/// ```
 pub fn bin_index(v: f64, d: f64) -> i64 {
     (v * (1.0 / d) + 0.5).floor() as i64
 }

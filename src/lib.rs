@@ -50,6 +50,7 @@ pub mod moments;
 pub mod output;
 pub mod powers;
 pub mod progress;
+#[cfg(feature = "plots")]
 pub mod render;
 pub mod sample;
 pub mod se2;

@@ -12,6 +12,8 @@
 //!
 //! Files are written to temporary names in the target directory and renamed into place only
 //! when all of them are complete, so an error never leaves a half-written result.
+//! [`AtomicFiles`] is the crate's one atomic file writer: results, pictures (rendered to bytes
+//! by [`crate::render`]) and series files ([`crate::hermite::write_series`]) all go through it.
 
 use crate::error::{Error, Result};
 use crate::grid::{Grid, Spacing};
@@ -133,10 +135,32 @@ impl AtomicFiles {
         tmp
     }
 
-    /// Writes bytes to (the temporary of) `path`.
+    /// Writes bytes to (the temporary of) `path`, flushed to the disk.
+    ///
+    /// # Errors
+    /// [`Error::Io`] naming `path` when the temporary cannot be written.
     pub fn write(&mut self, path: &Path, bytes: &[u8]) -> Result<()> {
         let tmp = self.reserve(path);
-        std::fs::write(&tmp, bytes).map_err(|e| Error::io(&tmp, e))
+        let write = || -> std::io::Result<()> {
+            let mut f = std::fs::File::create(&tmp)?;
+            std::io::Write::write_all(&mut f, bytes)?;
+            f.sync_all()
+        };
+        write().map_err(|e| Error::io(path, e))
+    }
+
+    #[cfg(feature = "plots")]
+    /// Writes a picture rendered by [`crate::render`] to (the temporary of) `path`; a render
+    /// error is returned naming `path`.
+    ///
+    /// # Errors
+    /// The render error ([`Error::Render`] with `path`), or [`Error::Io`].
+    pub fn write_picture(&mut self, path: &Path, png: Result<Vec<u8>>) -> Result<()> {
+        let bytes = png.map_err(|e| match e {
+            Error::Render { message, .. } => Error::Render { path: path.to_path_buf(), message },
+            other => other,
+        })?;
+        self.write(path, &bytes)
     }
 
     /// Renames every temporary into place.
@@ -154,6 +178,16 @@ impl Drop for AtomicFiles {
             let _ = std::fs::remove_file(tmp);
         }
     }
+}
+
+/// Writes one file atomically: a temporary sibling, flushed, renamed over `path`.
+///
+/// # Errors
+/// [`Error::Io`] naming `path`.
+pub fn write_file(path: &Path, bytes: &[u8]) -> Result<()> {
+    let mut files = AtomicFiles::new();
+    files.write(path, bytes)?;
+    files.commit()
 }
 
 /// Creates `dir` (and parents) and checks that files can be written in it.
@@ -261,27 +295,18 @@ pub fn read_histogram_limited(path: &Path, memory_limit: u64) -> Result<(Histogr
     Ok((Histogram { grid, values, log_factor: meta.log_factor, counts: None }, meta))
 }
 
+#[cfg(feature = "plots")]
 /// Writes `xy.png` (the xy-marginal heatmap) and `theta.png` (the θ-marginal) into the set.
+///
+/// # Errors
+/// As [`AtomicFiles::write_picture`].
 pub fn write_pictures(files: &mut AtomicFiles, dir: &Path, hist: &Histogram, title: &str) -> Result<()> {
-    let xy = dir.join("xy.png");
-    let tmp = files.reserve(&xy);
-    crate::render::xy_heatmap(
-        &tmp,
-        &hist.xy_marginal(),
-        &hist.grid,
-        hist.log_factor,
-        &format!("{title}: xy-marginal"),
-    )?;
-    let th = dir.join("theta.png");
-    let tmp = files.reserve(&th);
-    crate::render::theta_plot(
-        &tmp,
-        &hist.theta_marginal(),
-        &hist.grid,
-        hist.log_factor,
-        &format!("{title}: θ-marginal"),
-    )?;
-    Ok(())
+    let xy =
+        crate::render::xy_heatmap(&hist.xy_marginal(), &hist.grid, hist.log_factor, &format!("{title}: xy-marginal"));
+    files.write_picture(&dir.join("xy.png"), xy)?;
+    let theta =
+        crate::render::theta_plot(&hist.theta_marginal(), &hist.grid, hist.log_factor, &format!("{title}: θ-marginal"));
+    files.write_picture(&dir.join("theta.png"), theta)
 }
 
 #[cfg(test)]

@@ -45,6 +45,17 @@ impl Pose {
     }
 
     /// The group product `self · other` (`other` expressed in `self`'s frame), angle wrapped.
+    ///
+    /// The group laws (identity, inverse, associativity), to rounding:
+    ///
+    /// ```
+    /// use wsdensity::se2::Pose;
+    /// let (a, b, c) = (Pose::new(0.3, -1.2, 2.9), Pose::new(-0.7, 0.4, -3.0), Pose::new(1.1, 0.2, 0.5));
+    /// assert!(a.compose(&Pose::IDENTITY).distance(&a) < 1e-15);
+    /// assert!(Pose::IDENTITY.compose(&a).distance(&a) < 1e-15);
+    /// assert!(a.compose(&a.inverse()).distance(&Pose::IDENTITY) < 1e-15);
+    /// assert!(a.compose(&b).compose(&c).distance(&a.compose(&b.compose(&c))) < 1e-14);
+    /// ```
     pub fn compose(&self, other: &Pose) -> Pose {
         let (s, c) = self.theta.sin_cos();
         Pose {

@@ -226,9 +226,8 @@ fn write_files(a: &CompareArgs, spec: &Spec, md: &str, json: &CompareJson, panel
     let mut files = AtomicFiles::new();
     files.write(&a.out.join("compare.md"), md.as_bytes())?;
     files.write(&a.out.join("compare.json"), format!("{}\n", serde_json::to_string_pretty(&json)?).as_bytes())?;
-    let png = a.out.join("compare.png");
-    let tmp = files.reserve(&png);
-    wsdensity::render::side_by_side(&tmp, panels, &format!("{}: xy-marginals", spec.name))?;
+    let png = wsdensity::render::side_by_side(panels, &format!("{}: xy-marginals", spec.name));
+    files.write_picture(&a.out.join("compare.png"), png)?;
     files.commit()?;
     Ok(())
 }

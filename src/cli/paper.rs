@@ -108,8 +108,8 @@ impl<'a> Paper<'a> {
 
     /// Reserves `name` in the output directory and draws the xy-marginal of `h` there.
     fn picture(&mut self, name: &str, h: &Histogram, title: String) -> anyhow::Result<()> {
-        let tmp = self.files.reserve(&self.args.out.join(name));
-        wsdensity::render::xy_heatmap(&tmp, &h.xy_marginal(), &h.grid, h.log_factor, &title)?;
+        let png = wsdensity::render::xy_heatmap(&h.xy_marginal(), &h.grid, h.log_factor, &title);
+        self.files.write_picture(&self.args.out.join(name), png)?;
         Ok(())
     }
 

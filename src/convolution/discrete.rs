@@ -167,6 +167,19 @@ impl FftPlan {
 /// # Errors
 /// [`Error::Mismatch`] for different spacings, [`Error::TooMuchMemory`] when the output and
 /// the work arrays would exceed `opts.memory_limit`.
+///
+/// Mass multiplies: the convolution of densities of `m1` and `m2` frames holds `m1·m2`.
+///
+/// ```
+/// use wsdensity::convolution::{Options, convolve};
+/// use wsdensity::grid::{Grid, Spacing};
+/// use wsdensity::histogram::Histogram;
+/// let grid = Grid { spacing: Spacing { dx: 0.1, dy: 0.1, angles: 8 }, i0: -2, nx: 5, j0: 0, ny: 4 };
+/// let a = Histogram::from_counts(grid, (0..grid.len() as u64).map(|n| n % 3).collect());
+/// let b = Histogram::from_counts(grid, (0..grid.len() as u64).map(|n| n % 5).collect());
+/// let c = convolve(&a, &b, &Options::default()).unwrap();
+/// assert!((c.mass() / (a.mass() * b.mass()) - 1.0).abs() < 1e-12);
+/// ```
 pub fn convolve(a: &Histogram, b: &Histogram, opts: &Options) -> Result<Histogram> {
     convolve_with_report(a, b, opts).map(|(h, _)| h)
 }

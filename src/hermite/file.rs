@@ -21,8 +21,8 @@ pub struct SeriesFile {
     pub provenance: Value,
 }
 
-/// Writes `series` to `path` atomically (a temporary file in the same directory, then a
-/// rename), with the given provenance (a JSON object; `null` becomes `{}`).
+/// Writes `series` to `path` atomically ([`crate::output::write_file`]: a temporary file in
+/// the same directory, then a rename), with the given provenance (a JSON object; `null` becomes `{}`).
 ///
 /// # Errors
 /// [`Error::Io`] when the file cannot be written; [`Error::InvalidValue`] when `provenance` is
@@ -53,14 +53,7 @@ pub fn write_series(path: impl AsRef<Path>, series: &Series, provenance: &Value)
         "provenance": provenance,
     });
     let text = serde_json::to_string(&doc).expect("a JSON value serialises");
-    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "series".into());
-    let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
-    std::fs::write(&tmp, text).map_err(|e| Error::io(&tmp, e))?;
-    std::fs::rename(&tmp, path).map_err(|e| {
-        let _ = std::fs::remove_file(&tmp);
-        Error::io(path, e)
-    })
+    crate::output::write_file(path, text.as_bytes())
 }
 
 /// Reads a series file (see [`read_series_file`]) and returns the series.

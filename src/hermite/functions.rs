@@ -90,6 +90,22 @@ impl HermiteRecurrence {
 /// let q = std::f64::consts::PI.powf(-0.25);
 /// assert!((h[0] - q).abs() < 1e-15 && h[1] == 0.0 && (h[2] + q / 2f64.sqrt()).abs() < 1e-15);
 /// ```
+///
+/// They are orthonormal, `∫ h_i h_j du = δ_ij`, which Gauss–Hermite quadrature with enough
+/// nodes integrates exactly:
+///
+/// ```
+/// use wsdensity::hermite::{gauss_hermite_scaled, hermite_functions};
+/// let n = 12;
+/// let rule = gauss_hermite_scaled(n); // exact for e^{−u²}·(degree ≤ 2n − 1)
+/// let h: Vec<Vec<f64>> = rule.nodes.iter().map(|&u| hermite_functions(u, n)).collect();
+/// for i in 0..n {
+///     for j in 0..n {
+///         let dot: f64 = rule.weights.iter().zip(&h).map(|(w, hu)| w * hu[i] * hu[j]).sum();
+///         assert!((dot - if i == j { 1.0 } else { 0.0 }).abs() < 1e-12, "({i}, {j}): {dot}");
+///     }
+/// }
+/// ```
 pub fn hermite_functions(u: f64, n: usize) -> Vec<f64> {
     let mut out = vec![0.0; n];
     HermiteRecurrence::new(n).eval_into(u, &mut out);

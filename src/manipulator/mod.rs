@@ -152,6 +152,21 @@ impl Count {
     }
 
     /// The count of a chain made of a chain with this count followed by one with `other`.
+    ///
+    /// Counts multiply along a chain, exactly while they fit `u128` and as logs always:
+    ///
+    /// ```
+    /// use wsdensity::manipulator::Count;
+    /// let module = Count { exact: Some(64), ln: 64f64.ln() };
+    /// let four = module.pow(4);
+    /// assert_eq!(four.exact, Some(16_777_216));
+    /// assert_eq!(four.times(&four), module.pow(8));
+    /// assert_eq!(module.pow(8).exact, Some(1 << 48));
+    /// // 64^30 does not fit 128 bits: the log carries it.
+    /// let big = module.pow(30);
+    /// assert_eq!(big.exact, None);
+    /// assert!((big.log10() - 30.0 * 64f64.log10()).abs() < 1e-12);
+    /// ```
     pub fn times(&self, other: &Count) -> Count {
         Count { exact: self.exact.zip(other.exact).and_then(|(a, b)| a.checked_mul(b)), ln: self.ln + other.ln }
     }

@@ -1,0 +1,74 @@
+//! Checks of the values to draw and their scaling for display.
+
+use super::*;
+
+/// The error for a picture that cannot be drawn; its path is empty until the writer that
+/// stores the picture names it ([`crate::output::AtomicFiles::write_picture`]).
+pub(super) fn render_error(message: impl Into<String>) -> Error {
+    Error::Render { path: PathBuf::new(), message: message.into() }
+}
+
+/// Refuses a non-finite log factor.
+pub(super) fn check_log_factor(log_factor: f64) -> Result<()> {
+    if !log_factor.is_finite() {
+        return Err(render_error(format!("log factor is {log_factor}; it must be finite")));
+    }
+    Ok(())
+}
+
+/// Checks an xy-marginal against its grid (shape: panic; values, spacing: errors).
+pub(super) fn check_xy(xy: &Array2<f64>, grid: &Grid, log_factor: f64) -> Result<()> {
+    assert_eq!(
+        xy.dim(),
+        (grid.nx, grid.ny),
+        "expected an xy-marginal of shape (nx, ny) = ({}, {}), got {:?}",
+        grid.nx,
+        grid.ny,
+        xy.dim()
+    );
+    grid.spacing.validate("grid")?;
+    check_log_factor(log_factor)?;
+    if let Some(((i, j), v)) = xy.indexed_iter().find(|(_, v)| !v.is_finite()) {
+        return Err(render_error(format!("bin ({i}, {j}) holds {v}; only finite values can be drawn")));
+    }
+    Ok(())
+}
+
+/// The values `v · e^λ / 10^P` of each input for one shared decimal exponent `P`, chosen so
+/// the largest shown magnitude lies in `[1, 10)` — or `P = 0` when the largest true magnitude
+/// lies in `[10⁻², 10⁴)`. Works in the log domain, so `v · e^λ` may overflow `f64`.
+pub(super) fn display_values(inputs: &[(&Array2<f64>, f64)]) -> (Vec<Array2<f64>>, i32) {
+    let log10_max = inputs
+        .iter()
+        .filter_map(|(v, lf)| {
+            let m = v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+            (m > 0.0).then(|| m.log10() + lf / LN_10)
+        })
+        .fold(f64::NEG_INFINITY, f64::max);
+    let exponent =
+        if !log10_max.is_finite() || (-2.0..4.0).contains(&log10_max) { 0 } else { log10_max.floor() as i32 };
+    let shown = inputs
+        .iter()
+        .map(|(v, lf)| {
+            let shift = lf - exponent as f64 * LN_10;
+            v.mapv(|x| if x == 0.0 { 0.0 } else { x.signum() * (x.abs().ln() + shift).exp() })
+        })
+        .collect();
+    (shown, exponent)
+}
+
+/// `label`, followed by ` × 10^P` in superscript digits when `P ≠ 0`.
+pub(super) fn with_exponent(label: &str, exponent: i32) -> String {
+    if exponent == 0 {
+        return label.to_string();
+    }
+    let sup: String = exponent
+        .to_string()
+        .chars()
+        .map(|c| match c {
+            '-' => '⁻',
+            d => ['⁰', '¹', '²', '³', '⁴', '⁵', '⁶', '⁷', '⁸', '⁹'][d.to_digit(10).unwrap_or(0) as usize],
+        })
+        .collect();
+    format!("{label}  × 10{sup}")
+}
