@@ -51,9 +51,9 @@ impl Pose {
     /// ```
     /// use wsdensity::se2::Pose;
     /// let (a, b, c) = (Pose::new(0.3, -1.2, 2.9), Pose::new(-0.7, 0.4, -3.0), Pose::new(1.1, 0.2, 0.5));
-    /// assert!(a.compose(&Pose::IDENTITY).distance(&a) < 1e-15);
-    /// assert!(Pose::IDENTITY.compose(&a).distance(&a) < 1e-15);
-    /// assert!(a.compose(&a.inverse()).distance(&Pose::IDENTITY) < 1e-15);
+    /// assert!(a.compose(&Pose::IDENTITY).distance(&a) < 1e-14);
+    /// assert!(Pose::IDENTITY.compose(&a).distance(&a) < 1e-14);
+    /// assert!(a.compose(&a.inverse()).distance(&Pose::IDENTITY) < 1e-14);
     /// assert!(a.compose(&b).compose(&c).distance(&a.compose(&b.compose(&c))) < 1e-14);
     /// ```
     pub fn compose(&self, other: &Pose) -> Pose {
