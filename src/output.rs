@@ -190,6 +190,17 @@ pub fn write_file(path: &Path, bytes: &[u8]) -> Result<()> {
     files.commit()
 }
 
+#[cfg(feature = "plots")]
+/// Writes one rendered picture atomically (as [`write_file`]); a render error names `path`.
+///
+/// # Errors
+/// As [`AtomicFiles::write_picture`].
+pub fn write_file_picture(path: &Path, png: Result<Vec<u8>>) -> Result<()> {
+    let mut files = AtomicFiles::new();
+    files.write_picture(path, png)?;
+    files.commit()
+}
+
 /// Creates `dir` (and parents) and checks that files can be written in it.
 pub fn prepare_dir(dir: &Path) -> Result<()> {
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;

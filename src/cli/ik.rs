@@ -396,6 +396,6 @@ pub fn ik(rep: &Reporter, a: &IkArgs) -> anyhow::Result<()> {
 fn picture(plan: &Plan, spec: &Spec, s: &Solution, target: &Pose, path: &Path) -> anyhow::Result<()> {
     let title =
         format!("{}: {} solution, d = {:.2e}", spec.name, if s.outside { "outside target" } else { "IK" }, s.distance);
-    wsdensity::ik::picture::draw(plan, &s.states, target, &title, path)?;
+    wsdensity::output::write_file_picture(path, wsdensity::ik::picture::draw(plan, &s.states, target, &title))?;
     Ok(())
 }

@@ -28,6 +28,7 @@ mod evaluate;
 pub mod objective;
 pub mod optimiser;
 pub mod parameter;
+#[cfg(feature = "plots")]
 mod picture;
 mod problem;
 mod report;

@@ -13,23 +13,15 @@ use super::objective::{Objective, Prepared};
 use crate::error::{Error, Result};
 use crate::grid::Grid;
 use crate::histogram::Histogram;
-use image::ImageEncoder;
+use crate::render::{Area, DrawResult, render_png};
 use ndarray::Array2;
 use plotters::prelude::*;
-use plotters::style::FontStyle;
 
 const FONT: &str = "sans-serif";
 const W: u32 = 1800;
 const H: u32 = 520;
 /// Width of the colour bar with its ticks and label (px).
 const BAR: u32 = 120;
-
-fn register_fonts() {
-    static ONCE: std::sync::Once = std::sync::Once::new();
-    ONCE.call_once(|| {
-        let _ = plotters::style::register_font(FONT, FontStyle::Normal, dejavu::sans::regular());
-    });
-}
 
 /// An xy panel: title, marginal values (already scaled for display) and their grid.
 struct Panel {
@@ -89,7 +81,6 @@ pub(crate) fn draw(
     prepared: &Prepared,
     path_for_errors: &std::path::Path,
 ) -> Result<Vec<u8>> {
-    register_fonts();
     let err = |e: String| Error::Render { path: path_for_errors.to_path_buf(), message: e };
     let (unit, first) = match (objective, prepared) {
         (Objective::Match { target, absolute, .. }, _) => {
@@ -152,10 +143,7 @@ pub(crate) fn draw(
         Objective::Region { region, .. } => region.boxes.iter().map(|b| (b.x.0, b.x.1, b.y.0, b.y.1)).collect(),
         _ => Vec::new(),
     };
-    let mut buf = vec![255u8; (W * H * 3) as usize];
-    {
-        let root = BitMapBackend::with_buffer(&mut buf, (W, H)).into_drawing_area();
-        root.fill(&WHITE).map_err(|e| err(e.to_string()))?;
+    render_png((W, H), |root: &Area| -> DrawResult {
         let (left, right) = root.split_horizontally(560);
         // History.
         // A match figure falls by orders of magnitude: it is drawn on a log10 axis.
@@ -191,8 +179,7 @@ pub(crate) fn draw(
                 .margin(12)
                 .x_label_area_size(44)
                 .y_label_area_size(90)
-                .build_cartesian_2d(-0.5..(n - 0.5), (ymin - pad)..(ymax + pad))
-                .map_err(|e| err(e.to_string()))?;
+                .build_cartesian_2d(-0.5..(n - 0.5), (ymin - pad)..(ymax + pad))?;
             chart
                 .configure_mesh()
                 .x_desc("evaluation")
@@ -212,24 +199,20 @@ pub(crate) fn draw(
                         format!("{v:.2e}")
                     }
                 })
-                .draw()
-                .map_err(|e| err(e.to_string()))?;
+                .draw()?;
             chart
-                .draw_series(feasible.iter().map(|&p| Circle::new(p, 2, RGBColor(70, 110, 180).filled())))
-                .map_err(|e| err(e.to_string()))?
+                .draw_series(feasible.iter().map(|&p| Circle::new(p, 2, RGBColor(70, 110, 180).filled())))?
                 .label("feasible evaluation")
                 .legend(|(x, y)| Circle::new((x, y), 3, RGBColor(70, 110, 180).filled()));
             chart
-                .draw_series(std::iter::once(PathElement::new(best_line, RGBColor(20, 20, 20).stroke_width(2))))
-                .map_err(|e| err(e.to_string()))?
+                .draw_series(std::iter::once(PathElement::new(best_line, RGBColor(20, 20, 20).stroke_width(2))))?
                 .label("best so far")
                 .legend(|(x, y)| PathElement::new(vec![(x - 8, y), (x + 8, y)], BLACK.stroke_width(2)));
             let bad: Vec<(f64, f64)> =
                 d.evaluations.iter().filter(|e| e.score.is_none()).map(|e| (e.index as f64, ymin - pad)).collect();
             if !bad.is_empty() {
                 chart
-                    .draw_series(bad.iter().map(|&p| TriangleMarker::new(p, 5, RED.filled())))
-                    .map_err(|e| err(e.to_string()))?
+                    .draw_series(bad.iter().map(|&p| TriangleMarker::new(p, 5, RED.filled())))?
                     .label(format!("infeasible ({})", bad.len()))
                     .legend(|(x, y)| TriangleMarker::new((x, y), 5, RED.filled()));
             }
@@ -243,8 +226,7 @@ pub(crate) fn draw(
                 } else {
                     SeriesLabelPosition::UpperRight
                 })
-                .draw()
-                .map_err(|e| err(e.to_string()))?;
+                .draw()?;
         }
         // Heatmaps and their shared colour bar.
         let (maps, bar) = right.split_horizontally(right.dim_in_pixel().0 - BAR);
@@ -261,40 +243,23 @@ pub(crate) fn draw(
                 .margin(10)
                 .x_label_area_size(36)
                 .y_label_area_size(44)
-                .build_cartesian_2d(ext.0..ext.1, ext.2..ext.3)
-                .map_err(|e| err(e.to_string()))?;
-            chart
-                .configure_mesh()
-                .disable_mesh()
-                .x_desc("x")
-                .y_desc("y")
-                .label_style((FONT, 13))
-                .draw()
-                .map_err(|e| err(e.to_string()))?;
+                .build_cartesian_2d(ext.0..ext.1, ext.2..ext.3)?;
+            chart.configure_mesh().disable_mesh().x_desc("x").y_desc("y").label_style((FONT, 13)).draw()?;
             let g = p.grid;
             let (hx, hy) = (g.spacing.dx / 2.0, g.spacing.dy / 2.0);
-            chart
-                .draw_series(p.xy.indexed_iter().filter(|(_, v)| **v > 0.0).map(|((i, j), v)| {
-                    let (x, y) = (g.x_centre(i), g.y_centre(j));
-                    let c = if p.mask {
-                        RGBColor(150, 150, 150)
-                    } else {
-                        ViridisRGB::get_color(1.0 - (v / hi).clamp(0.0, 1.0))
-                    };
-                    Rectangle::new([(x - hx, y - hy), (x + hx, y + hy)], c.filled())
-                }))
-                .map_err(|e| err(e.to_string()))?;
+            chart.draw_series(p.xy.indexed_iter().filter(|(_, v)| **v > 0.0).map(|((i, j), v)| {
+                let (x, y) = (g.x_centre(i), g.y_centre(j));
+                let c = if p.mask {
+                    RGBColor(150, 150, 150)
+                } else {
+                    ViridisRGB::get_color(1.0 - (v / hi).clamp(0.0, 1.0))
+                };
+                Rectangle::new([(x - hx, y - hy), (x + hx, y + hy)], c.filled())
+            }))?;
             for &(x0, x1, y0, y1) in &boxes {
-                chart
-                    .draw_series(std::iter::once(Rectangle::new([(x0, y0), (x1, y1)], RED.stroke_width(2))))
-                    .map_err(|e| err(e.to_string()))?;
+                chart.draw_series(std::iter::once(Rectangle::new([(x0, y0), (x1, y1)], RED.stroke_width(2))))?;
             }
         }
-        root.present().map_err(|e| err(e.to_string()))?;
-    }
-    let mut png = Vec::new();
-    image::codecs::png::PngEncoder::new(&mut png)
-        .write_image(&buf, W, H, image::ColorType::Rgb8)
-        .map_err(|e| err(format!("PNG encoding failed: {e}")))?;
-    Ok(png)
+        Ok(())
+    })
 }

@@ -19,7 +19,9 @@
 
 use super::{Design, Objective};
 use crate::error::Result;
-use crate::output::{AtomicFiles, Metadata, prepare_dir, write_density, write_metadata, write_pictures};
+#[cfg(feature = "plots")]
+use crate::output::write_pictures;
+use crate::output::{AtomicFiles, Metadata, prepare_dir, write_density, write_metadata};
 use serde_json::json;
 use std::path::Path;
 
@@ -107,10 +109,12 @@ pub fn write(dir: &Path, d: &Design, objective: &Objective, spec_source: &str) -
     };
     write_density(&mut files, dir, &hist)?;
     write_metadata(&mut files, dir, &meta)?;
-    write_pictures(&mut files, dir, &hist, &format!("{} (design) — {}", d.best.spec.name, ws.method.name()))?;
-    let prepared = objective.prepare(d.best.spec.spacing, spec_source)?;
-    let png_path = dir.join("design.png");
-    let png = super::picture::draw(d, objective, &prepared, &png_path)?;
-    files.write(&png_path, &png)?;
+    #[cfg(feature = "plots")]
+    {
+        write_pictures(&mut files, dir, &hist, &format!("{} (design) — {}", d.best.spec.name, ws.method.name()))?;
+        let prepared = objective.prepare(d.best.spec.spacing, spec_source)?;
+        let png_path = dir.join("design.png");
+        files.write_picture(&png_path, super::picture::draw(d, objective, &prepared, &png_path))?;
+    }
     files.commit()
 }

@@ -36,6 +36,7 @@ pub mod distance;
 pub mod exact;
 pub mod file;
 pub mod greedy;
+#[cfg(feature = "plots")]
 pub mod picture;
 pub mod plan;
 pub mod reach;

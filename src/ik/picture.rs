@@ -3,25 +3,21 @@
 //! with the target marked (position and a short stroke along its +y direction).
 
 use super::plan::Plan;
-use crate::error::{Error, Result};
+use crate::error::Result;
 use crate::manipulator::ModuleKind;
+use crate::render::{Area, DrawResult, render_png};
 use crate::se2::{Frame, Pose};
 use plotters::prelude::*;
-use std::path::Path;
 
 /// A drawn line: its ends and whether it is a leg or link (else a truss bar).
 type Segment = ((f64, f64), (f64, f64), bool);
 
-fn render_error(path: &Path, e: impl std::fmt::Display) -> Error {
-    Error::Render { path: path.into(), message: e.to_string() }
-}
-
-/// Draws `states` of `plan`'s chain over the chain's xy-marginal density into the PNG `path`.
+/// Draws `states` of `plan`'s chain over the chain's xy-marginal density; returns PNG bytes
+/// (write them with [`crate::output::AtomicFiles::write_picture`]).
 ///
 /// # Errors
-/// [`Error::Render`] when drawing or writing fails.
-pub fn draw(plan: &Plan, states: &[usize], target: &Pose, title: &str, path: &Path) -> Result<()> {
-    plotters::style::register_font("sans-serif", FontStyle::Normal, dejavu::sans::regular()).ok();
+/// [`crate::error::Error::Render`] when drawing fails.
+pub fn draw(plan: &Plan, states: &[usize], target: &Pose, title: &str) -> Result<Vec<u8>> {
     let chain = plan.chain();
     let field = plan.field(chain.len());
     let g = field.grid;
@@ -60,22 +56,19 @@ pub fn draw(plan: &Plan, states: &[usize], target: &Pose, title: &str, path: &Pa
     } else {
         (side + 80, (side as f64 * aspect) as u32 + 60)
     };
-    let root = BitMapBackend::new(path, (w.max(300), h.max(300))).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| render_error(path, e))?;
-    let mut chart = ChartBuilder::on(&root)
-        .caption(title, ("sans-serif", 18))
-        .margin(10)
-        .x_label_area_size(30)
-        .y_label_area_size(40)
-        .build_cartesian_2d(x0..x1, y0..y1)
-        .map_err(|e| render_error(path, e))?;
-    chart.configure_mesh().disable_mesh().label_style(("sans-serif", 13)).draw().map_err(|e| render_error(path, e))?;
-    let vals: Vec<f32> = field.log_density_xy.iter().copied().filter(|v| v.is_finite()).collect();
-    let (lo, hi) = vals.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), v| (a.min(*v), b.max(*v)));
-    let span = (hi - lo).max(1e-6);
-    let (dx, dy) = (g.spacing.dx / 2.0, g.spacing.dy / 2.0);
-    chart
-        .draw_series((0..g.nx).flat_map(|i| (0..g.ny).map(move |j| (i, j))).filter_map(|(i, j)| {
+    render_png((w.max(300), h.max(300)), |root: &Area| -> DrawResult {
+        let mut chart = ChartBuilder::on(root)
+            .caption(title, ("sans-serif", 18))
+            .margin(10)
+            .x_label_area_size(30)
+            .y_label_area_size(40)
+            .build_cartesian_2d(x0..x1, y0..y1)?;
+        chart.configure_mesh().disable_mesh().label_style(("sans-serif", 13)).draw()?;
+        let vals: Vec<f32> = field.log_density_xy.iter().copied().filter(|v| v.is_finite()).collect();
+        let (lo, hi) = vals.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), v| (a.min(*v), b.max(*v)));
+        let span = (hi - lo).max(1e-6);
+        let (dx, dy) = (g.spacing.dx / 2.0, g.spacing.dy / 2.0);
+        chart.draw_series((0..g.nx).flat_map(|i| (0..g.ny).map(move |j| (i, j))).filter_map(|(i, j)| {
             let v = field.log_density_xy[i * g.ny + j];
             if !v.is_finite() {
                 return None;
@@ -84,22 +77,18 @@ pub fn draw(plan: &Plan, states: &[usize], target: &Pose, title: &str, path: &Pa
             let c = plotters::style::colors::colormaps::ViridisRGB::get_color(t);
             let (cx, cy) = (g.x_centre(i), g.y_centre(j));
             Some(Rectangle::new([(cx - dx, cy - dy), (cx + dx, cy + dy)], c.mix(0.55).filled()))
-        }))
-        .map_err(|e| render_error(path, e))?;
-    for (a, b, leg) in &segments {
-        let style = if *leg { BLACK.stroke_width(2) } else { RGBColor(200, 30, 30).stroke_width(2) };
-        chart.draw_series(std::iter::once(PathElement::new(vec![*a, *b], style))).map_err(|e| render_error(path, e))?;
-    }
-    let r = 0.04 * (x1 - x0).max(y1 - y0);
-    let tip = (target.x - r * target.theta.sin(), target.y + r * target.theta.cos());
-    chart
-        .draw_series([
+        }))?;
+        for (a, b, leg) in &segments {
+            let style = if *leg { BLACK.stroke_width(2) } else { RGBColor(200, 30, 30).stroke_width(2) };
+            chart.draw_series(std::iter::once(PathElement::new(vec![*a, *b], style)))?;
+        }
+        let r = 0.04 * (x1 - x0).max(y1 - y0);
+        let tip = (target.x - r * target.theta.sin(), target.y + r * target.theta.cos());
+        chart.draw_series([
             PathElement::new(vec![(target.x, target.y), tip], RED.stroke_width(3)),
             PathElement::new(vec![(target.x - r / 2.0, target.y), (target.x + r / 2.0, target.y)], RED.stroke_width(3)),
-        ])
-        .map_err(|e| render_error(path, e))?;
-    chart
-        .draw_series(std::iter::once(Circle::new((target.x, target.y), 5, RED.stroke_width(2))))
-        .map_err(|e| render_error(path, e))?;
-    root.present().map_err(|e| render_error(path, e))
+        ])?;
+        chart.draw_series(std::iter::once(Circle::new((target.x, target.y), 5, RED.stroke_width(2))))?;
+        Ok(())
+    })
 }

@@ -16,8 +16,9 @@ pub(super) fn register_fonts() {
     });
 }
 
-/// Draws a picture of `size` px in memory with `draw` and returns it encoded as PNG.
-pub(super) fn render_png(size: (u32, u32), draw: impl FnOnce(&Area) -> DrawResult) -> Result<Vec<u8>> {
+/// Draws a picture of `size` px in memory with `draw` and returns it encoded as PNG (the one
+/// place where pictures are rasterised and encoded; `ik` and `design` pictures use it too).
+pub(crate) fn render_png(size: (u32, u32), draw: impl FnOnce(&Area) -> DrawResult) -> Result<Vec<u8>> {
     register_fonts();
     let (w, h) = size;
     let mut buf = vec![255u8; w as usize * h as usize * 3];

@@ -104,8 +104,12 @@ const XY_LABEL: &str = "frames per length² (∫ dθ)";
 /// Label of the θ-marginal's value axis.
 const THETA_LABEL: &str = "frames per radian (∫∫ dx dy)";
 
-type DrawResult = std::result::Result<(), Box<dyn std::error::Error>>;
-type Area<'a> = DrawingArea<BitMapBackend<'a>, Shift>;
+/// What a drawing step returns: plotters' errors boxed (turned into [`Error::Render`] by
+/// [`render_png`]).
+pub(crate) type DrawResult = std::result::Result<(), Box<dyn std::error::Error>>;
+/// The in-memory bitmap a picture is drawn on.
+pub(crate) type Area<'a> = DrawingArea<BitMapBackend<'a>, Shift>;
+pub(crate) use draw::render_png;
 
 /// Draws an xy-marginal `xy · e^log_factor` (frames per length², integrated over θ) as a
 /// heatmap PNG (returned as bytes), with axes in length units, equal aspect, a colour bar and `title`.
