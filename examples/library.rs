@@ -22,7 +22,7 @@ fn main() -> wsdensity::Result<()> {
 
     // Hermite–Fourier: fit the segment (on a fine grid), square it in closed form, bin averages.
     let fit = fit_segment(&half, Sizes::cube(30), Scale::AutoFor { factors: 2 }, false, &EnumerateOptions::default())?;
-    let series = convolve(&fit, &fit).bin_averages(&chain.grid(spacing));
+    let series = convolve(&fit, &fit).bin_averages(&chain.grid(spacing)?);
 
     // Monte Carlo reference, with its own expected noise.
     let mc = sample(chain, spacing, &SampleOptions { samples: 20_000_000, seed: 1, ..Default::default() })?;
