@@ -127,7 +127,7 @@ fn nearest(angles: &[f64], theta: f64) -> usize {
 
 impl AngleMeasure {
     /// Every end frame of `chain`, mass 1 each, at its exact angle (one of `angles`, from
-    /// [`distinct_angles`]) and splatted onto the xy bins of `spacing` by [`point_stencil`].
+    /// [`distinct_angles`]) and splatted onto the xy bins of `spacing` by the point stencil of `splat.rs`.
     /// Masses are normalised (sum 1, the count in the log factor).
     ///
     /// # Errors

@@ -69,7 +69,7 @@ pub fn read_series(path: impl AsRef<Path>) -> Result<Series> {
 /// a finite `log_factor` and an object (or absent) `provenance`.
 ///
 /// # Errors
-/// [`Error::Io`] when the file cannot be read or exceeds [`MAX_SERIES_BYTES`],
+/// [`Error::Io`] when the file cannot be read or exceeds `MAX_SERIES_BYTES` (1 GiB),
 /// [`Error::Parse`] for malformed JSON, and [`Error::InvalidValue`] naming the file and the
 /// field for everything else (including a shape whose size overflows or disagrees).
 pub fn read_series_file(path: impl AsRef<Path>) -> Result<SeriesFile> {
