@@ -46,7 +46,8 @@ fn convolution_sizes_saturating(s1: Sizes, s2: Sizes) -> Sizes {
 pub fn fit_bytes(sizes: Sizes, threads: u64) -> u64 {
     let np = (sizes.nx as u64).saturating_mul(sizes.ny as u64);
     let nt = (sizes.nk as u64).saturating_mul(2);
-    let per_thread = np.saturating_mul(nt).saturating_add(np.saturating_mul(256)).saturating_add(nt.saturating_mul(256));
+    let per_thread =
+        np.saturating_mul(nt).saturating_add(np.saturating_mul(256)).saturating_add(nt.saturating_mul(256));
     per_thread.saturating_mul(8).saturating_mul(threads.max(1)).saturating_add(series_bytes(sizes))
 }
 
