@@ -126,37 +126,51 @@ impl Histogram {
         out
     }
 
+    /// The log factor both histograms are scaled to for a comparison: the reference's own
+    /// (ordinary comparisons are unchanged) unless the estimate's values would then overflow
+    /// `f64`; then the log of the larger peak value, so the largest compared value is 1 and
+    /// nothing overflows (values below `1e-308` of the peak underflow to zero, which changes
+    /// no relative distance).
+    pub fn comparison_scale(&self, reference: &Histogram) -> f64 {
+        let log_peak = |h: &Histogram| h.values.iter().fold(0.0f64, |m, v| m.max(v.abs())).ln() + h.log_factor;
+        let est = log_peak(self);
+        if est - reference.log_factor < 600.0 { reference.log_factor } else { est.max(log_peak(reference)) }
+    }
+
     /// Relative L1 distance of the xy-marginals, `Σ|est − ref| / Σ|ref|` over the union of both
     /// grids ([conventions, "Accuracy measures"](../docs/conventions.md#accuracy-measures)); `self` is the estimate.
-    /// Infinite (never NaN) when the estimate's log factor exceeds the reference's by more
-    /// than `f64` can scale.
+    /// Infinite (never NaN) when the estimate exceeds the reference by more than `f64` can
+    /// scale; both are compared in the scale of [`Histogram::comparison_scale`].
     ///
     /// # Panics
     /// When the spacings differ, or the union of both grids exceeds [`crate::grid::MAX_BINS`]
     /// (check with [`Grid::union`] first for untrusted inputs).
     pub fn relative_l1_xy(&self, reference: &Histogram) -> f64 {
         let g = self.grid.union(&reference.grid).expect("the union of two histograms' grids fits (documented)");
-        let a = self.values_on(&g, reference.log_factor).sum_axis(Axis(2));
-        let b = reference.values_on(&g, reference.log_factor).sum_axis(Axis(2));
+        let scale = self.comparison_scale(reference);
+        let a = self.values_on(&g, scale).sum_axis(Axis(2));
+        let b = reference.values_on(&g, scale).sum_axis(Axis(2));
         relative_l1(a.view().into_dyn(), b.view().into_dyn())
     }
 
     /// Relative L1 distance over all three axes; `self` is the estimate.
-    /// Infinite (never NaN) when the estimate's log factor exceeds the reference's by more
-    /// than `f64` can scale.
+    /// Infinite (never NaN) when the estimate exceeds the reference by more than `f64` can
+    /// scale; both are compared in the scale of [`Histogram::comparison_scale`].
     ///
     /// # Panics
     /// When the spacings differ, or the union of both grids exceeds [`crate::grid::MAX_BINS`]
     /// (check with [`Grid::union`] first for untrusted inputs).
     pub fn relative_l1(&self, reference: &Histogram) -> f64 {
         let g = self.grid.union(&reference.grid).expect("the union of two histograms' grids fits (documented)");
-        let a = self.values_on(&g, reference.log_factor);
-        let b = reference.values_on(&g, reference.log_factor);
+        let scale = self.comparison_scale(reference);
+        let a = self.values_on(&g, scale);
+        let b = reference.values_on(&g, scale);
         relative_l1(a.view().into_dyn(), b.view().into_dyn())
     }
 }
 
-/// `Σ|a − b| / Σ|b|` of two arrays of one shape.
+/// `Σ|a − b| / Σ|b|` of two arrays of one shape: 0 when both are zero, infinite when only the
+/// reference is (never NaN for finite inputs).
 ///
 /// # Panics
 /// When the shapes differ.
@@ -168,6 +182,10 @@ pub fn relative_l1(a: ndarray::ArrayViewD<f64>, b: ndarray::ArrayViewD<f64>) -> 
         num += (x - y).abs();
         den += y.abs();
     });
+    // Two empty arrays are equal; anything against an empty reference is infinitely far.
+    if den == 0.0 {
+        return if num == 0.0 { 0.0 } else { f64::INFINITY };
+    }
     num / den
 }
 

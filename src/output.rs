@@ -8,7 +8,8 @@
 //!   `configurations` (exact, as a decimal string, when it fits 128 bits), `log10_configurations`,
 //!   `method`, `settings`, `samples`, `noise_l1` / `noise_l1_xy` (Monte Carlo), `mass` (of the
 //!   stored values: the total is `mass · e^log_factor`), `log_factor`, `seconds`, `spec`,
-//!   `tool_version`. Every number is finite: nothing is written as `null`.
+//!   `tool_version`. Every number is finite; only fields that do not apply are `null`
+//!   (`configurations` past 128 bits; `samples` and `noise_l1*` of methods that do not sample).
 //!
 //! Files are written to temporary names in the target directory and renamed into place only
 //! when all of them are complete, so an error never leaves a half-written result.

@@ -404,11 +404,13 @@ fn by_discrete_convolution(
     for (seg, _) in &seg_runs {
         crate::enumerate::check_enumerable(seg, limits.max_configurations)?;
     }
+    convolution::sanity::check_segments(seg_runs.iter().map(|(seg, _)| seg), spacing.refined(refine))?;
     let cap = convolution::exact_angles::angle_cap(spacing.angles * rt);
     let fine_xy = Spacing { angles: 1, ..spacing.refined(refine) };
     if let Some((fine_result, convolutions)) =
         convolution::exact_angles::runs_exact_angles(&seg_runs, fine_xy, spacing.angles, cap, &copts)?
     {
+        convolution::sanity::check_result(&fine_result, &chain.moments(), convolutions)?;
         let mut h = if refine == 1 { fine_result } else { convolution::coarsen_axes(&fine_result, refine, refine, 1)? };
         h.grid.spacing = spacing;
         h.counts = None;

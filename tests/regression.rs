@@ -75,12 +75,11 @@ fn defect_02_saturating_indices_and_tiny_dx_are_refused() {
 }
 
 #[test]
-#[ignore = "issue 8, open: fails: the refusal message lacks \"2^31\" (not yet diagnosed)"]
 fn defect_03_raised_memory_limit_past_2_31_bins_is_an_error() {
     let d = tempfile::tempdir().unwrap();
     let text = std::fs::read_to_string(example("paper-section-4-half.toml")).unwrap();
-    let text = text.replace("[grid]", "[grid]\ndx = 1e-4\ndy = 1e-4\n#");
-    assert!(text.contains("dx = 1e-4"), "the half spec has a [grid] section");
+    let text = text.replace("\ndx = 0.05\ndy = 0.05\n", "\ndx = 1e-4\ndy = 1e-4\n");
+    assert!(text.contains("dx = 1e-4"), "the half spec's [grid] has dx = dy = 0.05");
     let p = spec(d.path(), "half.toml", &text);
     let out = d.path().join("o").display().to_string();
     let e = fails(&["sample", &p, "-o", &out, "-n", "1000", "--memory-limit", "10000000"]);
@@ -139,55 +138,73 @@ fn defect_06_untruncated_powers_are_refused_up_front() {
 }
 
 #[test]
-#[ignore = "issue 8, open: fails: a setup command exits non-zero (not yet diagnosed)"]
 fn defect_07_no_nan_series_is_written() {
     let d = tempfile::tempdir().unwrap();
-    let half = example("fig1-binary.toml");
+    let small = spec(
+        d.path(),
+        "b3.toml",
+        "name = \"b3\"\n[[module]]\nname = \"t\"\nkind = \"truss\"\nwidth = 0.2\nlegs = { states = 2, min = 0.15, max = 0.25 }\n[[chain]]\nmodule = \"t\"\ncount = 3\n",
+    );
     let s = d.path().join("s.json").display().to_string();
     for scale in ["1e300", "1e-300"] {
-        let e = fails(&["fit", half.to_str().unwrap(), "--order", "4", "--scale", scale, "-o", &s]);
+        let e = fails(&["fit", &small, "--order", "4", "--scale", scale, "-o", &s]);
         assert!(e.contains("scale"), "{e}");
         assert!(!d.path().join("s.json").exists());
     }
-    // A series file with a huge log factor evaluates without a panic (or is refused).
-    succeeds(&["fit", half.to_str().unwrap(), "--order", "4", "-o", &s]);
+    succeeds(&["fit", &small, "--order", "4", "-o", &s]);
+    // A power of 2^40 copies: a huge but finite log mass, never NaN.
+    let p = d.path().join("p.json").display().to_string();
+    succeeds(&["power", &s, "--times", "1099511627776", "--truncate", "4", "-o", &p]);
+    let doc: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&p).unwrap()).unwrap();
+    let lf = doc["log_factor"].as_f64().unwrap();
+    assert!(lf.is_finite() && lf > 1e12, "{lf}");
+    let e = fails(&["evaluate", &p, "-o", d.path().join("ep").to_str().unwrap()]);
+    assert!(e.contains("p.json"), "{e}");
+    // A series file with a huge log factor is evaluated, and its pictures refused cleanly
+    // (before the fix: a panic inside plotters).
     let mut doc: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&s).unwrap()).unwrap();
     doc["log_factor"] = serde_json::json!(1e308);
     std::fs::write(&s, doc.to_string()).unwrap();
-    let out = wsd()
-        .args(["evaluate", &s, "-o", d.path().join("e").to_str().unwrap()])
-        .timeout(std::time::Duration::from_secs(60))
-        .output()
-        .unwrap();
-    assert!(!String::from_utf8_lossy(&out.stderr).contains("panicked"), "{out:?}");
+    let e = fails(&["evaluate", &s, "-o", d.path().join("e").to_str().unwrap()]);
+    assert!(e.contains("log factor"), "{e}");
+    assert!(!d.path().join("e").join("density.json").exists(), "nothing half-written");
 }
 
+/// Past 1.8e308 configurations every number in density.json stays finite (the log factor
+/// carries the size), the messages print the mass as a power of ten (not `inf`), and the
+/// result reads back. (`fit --scale 1e-300`, the other half of the defect, is in defect 7.)
 #[test]
-#[ignore = "issue 8, open: fails: the 1100-module discrete run exits non-zero (not yet diagnosed)"]
 fn defect_08_written_files_never_hold_null() {
     let d = tempfile::tempdir().unwrap();
-    // 4 modules of 2^24 states would be 2^96; a prismatic chain of 2-state modules x 1100 has
-    // 2^1100 > 1.8e308 configurations.
+    // 300 prismatic modules of 16 states: 2^1200 ≈ 10^361 configurations; segments reach
+    // several bins, so the grid resolves them.
+    let ext: Vec<String> = (0..16).map(|i| format!("{}", i as f64 / 16.0)).collect();
     let p = spec(
         d.path(),
         "long.toml",
-        "name = \"long\"\n[grid]\ndx = 1.0\ndy = 1.0\nangles = 4\n[[module]]\nname = \"m\"\nkind = \"prismatic\"\nextensions = [0.0, 0.01]\n[[chain]]\nmodule = \"m\"\ncount = 1100\n",
+        &format!(
+            "name = \"long\"\n[grid]\ndx = 1.0\ndy = 1.0\nangles = 4\n[[module]]\nname = \"m\"\nkind = \"prismatic\"\nextensions = [{}]\n[[chain]]\nmodule = \"m\"\ncount = 300\n",
+            ext.join(", ")
+        ),
     );
     let out = d.path().join("o");
     let o = out.display().to_string();
-    succeeds(&["workspace", &p, "-o", &o, "--method", "discrete", "--kernel", "bilinear"]);
-    let text = std::fs::read_to_string(out.join("density.json")).unwrap();
-    assert!(!text.contains("null") || !text.contains("\"mass\": null"), "{text}");
-    succeeds(&["diff", &o, &o]);
+    let said = succeeds(&["workspace", &p, "-o", &o, "--method", "discrete", "--kernel", "bilinear"]);
+    assert!(said.contains("mass 10^361.") && !said.contains("inf"), "{said}");
+    let doc: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("density.json")).unwrap()).unwrap();
+    for field in ["mass", "log_factor", "log10_configurations", "seconds"] {
+        let v = doc[field].as_f64().unwrap_or_else(|| panic!("{field} is not a number: {doc}"));
+        assert!(v.is_finite(), "{field} = {v}");
+    }
+    assert!(doc["log10_configurations"].as_f64().unwrap() > 361.0);
+    let said = succeeds(&["diff", &o, &o]);
+    assert!(said.contains("0.0000%") && said.contains("10^361.") && !said.contains("inf"), "{said}");
 }
 
 #[test]
-#[ignore = "issue 8, open: fails: a kernel is not refused as too coarse (not yet diagnosed)"]
 fn defect_09_coarse_grid_discrete_garbage_is_refused() {
     let d = tempfile::tempdir().unwrap();
-    let text = std::fs::read_to_string(example("fig1-binary.toml")).unwrap();
-    let p = spec(d.path(), "c.toml", &text);
-    let _ = p;
     // A 1024-module binary truss chain at dx = 4.
     let chain = "name = \"c\"\n[grid]\ndx = 4.0\ndy = 4.0\n[[module]]\nname = \"t\"\nkind = \"truss\"\nwidth = 0.2\nlegs = { states = 2, min = 0.15, max = 0.25 }\n[[chain]]\nmodule = \"t\"\ncount = 1024\n";
     let p = spec(d.path(), "long.toml", chain);
@@ -279,6 +296,88 @@ fn defect_14_unbounded_reads_are_capped() {
     let d = tempfile::tempdir().unwrap();
     let e = fails(&["evaluate", "/dev/zero", "-o", d.path().join("o").to_str().unwrap()]);
     assert!(e.contains("/dev/zero"), "{e}");
+}
+
+/// Messages: a zero segment length or refinement is refused by the parser before anything
+/// mentions "0-module segments"; `--paper` with an option it fixes itself is an error, not
+/// silently ignored.
+#[test]
+fn defect_15_messages_are_not_misleading() {
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("o").display().to_string();
+    let mixed = example("mixed-chain.toml");
+    let mixed = mixed.to_str().unwrap();
+    for (flag, method) in [("--segment", "discrete"), ("--segment", "hermite"), ("--refine", "discrete")] {
+        let o = wsd().args(["workspace", mixed, "-o", &out, "--method", method, flag, "0"]).output().unwrap();
+        let all = String::from_utf8_lossy(&o.stdout).to_string() + &String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success() && !all.contains("0-module") && all.contains(flag), "{flag}: {all}");
+    }
+    for extra in [&["--method", "sample"][..], &["--order", "20"], &["--segment", "2"]] {
+        let mut args = vec!["workspace", "-o", &out, "--paper"];
+        args.extend_from_slice(extra);
+        let o = wsd().args(&args).output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr).to_string();
+        assert!(!o.status.success() && err.contains("--paper") && err.contains(extra[0]), "{extra:?}: {err}");
+    }
+    assert!(!d.path().join("o").exists());
+}
+
+/// A closed pipe ends the command quietly (default SIGPIPE action), not with a panic.
+#[test]
+fn defect_17_closed_pipe_is_quiet() {
+    use std::process::Stdio;
+    let mut child = std::process::Command::new(assert_cmd::cargo::cargo_bin("wsdensity"))
+        .args(["info", example("mixed-chain.toml").to_str().unwrap()])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take()); // the reader goes away before anything is written
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.is_empty(), "stderr: {err}");
+    #[cfg(unix)]
+    {
+        use std::os::unix::process::ExitStatusExt;
+        assert_eq!(out.status.signal(), Some(13), "ended by SIGPIPE, as `head` expects: {:?}", out.status);
+    }
+}
+
+/// `diff` of results whose log factors differ beyond f64 (or are huge and equal) prints
+/// finite percentages or says why, never `NaN%` or `inf%`.
+#[test]
+fn defect_16_diff_with_huge_log_factors_prints_no_nan() {
+    let d = tempfile::tempdir().unwrap();
+    let small = spec(
+        d.path(),
+        "b3.toml",
+        "name = \"b3\"\n[[module]]\nname = \"t\"\nkind = \"truss\"\nwidth = 0.2\nlegs = { states = 2, min = 0.15, max = 0.25 }\n[[chain]]\nmodule = \"t\"\ncount = 3\n",
+    );
+    let a = d.path().join("a");
+    let b = d.path().join("b");
+    let (sa, sb) = (a.display().to_string(), b.display().to_string());
+    // A moment-corrected discrete result has negative bins: with a huge factor, +∞ and −∞
+    // would meet in the marginal sums.
+    succeeds(&["workspace", &small, "-o", &sa, "--method", "discrete", "--segment", "1"]);
+    succeeds(&["enumerate", &small, "-o", &sb]);
+    let set = |dir: &Path, lf: f64| {
+        let p = dir.join("density.json");
+        let mut doc: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&p).unwrap()).unwrap();
+        doc["log_factor"] = serde_json::json!(lf);
+        std::fs::write(&p, doc.to_string()).unwrap();
+    };
+    for (la, lb) in [(1e308, 0.0), (0.0, 1e308), (1e308, 1e308), (800.0, 0.0)] {
+        set(&a, la);
+        set(&b, lb);
+        for (x, y) in [(&sa, &sb), (&sb, &sa), (&sa, &sa)] {
+            let said = succeeds(&["diff", x, y]);
+            assert!(!said.contains("NaN") && !said.contains("inf"), "{la} {lb}: {said}");
+        }
+    }
+    set(&a, 0.0);
+    set(&b, 0.0);
+    let said = succeeds(&["diff", &sa, &sb]);
+    assert!(said.contains("ratio − 1 = "), "{said}");
 }
 
 /// Determinism (issue 8, "Also"): Monte Carlo is bit-identical for any thread count.

@@ -151,6 +151,26 @@ impl From<KernelArg> for wsdensity::convolution::Kernel {
     }
 }
 
+/// A count flag that must be at least 1 (refused by the parser, before anything is printed).
+fn at_least_one() -> clap::builder::RangedU64ValueParser<usize> {
+    clap::builder::RangedU64ValueParser::<usize>::new().range(1..)
+}
+
+/// The `workspace` options `--paper` fixes itself: giving one with `--paper` is an error
+/// rather than silently ignored.
+const PAPER_FIXES: [&str; 10] = [
+    "method",
+    "segment",
+    "refine",
+    "refine_theta",
+    "kernel",
+    "order",
+    "scale",
+    "truncate",
+    "truncation",
+    "exact_frames",
+];
+
 /// `workspace`.
 #[derive(Debug, Args)]
 pub struct WorkspaceArgs {
@@ -164,14 +184,14 @@ pub struct WorkspaceArgs {
     pub method: MethodArg,
     /// Modules per segment for the convolution methods (default: the largest ≤ half the chain
     /// with at most 2^24 configurations).
-    #[arg(long, value_name = "S")]
+    #[arg(long, value_name = "S", value_parser = at_least_one())]
     pub segment: Option<usize>,
     /// Discrete: convolve on an R-times finer grid (Δ/R, R·Nθ) and coarsen the result.
-    #[arg(long, default_value_t = 1, value_name = "R")]
+    #[arg(long, default_value_t = 1, value_name = "R", value_parser = at_least_one())]
     pub refine: usize,
     /// Discrete: refinement in θ (default: R). Odd factors nest angle bins exactly, which
     /// matters for spiky densities (binary manipulators); `auto` uses R = 2 with 3 here.
-    #[arg(long, value_name = "R")]
+    #[arg(long, value_name = "R", value_parser = at_least_one())]
     pub refine_theta: Option<usize>,
     /// Discrete: splatting kernel.
     #[arg(long, value_enum, default_value_t = KernelArg::MomentCorrected)]
@@ -180,7 +200,7 @@ pub struct WorkspaceArgs {
     pub hermite: HermiteOpts,
     /// Hermite: reproduce the paper's Figs. 6–10 (N = 10, L = 0.25, 4-module segments) with a
     /// report of each stage's error against a Monte Carlo reference (--samples).
-    #[arg(long)]
+    #[arg(long, conflicts_with_all = PAPER_FIXES)]
     pub paper: bool,
     /// Monte Carlo samples (the sample method, and the reference of --paper).
     #[arg(long, short = 'n', default_value_t = 100_000_000)]

@@ -1,7 +1,7 @@
 //! The histogram commands (`info`, `enumerate`, `sample`, `workspace`, the histogram forms of
 //! `convolve` and `power`, `diff`): typed options in, library calls, a report out.
 
-use super::report::Reporter;
+use super::report::{Reporter, mass_text};
 use super::result::{CountRecord, Outcome, ProductSettings, load_spec, settings_json, write_result};
 use super::{ConvolveArgs, DiffArgs, EnumerateArgs, InfoArgs, MethodArg, PowerArgs, SampleArgs, WorkspaceArgs};
 use anyhow::Context;
@@ -116,13 +116,12 @@ fn run_method(rep: &Reporter, spec: &Spec, method: Method, limits: Limits, out: 
         _ => format!(", {} convolution(s){}", ws.convolutions, if ws.exact_angles { ", exact angles" } else { "" }),
     };
     rep.say(format!(
-        "{:.3} s{rate}; grid {} × {} × {}; mass {:.6e} (configurations {:.6e})",
+        "{:.3} s{rate}; grid {} × {} × {}; mass {} (configurations {count})",
         ws.seconds,
         ws.histogram.grid.nx,
         ws.histogram.grid.ny,
         ws.histogram.grid.n_theta(),
-        ws.histogram.mass(),
-        count.as_f64()
+        mass_text(ws.histogram.log_mass()),
     ));
     if let Some((n3, nxy)) = ws.noise {
         rep.say(format!("expected relative L1 noise: {:.3}% (3-D), {:.3}% (xy-marginal)", 100.0 * n3, 100.0 * nxy));
@@ -154,11 +153,11 @@ pub fn convolve(rep: &Reporter, a: &ConvolveArgs) -> anyhow::Result<()> {
         .with_context(|| format!("cannot convolve {} with {}", a.a.display(), a.b.display()))?;
     let seconds = start.elapsed().as_secs_f64();
     rep.say(format!(
-        "convolved in {seconds:.3} s; grid {} × {} × {}; mass {:.6e}",
+        "convolved in {seconds:.3} s; grid {} × {} × {}; mass {}",
         h.grid.nx,
         h.grid.ny,
         h.grid.n_theta(),
-        h.mass()
+        mass_text(h.log_mass())
     ));
     let o = Outcome {
         name: format!("({}) * ({})", ma.spec, mb.spec),
@@ -220,13 +219,39 @@ pub fn diff(a: &DiffArgs) -> anyhow::Result<()> {
         .with_context(|| format!("cannot compare {} with {}", a.estimate.display(), a.reference.display()))?;
     println!("estimate:  {} ({}, {})", a.estimate.display(), me.spec, me.method);
     println!("reference: {} ({}, {})", a.reference.display(), mr.spec, mr.method);
-    println!("relative L1, xy-marginal: {:.4}%", 100.0 * est.relative_l1_xy(&reference));
-    println!("relative L1, 3-D:         {:.4}%", 100.0 * est.relative_l1(&reference));
-    let ratio = (est.log_mass() - reference.log_mass()).exp_m1();
-    println!("mass: {:.6e} (reference {:.6e}, ratio − 1 = {ratio:+.3e})", est.mass(), reference.mass());
+    println!("relative L1, xy-marginal: {}", percent(est.relative_l1_xy(&reference)));
+    println!("relative L1, 3-D:         {}", percent(est.relative_l1(&reference)));
+    println!(
+        "mass: {} (reference {}, {})",
+        mass_text(est.log_mass()),
+        mass_text(reference.log_mass()),
+        ratio_text(est.log_mass() - reference.log_mass())
+    );
     println!(
         "negative mass: {:.3e} of the total",
         est.negative_value_mass() / est.value_mass().abs().max(f64::MIN_POSITIVE)
     );
     Ok(())
+}
+
+/// A relative distance as a percentage; an infinite one says why rather than printing `inf%`.
+fn percent(x: f64) -> String {
+    if x.is_finite() {
+        format!("{:.4}%", 100.0 * x)
+    } else if x.is_nan() {
+        "undefined (a non-finite value)".to_string()
+    } else {
+        "beyond 1e308 (the estimate is more than f64 can scale times the reference)".to_string()
+    }
+}
+
+/// `ratio − 1` of two masses from the difference of their logs, as a power of ten past `f64`.
+fn ratio_text(d: f64) -> String {
+    if d.is_finite() && d.abs() < 700.0 {
+        format!("ratio − 1 = {:+.3e}", d.exp_m1())
+    } else if d.is_finite() {
+        format!("ratio = 10^{:.4}", d / std::f64::consts::LN_10)
+    } else {
+        "ratio undefined (an empty result)".to_string()
+    }
 }

@@ -66,3 +66,15 @@ impl Reporter {
         out
     }
 }
+
+/// A mass given by its natural log: plain while it fits `f64`, else as a power of ten
+/// (the log factor keeps such masses finite in the files).
+pub fn mass_text(ln: f64) -> String {
+    if ln == f64::NEG_INFINITY {
+        "0".to_string()
+    } else if ln.is_finite() && ln < 700.0 {
+        format!("{:.6e}", ln.exp())
+    } else {
+        format!("10^{:.4}", ln / std::f64::consts::LN_10)
+    }
+}

@@ -1,6 +1,6 @@
 //! Series-file commands: `fit`, `evaluate`, and the series forms of `convolve` and `power`.
 
-use super::report::Reporter;
+use super::report::{Reporter, mass_text};
 use super::result::{
     EvaluateSettings, Outcome, ProvenanceSummary, SeriesOperation, SeriesProvenance, load_spec, settings_json,
     write_result,
@@ -36,9 +36,8 @@ pub fn fit(rep: &Reporter, a: &FitArgs) -> anyhow::Result<()> {
     );
     write_series(&a.out, &series, &prov.to_json())?;
     rep.say(format!(
-        "{seconds:.3} s; series mass {:.6e} (configurations {:.6e}); wrote {}",
-        series.mass(),
-        count.as_f64(),
+        "{seconds:.3} s; series mass {} (configurations {count}); wrote {}",
+        mass_text(series.log_mass()),
         a.out.display()
     ));
     Ok(())
@@ -59,7 +58,13 @@ pub fn evaluate(rep: &Reporter, a: &EvaluateArgs) -> anyhow::Result<()> {
     let file = read_series_file(&a.series)?;
     let grid = match &a.like {
         Some(p) => read_histogram(p)?.0.grid,
-        None => default_grid(&file.series, a.dx, a.angles)?,
+        None => default_grid(&file.series, a.dx, a.angles).with_context(|| {
+            format!(
+                "{}: cannot lay the default evaluation grid for a series of scale L = {:e}",
+                a.series.display(),
+                file.series.scale()
+            )
+        })?,
     };
     grid.check_memory(2, a.memory.bytes(), "series evaluation")?;
     let start = Instant::now();
@@ -68,12 +73,12 @@ pub fn evaluate(rep: &Reporter, a: &EvaluateArgs) -> anyhow::Result<()> {
     let summary = ProvenanceSummary::of(&file.provenance);
     let count = summary.count.count().unwrap_or(Count { exact: None, ln: file.series.log_mass() });
     rep.say(format!(
-        "bin averages on {} × {} × {} bins in {seconds:.3} s; mass on the grid {:.6e} (series mass {:.6e})",
+        "bin averages on {} × {} × {} bins in {seconds:.3} s; mass on the grid {} (series mass {})",
         grid.nx,
         grid.ny,
         grid.n_theta(),
-        hist.mass(),
-        file.series.mass()
+        mass_text(hist.log_mass()),
+        mass_text(file.series.log_mass())
     ));
     let o = Outcome {
         name: summary.spec.unwrap_or_else(|| "series".to_string()),
@@ -120,12 +125,12 @@ pub fn convolve(rep: &Reporter, a: &ConvolveArgs) -> anyhow::Result<()> {
     );
     write_series(&a.opts.out, &c, &prov.to_json())?;
     rep.say(format!(
-        "convolved in {seconds:.4} s: {}×{}×{} terms at L = {:.6}; mass {:.6e}; wrote {}",
+        "convolved in {seconds:.4} s: {}×{}×{} terms at L = {:.6}; mass {}; wrote {}",
         sz.nx,
         sz.ny,
         sz.nk,
         c.scale(),
-        c.mass(),
+        mass_text(c.log_mass()),
         a.opts.out.display()
     ));
     Ok(())

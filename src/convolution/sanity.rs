@@ -6,17 +6,56 @@
 //! collapses segments narrower than a bin into one bin. Both are detected from the result:
 //! the mass in negative bins, and the mean squared distance from the origin `E|t|²` against the
 //! chain's exact value ([`crate::manipulator::Chain::moments`], `O(states)`).
+//!
+//! Before any work, [`check_segments`] refuses segments that the grid cannot resolve: a
+//! segment whose root-mean-square reach `sqrt(E|t|²)` is less than one bin (`max(Δx, Δy)`) is
+//! binned into one or a few bins around the origin and its geometry is lost (the
+//! 1024-module chain at `dx = 4` has 8-module segments of RMS reach 1.5: bilinear splatting put
+//! all its mass into one bin).
 
 use crate::error::{Error, Result};
 use crate::histogram::Histogram;
+use crate::manipulator::Chain;
 use crate::moments::Moments;
 
-/// Largest accepted ratio of the mass in negative bins to the net mass.
-pub const MAX_NEGATIVE_MASS: f64 = 0.01;
+/// Largest accepted ratio of the mass in negative bins to the net mass. Resolved grids give
+/// `10^-6` or less (docs/BENCHMARKS-discrete.md); the moment-corrected kernel on a sparse,
+/// spiky density gives a few percent (0.086 for a 3-truss binary chain in 1-module segments
+/// at `dx = 0.05`); amplified garbage gives 2.6 (64 modules at `dx = 4`) and more.
+pub const MAX_NEGATIVE_MASS: f64 = 0.25;
 
 /// Largest accepted relative error of `E|t|²` beyond the blur the kernels add (one bin's
 /// variance, `(Δx² + Δy²)/12`, per convolution and once for the binning).
 pub const MAX_SECOND_MOMENT_ERROR: f64 = 0.25;
+
+/// Smallest accepted ratio of a segment's RMS reach `sqrt(E|t|²)` to the bin size `max(Δx, Δy)`.
+pub const MIN_SEGMENT_REACH_BINS: f64 = 1.0;
+
+/// Refuses, before any work, segments that are too small for the grid: each segment's RMS
+/// reach `sqrt(E|t|²)` (exact, from its moments) must be at least [`MIN_SEGMENT_REACH_BINS`]
+/// bins of `spacing` (the grid the segments are enumerated on).
+///
+/// # Errors
+/// [`Error::InvalidValue`] (field `grid`) naming the segment length, its reach and the bin size.
+pub fn check_segments<'a>(segments: impl IntoIterator<Item = &'a Chain>, spacing: crate::grid::Spacing) -> Result<()> {
+    let bin = spacing.dx.max(spacing.dy);
+    for seg in segments {
+        let reach = seg.moments().second.max(0.0).sqrt();
+        if reach < MIN_SEGMENT_REACH_BINS * bin {
+            return Err(Error::invalid(
+                "discrete convolution",
+                "grid",
+                format!(
+                    "is too coarse for the chain: its {}-module segments reach only {reach:.4} (RMS) on bins of \
+                     {bin} (at least {MIN_SEGMENT_REACH_BINS} bin needed), so binning would lose their shape; use a \
+                     finer [grid], longer segments (--segment), --refine, or --method sample or hermite",
+                    seg.len()
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
 
 /// Refuses a discrete-convolution result whose negative mass or spread shows that the grid is
 /// too coarse for the chain: `exact` are the chain's exact moments, `convolutions` the number

@@ -8,10 +8,19 @@ pub(super) fn render_error(message: impl Into<String>) -> Error {
     Error::Render { path: PathBuf::new(), message: message.into() }
 }
 
-/// Refuses a non-finite log factor.
+/// Largest `|log_factor|` drawn: beyond it the decimal exponent of the labels loses its
+/// precision in `f64` (an ulp of `10^13` is `0.002`).
+pub(super) const MAX_DRAWN_LOG_FACTOR: f64 = 1e13;
+
+/// Refuses a non-finite log factor or one beyond [`MAX_DRAWN_LOG_FACTOR`].
 pub(super) fn check_log_factor(log_factor: f64) -> Result<()> {
     if !log_factor.is_finite() {
         return Err(render_error(format!("log factor is {log_factor}; it must be finite")));
+    }
+    if log_factor.abs() > MAX_DRAWN_LOG_FACTOR {
+        return Err(render_error(format!(
+            "log factor {log_factor:e} is beyond ±{MAX_DRAWN_LOG_FACTOR:e}: the values cannot be labelled"
+        )));
     }
     Ok(())
 }
@@ -37,7 +46,7 @@ pub(super) fn check_xy(xy: &Array2<f64>, grid: &Grid, log_factor: f64) -> Result
 /// The values `v · e^λ / 10^P` of each input for one shared decimal exponent `P`, chosen so
 /// the largest shown magnitude lies in `[1, 10)` — or `P = 0` when the largest true magnitude
 /// lies in `[10⁻², 10⁴)`. Works in the log domain, so `v · e^λ` may overflow `f64`.
-pub(super) fn display_values(inputs: &[(&Array2<f64>, f64)]) -> (Vec<Array2<f64>>, i32) {
+pub(super) fn display_values(inputs: &[(&Array2<f64>, f64)]) -> (Vec<Array2<f64>>, i64) {
     let log10_max = inputs
         .iter()
         .filter_map(|(v, lf)| {
@@ -46,7 +55,7 @@ pub(super) fn display_values(inputs: &[(&Array2<f64>, f64)]) -> (Vec<Array2<f64>
         })
         .fold(f64::NEG_INFINITY, f64::max);
     let exponent =
-        if !log10_max.is_finite() || (-2.0..4.0).contains(&log10_max) { 0 } else { log10_max.floor() as i32 };
+        if !log10_max.is_finite() || (-2.0..4.0).contains(&log10_max) { 0 } else { log10_max.floor() as i64 };
     let shown = inputs
         .iter()
         .map(|(v, lf)| {
@@ -58,7 +67,7 @@ pub(super) fn display_values(inputs: &[(&Array2<f64>, f64)]) -> (Vec<Array2<f64>
 }
 
 /// `label`, followed by ` × 10^P` in superscript digits when `P ≠ 0`.
-pub(super) fn with_exponent(label: &str, exponent: i32) -> String {
+pub(super) fn with_exponent(label: &str, exponent: i64) -> String {
     if exponent == 0 {
         return label.to_string();
     }
