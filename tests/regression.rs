@@ -312,7 +312,7 @@ fn defect_15_messages_are_not_misleading() {
         let all = String::from_utf8_lossy(&o.stdout).to_string() + &String::from_utf8_lossy(&o.stderr);
         assert!(!o.status.success() && !all.contains("0-module") && all.contains(flag), "{flag}: {all}");
     }
-    for extra in [&["--method", "sample"][..], &["--order", "20"], &["--segment", "2"]] {
+    for extra in [&["--method", "sample"][..], &["--order", "20"], &["--kernel", "bilinear"]] {
         let mut args = vec!["workspace", "-o", &out, "--paper"];
         args.extend_from_slice(extra);
         let o = wsd().args(&args).output().unwrap();

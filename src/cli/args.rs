@@ -157,19 +157,10 @@ fn at_least_one() -> clap::builder::RangedU64ValueParser<usize> {
 }
 
 /// The `workspace` options `--paper` fixes itself: giving one with `--paper` is an error
-/// rather than silently ignored.
-const PAPER_FIXES: [&str; 10] = [
-    "method",
-    "segment",
-    "refine",
-    "refine_theta",
-    "kernel",
-    "order",
-    "scale",
-    "truncate",
-    "truncation",
-    "exact_frames",
-];
+/// rather than silently ignored (`--method` is checked in `paper.rs`: `hermite`, the documented
+/// form, is allowed; `--segment` and `--memory-limit` are used).
+const PAPER_FIXES: [&str; 8] =
+    ["refine", "refine_theta", "kernel", "order", "scale", "truncate", "truncation", "exact_frames"];
 
 /// `workspace`.
 #[derive(Debug, Args)]

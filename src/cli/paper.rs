@@ -1,10 +1,11 @@
 //! `wsdensity workspace --method hermite --paper`: the paper's Section 4 example, stage by
 //! stage (Figs. 6–10), with the error of each stage measured.
 
-use super::WorkspaceArgs;
 use super::report::Reporter;
 use super::result::{doc_link, load_spec};
+use super::{MethodArg, WorkspaceArgs};
 use anyhow::Context;
+use clap::ValueEnum;
 use std::fmt::Write as _;
 use std::time::Instant;
 use wsdensity::enumerate::{EnumerateOptions, enumerate};
@@ -60,6 +61,11 @@ struct SegmentHistogram {
 
 /// `wsdensity workspace --method hermite --paper`: each figure a step, then the report.
 pub fn reproduce(rep: &Reporter, a: &WorkspaceArgs) -> anyhow::Result<()> {
+    anyhow::ensure!(
+        matches!(a.method, MethodArg::Auto | MethodArg::Hermite),
+        "--paper reproduces the paper's Hermite–Fourier pipeline; it cannot be used with --method {}",
+        a.method.to_possible_value().map(|v| v.get_name().to_string()).unwrap_or_default()
+    );
     let spec = load_spec(&a.spec)?;
     let mut paper = Paper::new(a, &spec)?;
     let segment = paper.enumerate_segment(rep)?;
