@@ -67,6 +67,11 @@ pub struct DesignArgs {
     /// Initial CMA-ES step, as a fraction of each parameter's range.
     #[arg(long, default_value_t = 0.25)]
     pub sigma: f64,
+    /// Evaluate the points of a CMA-ES generation concurrently (the same points and result as
+    /// the default, one after another; each evaluation is parallel on its own, and on a shared
+    /// 2-core machine this measured no faster).
+    #[arg(long)]
+    pub parallel: bool,
     /// Output directory (default: design-<spec name>).
     #[arg(long, short, value_name = "DIR")]
     pub out: Option<PathBuf>,
@@ -141,6 +146,7 @@ pub fn design(quiet: bool, a: &DesignArgs) -> anyhow::Result<()> {
         time_limit: a.time_limit,
         seed: a.seed,
         sigma: a.sigma,
+        parallel: a.parallel,
         ..Options::default()
     };
     let d = design::design(&problem, &objective, &opts)?;

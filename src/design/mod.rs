@@ -45,8 +45,9 @@ use crate::error::{Error, Result};
 use crate::spec::Spec;
 use crate::workspace::{Limits, Method, Workspace, choose, workspace};
 use evaluate::Outcome;
-use optimiser::{OptimiserOptions, Step, minimise};
+use optimiser::{OptimiserOptions, Search, minimise};
 use std::collections::HashMap;
+use std::sync::Mutex;
 use std::time::Instant;
 
 /// Cost given to infeasible points: above every feasible cost (plus the distance from the start
@@ -56,7 +57,9 @@ pub const INFEASIBLE_COST: f64 = 1e30;
 /// Design settings.
 #[derive(Debug, Clone, Copy)]
 pub struct Options<'a> {
-    /// The most density evaluations of the search (cached repeats of a point are free).
+    /// The most density evaluations of the search, the start's included (cached repeats of a
+    /// point are free). A CMA-ES generation is evaluated whole or not at all, so the search may
+    /// end up to one generation short of it.
     pub evaluations: usize,
     /// Stop searching after this many seconds (the final re-evaluation comes after).
     pub time_limit: Option<f64>,
@@ -70,6 +73,10 @@ pub struct Options<'a> {
     pub final_method: Option<Method>,
     /// Limits of every density computation.
     pub limits: Limits<'a>,
+    /// Evaluate the points of one CMA-ES generation concurrently (the same points and result
+    /// as serially; see [`optimiser`]). Off by default: every evaluation is parallel on its own,
+    /// and on the shared 2-core machine generations in parallel measured no faster.
+    pub parallel: bool,
 }
 
 impl Default for Options<'_> {
@@ -82,6 +89,7 @@ impl Default for Options<'_> {
             method: None,
             final_method: None,
             limits: Limits::default(),
+            parallel: false,
         }
     }
 }
@@ -159,6 +167,97 @@ fn key(values: &[f64]) -> Vec<u64> {
     values.iter().map(|v| v.to_bits()).collect()
 }
 
+/// An evaluation of the current generation, not yet numbered.
+struct Pending {
+    run: usize,
+    values: Vec<f64>,
+    score: Option<Score>,
+    infeasible: Option<String>,
+    seconds: f64,
+}
+
+/// What the search has seen (behind a mutex: a generation is evaluated concurrently).
+struct SearchState {
+    evaluations: Vec<Evaluation>,
+    pending: Vec<Pending>,
+    cache: HashMap<Vec<u64>, f64>,
+    /// Points asked for, the start excepted (cached ones included).
+    calls: usize,
+    best: (Vec<f64>, Score),
+}
+
+impl SearchState {
+    /// Numbers the finished generation's evaluations in a fixed order (by their values, not by
+    /// which thread finished first), one record per distinct point, and updates the best.
+    fn flush(&mut self) {
+        let mut pending = std::mem::take(&mut self.pending);
+        pending.sort_by(|a, b| key(&a.values).cmp(&key(&b.values)));
+        pending.dedup_by(|a, b| a.values == b.values);
+        for p in pending {
+            if let Some(s) = p.score {
+                if s.cost < self.best.1.cost {
+                    self.best = (p.values.clone(), s);
+                }
+            }
+            let index = self.evaluations.len();
+            self.evaluations.push(Evaluation {
+                index,
+                run: p.run,
+                values: p.values,
+                score: p.score,
+                infeasible: p.infeasible,
+                seconds: p.seconds,
+            });
+        }
+    }
+}
+
+/// The design problem as the optimiser sees it.
+struct DesignSearch<'a, E> {
+    problem: &'a Problem,
+    opts: &'a Options<'a>,
+    t0: Instant,
+    u_start: Vec<f64>,
+    evaluate_at: &'a E,
+    state: Mutex<SearchState>,
+}
+
+impl<E: Fn(&[f64]) -> (Option<Score>, Option<String>) + Sync> Search for DesignSearch<'_, E> {
+    fn cost(&self, u: &[f64], run: usize) -> f64 {
+        let values: Vec<f64> = self.problem.parameters.iter().zip(u).map(|(p, &x)| p.value_at(x)).collect();
+        let k = key(&values);
+        {
+            let mut s = self.state.lock().expect("no evaluation panicked");
+            s.calls += 1;
+            if let Some(&c) = s.cache.get(&k) {
+                return c;
+            }
+        }
+        let (score, infeasible) = (self.evaluate_at)(&values);
+        let cost = match score {
+            Some(s) => s.cost,
+            None => {
+                let d: f64 = u.iter().zip(&self.u_start).map(|(a, b)| (a - b).powi(2)).sum::<f64>().sqrt();
+                INFEASIBLE_COST * (1.0 + d)
+            }
+        };
+        let mut s = self.state.lock().expect("no evaluation panicked");
+        s.cache.insert(k, cost);
+        s.pending.push(Pending { run, values, score, infeasible, seconds: self.t0.elapsed().as_secs_f64() });
+        cost
+    }
+
+    fn proceed(&self, population: usize) -> bool {
+        let mut s = self.state.lock().expect("no evaluation panicked");
+        s.flush();
+        let over_time = self.opts.time_limit.is_some_and(|t| self.t0.elapsed().as_secs_f64() >= t);
+        // Points answered from the cache cost nothing, but a search that only repeats itself
+        // (integer parameters) must end too.
+        let max_calls = 20 * self.opts.evaluations + 100;
+        s.evaluations.len() + population <= self.opts.evaluations && !over_time && s.calls + population <= max_calls
+    }
+}
+
 /// Searches for the parameter values that optimise `objective` (see the module docs).
 ///
 /// # Errors
@@ -186,67 +285,55 @@ pub fn design(problem: &Problem, objective: &Objective, opts: &Options) -> Resul
     let prepared = objective.prepare(spacing, &problem.source)?;
     let params = &problem.parameters;
     let start_values = problem.start_values();
-    let mut evaluations: Vec<Evaluation> = Vec::new();
-    let mut cache: HashMap<Vec<u64>, f64> = HashMap::new();
-    let mut repeats = 0usize;
-    let run_eval = |values: Vec<f64>, run: usize, evaluations: &mut Vec<Evaluation>| -> Option<Score> {
-        let outcome = match problem.spec_at(&values) {
+    let evaluate_at = |values: &[f64]| -> (Option<Score>, Option<String>) {
+        let outcome = match problem.spec_at(values) {
             Err(e) => Outcome::Infeasible(e.to_string()),
             Ok(spec) => evaluate::evaluate(&spec, opts.method, objective, &prepared, &opts.limits),
         };
-        let (score, infeasible) = match outcome {
+        match outcome {
             Outcome::Scored(s) => (Some(s), None),
             Outcome::Infeasible(r) => (None, Some(r)),
-        };
-        evaluations.push(Evaluation {
-            index: evaluations.len(),
-            run,
-            values,
-            score,
-            infeasible,
-            seconds: t0.elapsed().as_secs_f64(),
-        });
-        score
+        }
     };
     // The start: must be feasible.
-    let Some(start_score) = run_eval(start_values.clone(), 0, &mut evaluations) else {
-        let why = evaluations[0].infeasible.clone().unwrap_or_default();
+    let (start_score, why) = evaluate_at(&start_values);
+    let Some(start_score) = start_score else {
+        let why = why.unwrap_or_default();
         return Err(Error::invalid(&problem.source, "design", format!("the start design is infeasible: {why}")));
     };
-    cache.insert(key(&start_values), start_score.cost);
-    let mut best = Some((start_values.clone(), start_score));
     let u_start: Vec<f64> = params.iter().map(|p| p.coordinate_of(p.start)).collect();
-    let mut calls = 0usize;
-    let max_calls = 20 * opts.evaluations + 100;
-    let outcome =
-        minimise(&u_start, &OptimiserOptions { seed: opts.seed, sigma: opts.sigma, restarts: true }, |u, run| {
-            calls += 1;
-            let values: Vec<f64> = params.iter().zip(u).map(|(p, &x)| p.value_at(x)).collect();
-            if let Some(&c) = cache.get(&key(&values)) {
-                repeats += 1;
-                return if calls > max_calls { Step::Stop } else { Step::Cost(c) };
-            }
-            let over_time = opts.time_limit.is_some_and(|t| t0.elapsed().as_secs_f64() >= t);
-            if evaluations.len() >= opts.evaluations || over_time || calls > max_calls {
-                return Step::Stop;
-            }
-            let cost = match run_eval(values.clone(), run, &mut evaluations) {
-                Some(s) => {
-                    if best.as_ref().is_none_or(|(_, b)| s.cost < b.cost) {
-                        best = Some((values.clone(), s));
-                    }
-                    s.cost
-                }
-                None => {
-                    let d: f64 = u.iter().zip(&u_start).map(|(a, b)| (a - b).powi(2)).sum::<f64>().sqrt();
-                    INFEASIBLE_COST * (1.0 + d)
-                }
-            };
-            cache.insert(key(&values), cost);
-            Step::Cost(cost)
-        });
+    let search = DesignSearch {
+        problem,
+        opts,
+        t0,
+        u_start: u_start.clone(),
+        evaluate_at: &evaluate_at,
+        state: Mutex::new(SearchState {
+            evaluations: vec![Evaluation {
+                index: 0,
+                run: 0,
+                values: start_values.clone(),
+                score: Some(start_score),
+                infeasible: None,
+                seconds: t0.elapsed().as_secs_f64(),
+            }],
+            pending: Vec::new(),
+            cache: HashMap::from([(key(&start_values), start_score.cost)]),
+            calls: 0,
+            best: (start_values.clone(), start_score),
+        }),
+    };
+    let outcome = minimise(
+        &u_start,
+        &OptimiserOptions { seed: opts.seed, sigma: opts.sigma, restarts: true, parallel: opts.parallel },
+        &search,
+    );
+    let mut state = search.state.into_inner().expect("no evaluation panicked");
+    state.flush();
+    let repeats = state.calls - (state.evaluations.len() - 1);
+    let evaluations = state.evaluations;
+    let (best_values, best_score) = state.best;
     let search_seconds = t0.elapsed().as_secs_f64();
-    let (best_values, best_score) = best.expect("the start is feasible");
     let final_eval = |values: &[f64], search_score: Score| -> Result<Evaluated> {
         let spec = problem.spec_at(values)?;
         let method = opts.final_method.unwrap_or_else(|| choose(&spec.chain));

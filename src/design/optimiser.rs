@@ -9,20 +9,26 @@
 //! (IPOP-CMA-ES, Auger & Hansen 2005), which makes the search global. Everything is seeded:
 //! the same seed and the same objective give the same run.
 //!
-//! The caller's function returns [`Step::Cost`] (lower is better; infeasible points get a finite
-//! penalty above every feasible cost) or [`Step::Stop`] when its budget is spent.
+//! The caller implements [`Search`]: [`Search::cost`] gives the cost of a point (lower is
+//! better; infeasible points get a finite penalty above every feasible cost), and
+//! [`Search::proceed`], asked before every generation, says whether the budget allows one more.
+//! With [`OptimiserOptions::parallel`] the points of a generation are evaluated concurrently on
+//! rayon's pool (each evaluation may itself be parallel; rayon shares the cores between them):
+//! CMA-ES draws a generation's points before evaluating any, so the points, the costs and the
+//! run are the same as serially — only the order in which the caller sees the points of one
+//! generation differs, which a caller that records them must make deterministic itself.
 
 use cmaes::{CMAESOptions, DVector};
 use rand::{RngExt, SeedableRng};
-use std::cell::{Cell, RefCell};
+use std::sync::Mutex;
 
-/// What the objective says about a point.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Step {
-    /// The cost at the point.
-    Cost(f64),
-    /// The budget is spent: stop.
-    Stop,
+/// What the optimiser asks of the problem.
+pub trait Search: Sync {
+    /// The cost at `u` (a point of the unit box), asked by CMA-ES run `run` (0, 1, ...). May be
+    /// called from several threads at once.
+    fn cost(&self, u: &[f64], run: usize) -> f64;
+    /// Whether to evaluate one more generation of `population` points.
+    fn proceed(&self, population: usize) -> bool;
 }
 
 /// Optimiser settings.
@@ -34,11 +40,13 @@ pub struct OptimiserOptions {
     pub sigma: f64,
     /// Restarts after convergence (with doubled population) while the budget lasts.
     pub restarts: bool,
+    /// Evaluate the points of a generation concurrently.
+    pub parallel: bool,
 }
 
 impl Default for OptimiserOptions {
     fn default() -> Self {
-        OptimiserOptions { seed: 1, sigma: 0.25, restarts: true }
+        OptimiserOptions { seed: 1, sigma: 0.25, restarts: true, parallel: false }
     }
 }
 
@@ -61,83 +69,84 @@ pub fn fold(x: f64) -> f64 {
     if y <= 1.0 { y } else { 2.0 - y }
 }
 
-/// Minimises `f` over `[0, 1]^n` from `start` (`n = start.len() ≥ 1`); `f` sees folded
-/// points and is told which run (0, 1, ...) is asking.
+/// Minimises `search`'s cost over `[0, 1]^n` from `start` (`n = start.len() ≥ 1`); the cost
+/// sees folded points.
 ///
 /// # Panics
 /// When `start` is empty or `sigma` is not positive.
-pub fn minimise(start: &[f64], opts: &OptimiserOptions, mut f: impl FnMut(&[f64], usize) -> Step) -> Outcome {
+pub fn minimise(start: &[f64], opts: &OptimiserOptions, search: &impl Search) -> Outcome {
     assert!(!start.is_empty() && opts.sigma > 0.0, "expected a start point and a positive sigma");
     let n = start.len();
-    let stopped = Cell::new(false);
-    let best: RefCell<(Vec<f64>, f64)> = RefCell::new((start.to_vec(), f64::INFINITY));
+    let best: Mutex<(Vec<f64>, f64)> = Mutex::new((start.to_vec(), f64::INFINITY));
     let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(opts.seed ^ 0x5eed_de51_9000_0001);
     let mut mean: Vec<f64> = start.to_vec();
     let mut population = 4 + (3.0 * (n as f64).ln()).floor() as usize;
     let mut runs = 0;
     let termination;
-    loop {
+    'runs: loop {
         let run = runs;
         runs += 1;
         let objective = |x: &DVector<f64>| -> f64 {
-            if stopped.get() {
-                return f64::MAX;
-            }
             let u: Vec<f64> = x.iter().map(|&v| fold(v)).collect();
-            match f(&u, run) {
-                Step::Stop => {
-                    stopped.set(true);
-                    f64::MAX
-                }
-                Step::Cost(c) => {
-                    let mut b = best.borrow_mut();
-                    if c < b.1 {
-                        *b = (u, c);
-                    }
-                    c
-                }
+            let c = search.cost(&u, run);
+            let mut b = best.lock().expect("no evaluation panicked");
+            // Ties go to the lexicographically smaller point: the same in any evaluation order.
+            if c < b.1 || (c == b.1 && u < b.0) {
+                *b = (u, c);
             }
+            c
         };
         let mut cma = CMAESOptions::new(mean.clone(), opts.sigma)
             .population_size(population)
             .seed(opts.seed.wrapping_add(run as u64))
             .build(objective)
             .expect("valid CMA-ES options: n ≥ 1, sigma > 0, population ≥ 4");
-        let end = loop {
-            if let Some(data) = cma.next() {
-                break Some(data);
+        let data = loop {
+            if !search.proceed(population) {
+                termination = "budget spent (evaluations or time limit)".to_string();
+                break 'runs;
             }
-            if stopped.get() {
-                break None;
+            let step = if opts.parallel { cma.next_parallel() } else { cma.next() };
+            if let Some(data) = step {
+                break data;
             }
         };
-        drop(cma);
-        match end {
-            None => {
-                termination = "budget spent (evaluations or time limit)".to_string();
-                break;
-            }
-            Some(data) if stopped.get() || !opts.restarts => {
-                termination = if stopped.get() {
-                    "budget spent (evaluations or time limit)".to_string()
-                } else {
-                    format!("converged: {:?}", data.reasons)
-                };
-                break;
-            }
-            Some(_) => {
-                mean = (0..n).map(|_| rng.random::<f64>()).collect();
-                population *= 2;
-            }
+        if !opts.restarts {
+            termination = format!("converged: {:?}", data.reasons);
+            break;
         }
+        mean = (0..n).map(|_| rng.random::<f64>()).collect();
+        population *= 2;
     }
-    let (best, cost) = best.into_inner();
+    let (best, cost) = best.into_inner().expect("no evaluation panicked");
     Outcome { best, cost, runs, termination }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::sync::atomic::{AtomicUsize, Ordering};
+
+    /// A cost function with a budget of calls.
+    struct Budget<F> {
+        f: F,
+        calls: AtomicUsize,
+        max: usize,
+    }
+
+    impl<F: Fn(&[f64]) -> f64 + Sync> Search for Budget<F> {
+        fn cost(&self, u: &[f64], _run: usize) -> f64 {
+            self.calls.fetch_add(1, Ordering::SeqCst);
+            (self.f)(u)
+        }
+        fn proceed(&self, population: usize) -> bool {
+            self.calls.load(Ordering::SeqCst) + population <= self.max
+        }
+    }
+
+    fn budget<F: Fn(&[f64]) -> f64 + Sync>(f: F, max: usize) -> Budget<F> {
+        Budget { f, calls: AtomicUsize::new(0), max }
+    }
 
     #[test]
     fn fold_reflects_into_the_box() {
@@ -147,36 +156,30 @@ mod tests {
     }
 
     #[test]
-    fn finds_a_quadratic_minimum_seeded_and_within_budget() {
+    fn finds_a_quadratic_minimum_seeded_within_budget_serial_or_parallel() {
         let target = [0.83, 0.12, 0.5];
-        let run = |seed| {
-            let mut calls = 0;
-            let out = minimise(&[0.5, 0.5, 0.5], &OptimiserOptions { seed, ..Default::default() }, |u, _| {
-                calls += 1;
-                if calls > 600 {
-                    return Step::Stop;
-                }
-                Step::Cost(u.iter().zip(&target).map(|(a, b)| (a - b).powi(2)).sum())
-            });
-            (out, calls)
+        let run = |seed, parallel| {
+            let b = budget(|u: &[f64]| u.iter().zip(&target).map(|(a, b)| (a - b).powi(2)).sum(), 600);
+            let out = minimise(&[0.5, 0.5, 0.5], &OptimiserOptions { seed, parallel, ..Default::default() }, &b);
+            (out, b.calls.load(Ordering::SeqCst))
         };
-        let (a, calls) = run(7);
-        assert!(calls <= 601);
+        let (a, calls) = run(7, false);
+        assert!(calls <= 600);
         for (x, t) in a.best.iter().zip(&target) {
             assert!((x - t).abs() < 1e-3, "{:?}", a.best);
         }
-        assert_eq!(run(7).0, a, "seeded runs repeat");
+        assert_eq!(run(7, false).0, a, "seeded runs repeat");
+        // The parallel path draws the same points and reaches the same result.
+        let (p, pcalls) = run(7, true);
+        assert_eq!((p, pcalls), (a, calls), "parallel evaluation changes nothing but the order");
     }
 
     #[test]
     fn restarts_escape_a_local_minimum() {
         // A deep narrow well at 0.9 and a broad shallow one at 0.2 where the search starts.
-        let f = |u: f64| -> f64 { (0.5 * (u - 0.2).powi(2)).min(-1.0 + 200.0 * (u - 0.9).powi(2)) + 1.0 };
-        let mut calls = 0;
-        let out = minimise(&[0.2], &OptimiserOptions { sigma: 0.05, ..Default::default() }, |u, _| {
-            calls += 1;
-            if calls > 2000 { Step::Stop } else { Step::Cost(f(u[0])) }
-        });
+        let f = |u: &[f64]| -> f64 { (0.5 * (u[0] - 0.2).powi(2)).min(-1.0 + 200.0 * (u[0] - 0.9).powi(2)) + 1.0 };
+        let b = budget(f, 2000);
+        let out = minimise(&[0.2], &OptimiserOptions { sigma: 0.05, ..Default::default() }, &b);
         assert!((out.best[0] - 0.9).abs() < 1e-3 && out.runs > 1, "{out:?}");
     }
 }

@@ -143,3 +143,23 @@ fn search_method_is_exact_for_small_chains_and_short_segments_for_long_ones() {
     }
     assert_eq!(crate::segment::default_segment_length(&paper.chain), 4);
 }
+
+#[test]
+fn parallel_generations_give_the_serial_run() {
+    let objective = exact_target(0.15, 0.25);
+    let problem = Problem::new(
+        &small(0.17, 0.23),
+        "start.toml",
+        Path::new("."),
+        &vary(&["vgt.legs.min=0.10..0.30", "vgt.legs.max=0.10..0.30", "vgt.legs.states=2..4"]),
+    )
+    .unwrap();
+    let run =
+        |parallel| design(&problem, &objective, &Options { evaluations: 120, parallel, ..Options::default() }).unwrap();
+    let (s, p) = (run(false), run(true));
+    let strip =
+        |d: &Design| d.evaluations.iter().map(|e| (e.index, e.run, e.values.clone(), e.score)).collect::<Vec<_>>();
+    assert_eq!(strip(&s), strip(&p));
+    assert_eq!((s.best.values.clone(), s.repeats, s.runs), (p.best.values.clone(), p.repeats, p.runs));
+    assert!(s.evaluations.len() <= 120);
+}
