@@ -191,7 +191,7 @@ impl SearchState {
     /// which thread finished first), one record per distinct point, and updates the best.
     fn flush(&mut self) {
         let mut pending = std::mem::take(&mut self.pending);
-        pending.sort_by(|a, b| key(&a.values).cmp(&key(&b.values)));
+        pending.sort_by_key(|a| key(&a.values));
         pending.dedup_by(|a, b| a.values == b.values);
         for p in pending {
             if let Some(s) = p.score {
