@@ -13,7 +13,7 @@ use crate::error::{Error, Result};
 use crate::grid::{Grid, Spacing};
 use crate::histogram::Histogram;
 use crate::manipulator::Chain;
-use crate::progress::{Progress, tick};
+use crate::progress::{Progress, cancelled, tick};
 use crate::se2::Frame;
 
 /// Default limit on the configuration count for exact enumeration: 2^34 ≈ 1.7·10^10 (about
@@ -103,6 +103,9 @@ pub fn enumerate(chain: &Chain, spacing: Spacing, opts: &EnumerateOptions) -> Re
     // Per-thread u32 or u64 counters plus the f64 result (8 bytes a bin each at most).
     grid.check_memory(threads + 2, opts.memory_limit, "exact enumeration")?;
     let counts = enumerate_counts(chain, &grid, opts.progress);
+    if cancelled(opts.progress) {
+        return Err(Error::Cancelled);
+    }
     Ok(Histogram::from_counts(grid, counts))
 }
 
@@ -144,6 +147,9 @@ pub fn for_each_frame_chunk(chain: &Chain, chunk: usize, progress: Option<&Progr
     let per = (chunk / leaves.len()).max(1);
     let mut buf = Vec::with_capacity(per * leaves.len());
     for part in prefixes.chunks(per) {
+        if cancelled(progress) {
+            return;
+        }
         buf.clear();
         for p in part {
             buf.extend(leaves.iter().map(|l| p.compose(l)));
@@ -165,6 +171,9 @@ fn bin_all<C: Counter>(
     let chunk = (1usize << 20).div_ceil(n_leaf).max(1);
     let tasks = prefixes.len().div_ceil(chunk) as u64;
     parallel_counts::<C, _>(tasks, bins, |task, hist: &mut [C]| {
+        if cancelled(progress) {
+            return;
+        }
         let start = task as usize * chunk;
         let part = &prefixes[start..(start + chunk).min(prefixes.len())];
         let mut idx = vec![0u32; n_leaf];

@@ -130,6 +130,9 @@ pub enum Error {
         /// What differs.
         reason: String,
     },
+    /// The computation was cancelled through its [`Progress`](crate::progress::Progress).
+    #[error("cancelled")]
+    Cancelled,
     /// Drawing a picture failed.
     #[error("{path}: cannot draw the picture: {message}")]
     Render {

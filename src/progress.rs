@@ -1,12 +1,18 @@
-//! Progress counters the long-running kernels advance and a front end may display.
+//! Progress counters the long-running kernels advance and a front end may display, with a
+//! cancel flag they check between blocks of work.
 
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 
 /// A shared counter of work done out of a total; kernels only ever add to `done`.
+///
+/// Another thread may [`cancel`](Progress::cancel) the work: enumeration and sampling skip
+/// their remaining blocks (each block is at most about a million frames) and return
+/// [`Error::Cancelled`](crate::Error::Cancelled).
 #[derive(Debug, Default)]
 pub struct Progress {
     done: AtomicU64,
     total: AtomicU64,
+    cancelled: AtomicBool,
 }
 
 impl Progress {
@@ -30,6 +36,21 @@ impl Progress {
     pub fn get(&self) -> (u64, u64) {
         (self.done.load(Ordering::Relaxed), self.total.load(Ordering::Relaxed))
     }
+
+    /// Asks the kernels using this counter to stop (it stays cancelled).
+    pub fn cancel(&self) {
+        self.cancelled.store(true, Ordering::Relaxed);
+    }
+
+    /// True once [`Progress::cancel`] was called.
+    pub fn is_cancelled(&self) -> bool {
+        self.cancelled.load(Ordering::Relaxed)
+    }
+}
+
+/// True when an optional progress counter was cancelled.
+pub(crate) fn cancelled(p: Option<&Progress>) -> bool {
+    p.is_some_and(Progress::is_cancelled)
 }
 
 /// Adds to an optional progress counter.

@@ -20,7 +20,7 @@ use crate::error::{Error, Result};
 use crate::grid::Spacing;
 use crate::histogram::Histogram;
 use crate::manipulator::Chain;
-use crate::progress::{Progress, tick};
+use crate::progress::{Progress, cancelled, tick};
 use crate::se2::Frame;
 use ndarray::{Array3, Axis};
 use rand::{Rng, SeedableRng};
@@ -202,6 +202,9 @@ pub fn sample(chain: &Chain, spacing: Spacing, opts: &SampleOptions) -> Result<S
     } else {
         sample_counts::<u64>(&tables, &binner, grid.len(), opts)
     };
+    if cancelled(opts.progress) {
+        return Err(Error::Cancelled);
+    }
     let counts = Array3::from_shape_vec(grid.shape(), counts).expect("grid shape");
     let noise_l1 = expected_noise_l1(counts.iter(), opts.samples);
     let noise_l1_xy = expected_noise_l1(counts.sum_axis(Axis(2)).iter(), opts.samples);
@@ -218,6 +221,9 @@ pub fn sample(chain: &Chain, spacing: Spacing, opts: &SampleOptions) -> Result<S
 
 fn sample_counts<C: Counter>(tables: &[Table], binner: &Binner, bins: usize, opts: &SampleOptions) -> Vec<u64> {
     crate::counter::parallel_counts::<C, _>(opts.samples.div_ceil(BLOCK), bins, |b, hist| {
+        if cancelled(opts.progress) {
+            return;
+        }
         let n = BLOCK.min(opts.samples - b * BLOCK);
         let seed = opts.seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ b.wrapping_mul(0xD1B5_4A32_D192_ED03);
         let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);

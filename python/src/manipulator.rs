@@ -1,0 +1,165 @@
+//! `wsdensity.Manipulator`: a parsed, validated spec.
+
+use crate::errors::IntoPy;
+use numpy::PyArray2;
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList};
+use std::path::PathBuf;
+use wsdensity::enumerate::{DEFAULT_MAX_CONFIGURATIONS, chain_grid, check_enumerable};
+use wsdensity::grid::Spacing;
+use wsdensity::manipulator::{Count, ModuleKind};
+use wsdensity::spec::Spec;
+
+/// A discretely actuated manipulator: a chain of modules (base first) and the bin spacing of
+/// its workspace grid, from a spec file (TOML), spec text, or the paper's built-in example.
+#[pyclass(frozen, module = "wsdensity")]
+pub struct Manipulator {
+    /// The spec.
+    pub spec: Spec,
+}
+
+/// A configuration count as a Python int when exact, else a float (possibly `inf`).
+pub fn count_to_py<'py>(py: Python<'py>, c: Count) -> PyResult<Bound<'py, PyAny>> {
+    Ok(match c.exact {
+        Some(n) => n.into_pyobject(py)?.into_any(),
+        None => c.as_f64().into_pyobject(py)?.into_any(),
+    })
+}
+
+/// A grid as the `grid` dict of `density.json`.
+pub fn grid_dict<'py>(py: Python<'py>, g: &wsdensity::grid::Grid) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("i0", g.i0)?;
+    d.set_item("nx", g.nx)?;
+    d.set_item("j0", g.j0)?;
+    d.set_item("ny", g.ny)?;
+    d.set_item("angles", g.spacing.angles)?;
+    d.set_item("dx", g.spacing.dx)?;
+    d.set_item("dy", g.spacing.dy)?;
+    Ok(d)
+}
+
+#[pymethods]
+impl Manipulator {
+    /// Reads and validates a spec file (TOML).
+    #[staticmethod]
+    fn from_file(py: Python<'_>, path: PathBuf) -> PyResult<Manipulator> {
+        Ok(Manipulator { spec: Spec::from_file(&path).py_err(py)? })
+    }
+
+    /// Parses spec text (TOML); `source` names it in error messages, `base_dir` resolves the
+    /// `file` keys of table modules.
+    #[staticmethod]
+    #[pyo3(signature = (text, source = "<string>", base_dir = None))]
+    fn from_toml(py: Python<'_>, text: &str, source: &str, base_dir: Option<PathBuf>) -> PyResult<Manipulator> {
+        let base = base_dir.unwrap_or_else(|| PathBuf::from("."));
+        Ok(Manipulator { spec: Spec::parse(text, source, &base).py_err(py)? })
+    }
+
+    /// The paper's Section 4 manipulator (8 truss modules, 4^24 configurations), the CLI's
+    /// default.
+    #[staticmethod]
+    fn paper() -> Manipulator {
+        Manipulator { spec: Spec::paper() }
+    }
+
+    /// The same manipulator on another bin spacing (`None` keeps a value).
+    #[pyo3(signature = (dx = None, dy = None, angles = None))]
+    fn with_grid(&self, py: Python<'_>, dx: Option<f64>, dy: Option<f64>, angles: Option<usize>) -> PyResult<Manipulator> {
+        let s = self.spec.spacing;
+        let spacing = Spacing { dx: dx.unwrap_or(s.dx), dy: dy.unwrap_or(s.dy), angles: angles.unwrap_or(s.angles) };
+        spacing.validate(&format!("{}: grid", self.spec.source)).py_err(py)?;
+        let mut spec = self.spec.clone();
+        spec.spacing = spacing;
+        Ok(Manipulator { spec })
+    }
+
+    /// The spec's name.
+    #[getter]
+    fn name(&self) -> &str {
+        &self.spec.name
+    }
+
+    /// Where the spec came from (a path, `<string>`, or `<built-in paper-section-4>`).
+    #[getter]
+    fn source(&self) -> &str {
+        &self.spec.source
+    }
+
+    /// The number of configurations: an int when exact (below 2^128), else a float.
+    #[getter]
+    fn configurations<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        count_to_py(py, self.spec.chain.configurations())
+    }
+
+    /// `log10` of the configuration count.
+    #[getter]
+    fn log10_configurations(&self) -> f64 {
+        self.spec.chain.configurations().log10()
+    }
+
+    /// The bin spacing: `{"dx", "dy", "angles"}`.
+    #[getter]
+    fn spacing<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let d = PyDict::new(py);
+        d.set_item("dx", self.spec.spacing.dx)?;
+        d.set_item("dy", self.spec.spacing.dy)?;
+        d.set_item("angles", self.spec.spacing.angles)?;
+        Ok(d)
+    }
+
+    /// The chain's modules, base first, one dict per module (a repeated module appears once
+    /// per repetition): `name`, `kind` (`truss`, `revolute`, `prismatic`, `table`), `states`
+    /// (float64 array of shape `(k, 3)`: one `(x, y, θ)` transform per state) and the kind's
+    /// parameters (`width`, `mirrored` for trusses, `length` for revolute links).
+    #[getter]
+    fn modules<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
+        let list = PyList::empty(py);
+        for m in &self.spec.chain.modules {
+            let d = PyDict::new(py);
+            d.set_item("name", &m.name)?;
+            d.set_item("kind", m.kind.name())?;
+            match &m.kind {
+                ModuleKind::Truss { width, mirrored } => {
+                    d.set_item("width", width)?;
+                    d.set_item("mirrored", mirrored)?;
+                }
+                ModuleKind::Revolute { length } => d.set_item("length", length)?,
+                _ => {}
+            }
+            let rows: Vec<Vec<f64>> = m.states.iter().map(|p| vec![p.x, p.y, p.theta]).collect();
+            d.set_item("states", PyArray2::from_vec2(py, &rows).expect("rows of 3"))?;
+            list.append(d)?;
+        }
+        Ok(list)
+    }
+
+    /// What `wsdensity info` reports, as a dict: `name`, `source`, `modules` (count),
+    /// `configurations`, `log10_configurations`, `grid` (the chain's exact extent, the
+    /// `density.json` keys), `bytes_per_array`, `enumerable` (within the default limit) and
+    /// `auto_method` (what `workspace(m)` would do).
+    fn info<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let chain = &self.spec.chain;
+        let grid = chain_grid(chain, self.spec.spacing);
+        let d = PyDict::new(py);
+        d.set_item("name", &self.spec.name)?;
+        d.set_item("source", &self.spec.source)?;
+        d.set_item("modules", chain.len())?;
+        d.set_item("configurations", count_to_py(py, chain.configurations())?)?;
+        d.set_item("log10_configurations", chain.configurations().log10())?;
+        d.set_item("grid", grid_dict(py, &grid)?)?;
+        d.set_item("bytes_per_array", grid.bytes_f64())?;
+        d.set_item("enumerable", check_enumerable(chain, DEFAULT_MAX_CONFIGURATIONS).is_ok())?;
+        d.set_item("auto_method", wsdensity::workspace::choose(chain).describe())?;
+        Ok(d)
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "Manipulator({:?}: {} modules, {} configurations)",
+            self.spec.name,
+            self.spec.chain.len(),
+            self.spec.chain.configurations()
+        )
+    }
+}
