@@ -59,3 +59,29 @@ pub(crate) fn tick(p: Option<&Progress>, n: u64) {
         p.add(n);
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::enumerate::{EnumerateOptions, enumerate};
+    use crate::grid::Spacing;
+    use crate::manipulator::{Chain, Module, linspace};
+    use crate::sample::{SampleOptions, sample};
+
+    #[test]
+    fn cancelled_work_stops_with_an_error() {
+        let l = linspace(4, 0.15, 0.25);
+        let chain = Chain::repeat(Module::truss("vgt", 0.2, &l, &l, &l, false).unwrap(), 4);
+        let p = Progress::new();
+        let eopts = EnumerateOptions { progress: Some(&p), ..EnumerateOptions::default() };
+        let sopts = SampleOptions { samples: 1 << 22, progress: Some(&p), ..SampleOptions::default() };
+        assert!(enumerate(&chain, Spacing::default(), &eopts).is_ok());
+        assert!(sample(&chain, Spacing::default(), &sopts).is_ok());
+        p.cancel();
+        assert!(p.is_cancelled());
+        assert!(matches!(enumerate(&chain, Spacing::default(), &eopts), Err(crate::Error::Cancelled)));
+        assert!(matches!(sample(&chain, Spacing::default(), &sopts), Err(crate::Error::Cancelled)));
+        // No block of work was done after the cancel.
+        assert_eq!(p.get().0, 0);
+    }
+}

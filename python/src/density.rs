@@ -12,7 +12,9 @@ use std::path::{Path, PathBuf};
 use wsdensity::enumerate::DEFAULT_MAX_CONFIGURATIONS;
 use wsdensity::histogram::Histogram;
 use wsdensity::manipulator::Count;
-use wsdensity::output::{AtomicFiles, Metadata, prepare_dir, read_histogram, write_density, write_metadata, write_pictures};
+use wsdensity::output::{
+    AtomicFiles, Metadata, prepare_dir, read_histogram, write_density, write_metadata, write_pictures,
+};
 use wsdensity::workspace::{Limits, Method, choose, kernel_name};
 
 /// The CLI's default `--memory-limit` (MiB).
@@ -325,11 +327,14 @@ pub fn workspace(
     let method = match method {
         "auto" => choose(&m.spec.chain),
         "enumerate" => Method::Enumerate,
-        "sample" => Method::Sample { samples: settings::count("samples", samples, 1)?, seed: settings::count("seed", seed, 0)? },
+        "sample" => {
+            Method::Sample { samples: settings::count("samples", samples, 1)?, seed: settings::count("seed", seed, 0)? }
+        }
         "discrete" => Method::Discrete {
             segment,
             refine: settings::count("refine", refine, 1)? as usize,
-            refine_theta: refine_theta.map(|r| settings::count("refine_theta", r, 1)).transpose()?.unwrap_or(0) as usize,
+            refine_theta: refine_theta.map(|r| settings::count("refine_theta", r, 1)).transpose()?.unwrap_or(0)
+                as usize,
             kernel: settings::kernel(kernel)?,
         },
         "hermite" => Method::Hermite {
@@ -365,7 +370,8 @@ pub fn enumerate(py: Python<'_>, m: &Manipulator, max_configurations: f64, memor
 #[pyfunction]
 #[pyo3(signature = (m, samples = 100_000_000, seed = 1, *, memory_limit = DEFAULT_MEMORY_MIB))]
 pub fn sample(py: Python<'_>, m: &Manipulator, samples: i128, seed: i128, memory_limit: i128) -> PyResult<Density> {
-    let method = Method::Sample { samples: settings::count("samples", samples, 1)?, seed: settings::count("seed", seed, 0)? };
+    let method =
+        Method::Sample { samples: settings::count("samples", samples, 1)?, seed: settings::count("seed", seed, 0)? };
     run_method(py, m, method, limits(DEFAULT_MAX_CONFIGURATIONS, memory_limit)?)
 }
 

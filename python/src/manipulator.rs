@@ -65,7 +65,13 @@ impl Manipulator {
 
     /// The same manipulator on another bin spacing (`None` keeps a value).
     #[pyo3(signature = (dx = None, dy = None, angles = None))]
-    fn with_grid(&self, py: Python<'_>, dx: Option<f64>, dy: Option<f64>, angles: Option<usize>) -> PyResult<Manipulator> {
+    fn with_grid(
+        &self,
+        py: Python<'_>,
+        dx: Option<f64>,
+        dy: Option<f64>,
+        angles: Option<usize>,
+    ) -> PyResult<Manipulator> {
         let s = self.spec.spacing;
         let spacing = Spacing { dx: dx.unwrap_or(s.dx), dy: dy.unwrap_or(s.dy), angles: angles.unwrap_or(s.angles) };
         spacing.validate(&format!("{}: grid", self.spec.source)).py_err(py)?;

@@ -208,7 +208,14 @@ impl Series {
 
     fn __repr__(&self) -> String {
         let s = self.series.sizes();
-        format!("Series({}×{}×{} terms, L = {}, mass {:.6e})", s.nx, s.ny, s.nk, self.series.scale(), self.series.mass())
+        format!(
+            "Series({}×{}×{} terms, L = {}, mass {:.6e})",
+            s.nx,
+            s.ny,
+            s.nk,
+            self.series.scale(),
+            self.series.mass()
+        )
     }
 }
 

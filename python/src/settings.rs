@@ -41,7 +41,10 @@ pub fn scale(v: &Bound<'_, PyAny>) -> PyResult<Scale> {
         return Err(PyValueError::new_err(format!("`scale` must be a positive length or \"auto\", got {s:?}")));
     }
     let l: f64 = v.extract().map_err(|_| {
-        PyValueError::new_err(format!("`scale` must be a positive length or \"auto\", got {}", v.repr().map_or_else(|_| "?".into(), |r| r.to_string())))
+        PyValueError::new_err(format!(
+            "`scale` must be a positive length or \"auto\", got {}",
+            v.repr().map_or_else(|_| "?".into(), |r| r.to_string())
+        ))
     })?;
     if l.is_finite() && l > 0.0 {
         Ok(Scale::Fixed(l))
