@@ -323,7 +323,7 @@ pub fn workspace(
     max_configurations: f64,
     memory_limit: i128,
 ) -> PyResult<Density> {
-    let segment = segment.map(|s| settings::count("segment", s, 1)).transpose()?.unwrap_or(0) as usize;
+    let segment = segment.map(|s| settings::count("segment", s, 1).map(|s| s as usize)).transpose()?;
     let method = match method {
         "auto" => choose(&m.spec.chain),
         "enumerate" => Method::Enumerate,
@@ -333,8 +333,9 @@ pub fn workspace(
         "discrete" => Method::Discrete {
             segment,
             refine: settings::count("refine", refine, 1)? as usize,
-            refine_theta: refine_theta.map(|r| settings::count("refine_theta", r, 1)).transpose()?.unwrap_or(0)
-                as usize,
+            refine_theta: refine_theta
+                .map(|r| settings::count("refine_theta", r, 1).map(|r| r as usize))
+                .transpose()?,
             kernel: settings::kernel(kernel)?,
         },
         "hermite" => Method::Hermite {

@@ -5,7 +5,7 @@ use numpy::PyArray2;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 use std::path::PathBuf;
-use wsdensity::enumerate::{DEFAULT_MAX_CONFIGURATIONS, chain_grid, check_enumerable};
+use wsdensity::enumerate::{DEFAULT_MAX_CONFIGURATIONS, check_enumerable};
 use wsdensity::grid::Spacing;
 use wsdensity::manipulator::{Count, ModuleKind};
 use wsdensity::spec::Spec;
@@ -146,7 +146,7 @@ impl Manipulator {
     /// `auto_method` (what `workspace(m)` would do).
     fn info<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let chain = &self.spec.chain;
-        let grid = chain_grid(chain, self.spec.spacing);
+        let grid = chain.grid(self.spec.spacing);
         let d = PyDict::new(py);
         d.set_item("name", &self.spec.name)?;
         d.set_item("source", &self.spec.source)?;

@@ -10,10 +10,10 @@ use pyo3::types::PyDict;
 use serde_json::{Value, json};
 use std::path::PathBuf;
 use wsdensity::enumerate::DEFAULT_MAX_CONFIGURATIONS;
+use wsdensity::enumerate::EnumerateOptions;
 use wsdensity::grid::{Bounds, Grid, Spacing};
-use wsdensity::hermite::{Sizes, read_series_file, write_series};
+use wsdensity::hermite::{Sizes, fit_chain, read_series_file, resolve_scale, write_series};
 use wsdensity::manipulator::Count;
-use wsdensity::workspace::{Limits, fit_chain, resolve_scale};
 
 /// A Hermite–Fourier series on SE(2):
 /// `ρ = e^log_factor Σ h_i(x/L) h_j(y/L) [a_ijk cos kθ + b_ijk sin kθ]`, with the provenance
@@ -254,9 +254,9 @@ pub fn fit(
     let start = std::time::Instant::now();
     let (series, l) = blocking::run(py, |p| {
         sizes.validate("order")?;
-        let l = resolve_scale(&spec.chain, sizes, scale);
-        let limits = Limits { max_configurations, progress: Some(p), ..Limits::default() };
-        let s = fit_chain(&spec.chain, sizes, scale, &limits)?;
+        let l = resolve_scale(scale, sizes, || spec.chain.moments(), "scale")?;
+        let opts = EnumerateOptions { max_configurations, progress: Some(p), ..EnumerateOptions::default() };
+        let s = fit_chain(&spec.chain, sizes, scale, &opts)?;
         if p.is_cancelled() {
             return Err(wsdensity::Error::Cancelled);
         }
