@@ -125,7 +125,7 @@ def main() -> None:
     out.append(f"| time of one `d.values` access, {big.nbytes / 2**20:.1f} MiB array | {1e6 * t_big:.2f} µs |")
     out.append(f"| time of one `d.values` access, {small.values.nbytes} B array | {1e6 * t_small:.2f} µs |")
     out.append(f"| for scale: one copy of the {big.nbytes / 2**20:.1f} MiB array (`np.array(d.values)`) | {1e3 * t_copy:.2f} ms |")
-    out.append(f"| grid-sized copies per `workspace` call, library → numpy | 0 |")
+    out.append("| grid-sized copies per `workspace` call, library → numpy | 0 |")
     out.append("")
     out.append("## Import time\n")
     out.append("| command | wall (ms) |")
