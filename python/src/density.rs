@@ -283,7 +283,7 @@ fn run_method(py: Python<'_>, m: &Manipulator, method: Method, limits: Limits<'s
         name: spec.name.clone(),
         count: spec.chain.configurations(),
         method: ws.method.name().to_string(),
-        settings: ws.method.settings(),
+        settings: ws.settings(), // the library's record, as the CLI writes it
         samples: match ws.method {
             Method::Sample { samples, .. } => Some(samples),
             _ => None,
