@@ -1,6 +1,7 @@
 //! `wsdensity.Density` and the functions that make one: `workspace`, `enumerate`, `sample`,
 //! `load`, `convolve`, `power`.
 
+use crate::array::view;
 use crate::blocking;
 use crate::errors::IntoPy;
 use crate::manipulator::{Manipulator, count_to_py, grid_dict};
@@ -106,21 +107,6 @@ pub fn json_to_py<'py>(py: Python<'py>, v: &serde_json::Value) -> PyResult<Bound
             d.into_any()
         }
     })
-}
-
-/// A read-only numpy view of an array owned by `owner` (no copy; the view keeps `owner` alive).
-fn view<'py, D: ndarray::Dimension>(
-    owner: Bound<'py, PyAny>,
-    array: &ndarray::Array<f64, D>,
-) -> PyResult<Bound<'py, numpy::PyArray<f64, D>>> {
-    let py = owner.py();
-    // SAFETY: `array` lives inside `owner`, a frozen pyclass whose arrays are never modified or
-    // reallocated after construction, and the view holds a reference to `owner`.
-    let arr = unsafe { numpy::PyArray::borrow_from_array(array, owner) };
-    let kw = PyDict::new(py);
-    kw.set_item("write", false)?;
-    arr.call_method("setflags", (), Some(&kw))?;
-    Ok(arr)
 }
 
 /// Writes a result directory as the CLI does (`density.npy`, `density.json`, `xy.png`,

@@ -12,9 +12,12 @@
 //! * Arrays of results are numpy views of the Rust arrays (no copy), read-only.
 #![deny(missing_docs)]
 
+mod array;
 mod blocking;
 mod density;
+mod design;
 mod errors;
+mod ik;
 mod manipulator;
 mod series;
 mod settings;
@@ -29,6 +32,11 @@ fn _wsdensity(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<manipulator::Manipulator>()?;
     m.add_class::<density::Density>()?;
     m.add_class::<series::Series>()?;
+    m.add_class::<ik::IkPlan>()?;
+    m.add_class::<ik::Solution>()?;
+    m.add_class::<ik::Solutions>()?;
+    m.add_class::<design::Design>()?;
+    m.add_function(wrap_pyfunction!(design::design, m)?)?;
     m.add_function(wrap_pyfunction!(density::workspace, m)?)?;
     m.add_function(wrap_pyfunction!(density::enumerate, m)?)?;
     m.add_function(wrap_pyfunction!(density::sample, m)?)?;

@@ -4,11 +4,12 @@ use crate::errors::IntoPy;
 use numpy::PyArray2;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
+use wsdensity::Error;
 use wsdensity::enumerate::{DEFAULT_MAX_CONFIGURATIONS, check_enumerable};
 use wsdensity::grid::Spacing;
 use wsdensity::manipulator::{Count, ModuleKind};
-use wsdensity::spec::Spec;
+use wsdensity::spec::{PAPER_SECTION_4, Spec};
 
 /// A discretely actuated manipulator: a chain of modules (base first) and the bin spacing of
 /// its workspace grid, from a spec file (TOML), spec text, or the paper's built-in example.
@@ -16,6 +17,29 @@ use wsdensity::spec::Spec;
 pub struct Manipulator {
     /// The spec.
     pub spec: Spec,
+    /// Its TOML text (with the grid in force), what `design` edits.
+    pub text: String,
+    /// Where its `file` keys are resolved.
+    pub base_dir: PathBuf,
+}
+
+impl Manipulator {
+    /// Parses `text` as the library's spec reader does.
+    pub fn parse(py: Python<'_>, text: String, source: &str, base_dir: PathBuf) -> PyResult<Manipulator> {
+        let spec = Spec::parse(&text, source, &base_dir).py_err(py)?;
+        Ok(Manipulator { spec, text, base_dir })
+    }
+}
+
+/// `text` with its `[grid]` table set to `spacing`.
+fn with_spacing(text: &str, spacing: Spacing) -> Result<String, String> {
+    let mut table: toml::Table = text.parse().map_err(|e: toml::de::Error| e.to_string())?;
+    let mut grid = toml::Table::new();
+    grid.insert("dx".into(), spacing.dx.into());
+    grid.insert("dy".into(), spacing.dy.into());
+    grid.insert("angles".into(), (spacing.angles as i64).into());
+    table.insert("grid".into(), grid.into());
+    toml::to_string(&table).map_err(|e| e.to_string())
 }
 
 /// A configuration count as a Python int when exact, else a float (possibly `inf`).
@@ -44,7 +68,10 @@ impl Manipulator {
     /// Reads and validates a spec file (TOML).
     #[staticmethod]
     fn from_file(py: Python<'_>, path: PathBuf) -> PyResult<Manipulator> {
-        Ok(Manipulator { spec: Spec::from_file(&path).py_err(py)? })
+        // As `Spec::from_file`, keeping the text.
+        let text = std::fs::read_to_string(&path).map_err(|e| Error::io(&path, e)).py_err(py)?;
+        let base = path.parent().unwrap_or(Path::new(".")).to_path_buf();
+        Manipulator::parse(py, text, &path.display().to_string(), base)
     }
 
     /// Parses spec text (TOML); `source` names it in error messages, `base_dir` resolves the
@@ -53,14 +80,14 @@ impl Manipulator {
     #[pyo3(signature = (text, source = "<string>", base_dir = None))]
     fn from_toml(py: Python<'_>, text: &str, source: &str, base_dir: Option<PathBuf>) -> PyResult<Manipulator> {
         let base = base_dir.unwrap_or_else(|| PathBuf::from("."));
-        Ok(Manipulator { spec: Spec::parse(text, source, &base).py_err(py)? })
+        Manipulator::parse(py, text.to_string(), source, base)
     }
 
     /// The paper's Section 4 manipulator (8 truss modules, 4^24 configurations), the CLI's
     /// default.
     #[staticmethod]
     fn paper() -> Manipulator {
-        Manipulator { spec: Spec::paper() }
+        Manipulator { spec: Spec::paper(), text: PAPER_SECTION_4.to_string(), base_dir: PathBuf::from(".") }
     }
 
     /// The same manipulator on another bin spacing (`None` keeps a value).
@@ -77,7 +104,20 @@ impl Manipulator {
         spacing.validate(&format!("{}: grid", self.spec.source)).py_err(py)?;
         let mut spec = self.spec.clone();
         spec.spacing = spacing;
-        Ok(Manipulator { spec })
+        let text = if spacing == s {
+            self.text.clone()
+        } else {
+            with_spacing(&self.text, spacing)
+                .map_err(|e| pyo3::exceptions::PyValueError::new_err(format!("{}: {e}", self.spec.source)))?
+        };
+        Ok(Manipulator { spec, text, base_dir: self.base_dir.clone() })
+    }
+
+    /// The spec's TOML text (with the grid set by `with_grid`): `Manipulator.from_toml(m.toml)`
+    /// is the same manipulator when it has no `file` keys.
+    #[getter]
+    fn toml(&self) -> &str {
+        &self.text
     }
 
     /// The spec's name.

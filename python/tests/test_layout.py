@@ -12,6 +12,7 @@ from conftest import REPO
 
 PKG = Path(wsdensity.__file__).parent
 SRC_PKG = REPO / "python" / "wsdensity"
+CLASSES = ["Manipulator", "Density", "Series", "IkPlan", "Solution", "Solutions", "Design"]
 
 
 def reachable(metadata: dict, root: str) -> set[str]:
@@ -58,10 +59,10 @@ def test_stubs_cover_the_native_module():
     stubs = stub_names(SRC_PKG / "_wsdensity.pyi")
     native = {n for n in dir(wsdensity._wsdensity) if not n.startswith("_") and callable(getattr(wsdensity._wsdensity, n))}
     assert native == stubs, (native ^ stubs)
-    for cls in ["Manipulator", "Density", "Series"]:
+    for cls in CLASSES:
         tree = ast.parse((SRC_PKG / "_wsdensity.pyi").read_text())
         node = next(n for n in tree.body if isinstance(n, ast.ClassDef) and n.name == cls)
-        declared = {f.name for f in node.body if isinstance(f, ast.FunctionDef)}
+        declared = {f.name for f in node.body if isinstance(f, ast.FunctionDef) and not f.name.startswith("__")}
         actual = {n for n in dir(getattr(wsdensity, cls)) if not n.startswith("__")}
         assert actual == declared, (cls, actual ^ declared)
 
@@ -70,7 +71,7 @@ def test_everything_exported_is_documented():
     for name in wsdensity.__all__:
         obj = getattr(wsdensity, name)
         assert obj.__doc__ and len(obj.__doc__) > 20, name
-    for cls in [wsdensity.Manipulator, wsdensity.Density, wsdensity.Series]:
+    for cls in [getattr(wsdensity, c) for c in CLASSES]:
         for name in dir(cls):
             if not name.startswith("__"):
                 assert getattr(cls, name).__doc__, f"{cls.__name__}.{name}"

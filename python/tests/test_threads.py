@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import _thread
+import signal
 import threading
 import time
 
@@ -52,6 +53,16 @@ def test_two_threads_compute_at_once(half):
     for t in ts:
         t.join()
     assert out[0].mass == out[1].mass == pytest.approx(64**4, rel=1e-12)
+
+
+@pytest.fixture(autouse=True)
+def python_handles_sigint():
+    """Ctrl-C raises KeyboardInterrupt, also where SIGINT was ignored at start-up (a command
+    run in the background by a non-interactive shell, as CI may): `_thread.interrupt_main`
+    does nothing while SIGINT is ignored."""
+    old = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, old)
 
 
 def interrupt_after(seconds):

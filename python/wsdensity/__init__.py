@@ -10,6 +10,8 @@ command line tool)::
     d.x, d.y, d.theta                          # bin centres
     d.metadata                                 # = density.json
     d.save("out/paper")                        # the CLI's files
+    plan = wsdensity.IkPlan(m)                 # inverse kinematics (``wsdensity ik``)
+    plan.solve((0.1, 1.2, 0.3)).states         # one state per module
 
 Long calls release the GIL and stop on Ctrl-C (``KeyboardInterrupt``). Bad input raises
 ``ValueError`` with the library's message, a refused allocation ``MemoryError``, file
@@ -21,9 +23,14 @@ from __future__ import annotations
 from . import _wsdensity
 from ._wsdensity import (
     Density,
+    Design,
+    IkPlan,
     Manipulator,
     Series,
+    Solution,
+    Solutions,
     convolve,
+    design,
     enumerate,
     fit,
     load,
@@ -37,9 +44,14 @@ __version__: str = _wsdensity.__version__
 
 __all__ = [
     "Density",
+    "Design",
+    "IkPlan",
     "Manipulator",
     "Series",
+    "Solution",
+    "Solutions",
     "convolve",
+    "design",
     "enumerate",
     "fit",
     "load",

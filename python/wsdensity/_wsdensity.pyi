@@ -24,6 +24,9 @@ _Path = Union[str, "PathLike[str]"]
 _F64 = npt.NDArray[np.float64]
 _Method = Literal["auto", "enumerate", "sample", "discrete", "hermite"]
 _Kernel = Literal["bilinear", "moment-corrected", "moment_corrected"]
+_Solver = Literal["beam", "exact", "greedy"]
+_I64 = npt.NDArray[np.int64]
+_Target = Union[tuple[float, float, float], tuple[float, float], "npt.ArrayLike"]
 
 DEFAULT_MAX_CONFIGURATIONS: float
 
@@ -44,6 +47,9 @@ class Manipulator:
         self, dx: Optional[float] = None, dy: Optional[float] = None, angles: Optional[int] = None
     ) -> "Manipulator":
         """The same manipulator on another bin spacing (``None`` keeps a value)."""
+    @property
+    def toml(self) -> str:
+        """The spec's TOML text (with the grid set by ``with_grid``)."""
     @property
     def name(self) -> str:
         """The spec's name."""
@@ -200,3 +206,191 @@ def fit(
     m: Manipulator, order: int = 10, scale: Union[float, Literal["auto"], None] = "auto", *, max_configurations: float = ...
 ) -> Series:
     """Exact Hermite–Fourier fit of every end frame of ``m`` (``wsdensity fit``)."""
+
+class Solution:
+    """One solved IK target."""
+
+    @property
+    def states(self) -> list[int]:
+        """One state index per module, base first."""
+    @property
+    def reached(self) -> tuple[float, float, float]:
+        """The end frame ``(x, y, theta)`` the states reach (theta in ``[−π, π)``)."""
+    @property
+    def distance(self) -> float:
+        """``d = sqrt(position_error² + (ℓ·angle_error)²)``."""
+    @property
+    def position_error(self) -> float:
+        """``|p_reached − p_target|``."""
+    @property
+    def angle_error(self) -> float:
+        """``|Δθ|`` in radians (0 for position-only queries)."""
+    @property
+    def outside(self) -> bool:
+        """The target's position lies outside the chain's exact position hull."""
+
+class Solutions:
+    """Solved targets, one row each, as read-only numpy views (no copies); ``len()`` and
+    ``[i]`` (a ``Solution``) work too."""
+
+    @property
+    def states(self) -> _I64:
+        """int64, shape ``(n, modules)``."""
+    @property
+    def reached(self) -> _F64:
+        """float64, shape ``(n, 3)``: ``(x, y, theta)`` per target."""
+    @property
+    def distance(self) -> _F64:
+        """``d`` per target, shape ``(n,)``."""
+    @property
+    def position_error(self) -> _F64:
+        """Position error per target, shape ``(n,)``."""
+    @property
+    def angle_error(self) -> _F64:
+        """Angle error per target, shape ``(n,)``."""
+    @property
+    def outside(self) -> npt.NDArray[np.bool_]:
+        """Targets outside the chain's exact position hull, shape ``(n,)``."""
+    @property
+    def changes(self) -> Optional[_I64]:
+        """``solve_path`` only: module states changed from the previous solution."""
+    def __len__(self) -> int: ...
+    def __getitem__(self, i: int) -> Solution: ...
+
+class IkPlan:
+    """An inverse-kinematics plan of a manipulator (``wsdensity ik-plan``): built once, then
+    each query takes milliseconds. Distances are ``d = sqrt(|Δp|² + (ℓ·Δθ)²)``."""
+
+    def __init__(
+        self,
+        m: Manipulator,
+        *,
+        angle_weight: Optional[float] = None,
+        exact_tail: Optional[int] = None,
+        memory_limit: int = 4096,
+        max_tail_frames: int = 2**24,
+    ) -> None: ...
+    @staticmethod
+    def load(path: _Path, m: Manipulator, *, memory_limit: int = 4096) -> "IkPlan":
+        """Read a plan written by ``IkPlan.save`` or ``wsdensity ik-plan`` for ``m``."""
+    def save(self, path: _Path) -> None:
+        """Write the plan directory (``plan.json``, ``fields.f32``) that ``wsdensity ik --plan`` reads."""
+    @property
+    def angle_weight(self) -> float:
+        """``ℓ``, a length per radian."""
+    @property
+    def exact_tail(self) -> int:
+        """Modules solved exactly against the k-d tree."""
+    @property
+    def modules(self) -> int:
+        """Modules in the chain."""
+    @property
+    def fingerprint(self) -> str:
+        """The chain's fingerprint (16 hex digits), as ``plan.json`` records it."""
+    @property
+    def build_seconds(self) -> float:
+        """Seconds the build (or load) took."""
+    def solve(
+        self,
+        target: _Target,
+        solver: _Solver = "beam",
+        *,
+        beam: int = 16,
+        position_only: bool = False,
+        max_exact_queries: float = 4294967296.0,
+    ) -> Solution:
+        """Solve one target ``(x, y, theta)`` (``(x, y)`` with ``position_only``), as ``wsdensity ik --target``."""
+    def solve_many(
+        self,
+        targets: "npt.ArrayLike",
+        solver: _Solver = "beam",
+        *,
+        beam: int = 16,
+        position_only: bool = False,
+        max_exact_queries: float = 4294967296.0,
+    ) -> Solutions:
+        """Solve every row of an ``(n, 3)`` array in parallel, as ``wsdensity ik --targets``."""
+    def solve_path(
+        self,
+        targets: "npt.ArrayLike",
+        solver: _Solver = "beam",
+        *,
+        tolerance: float = 0.005,
+        beam: int = 16,
+        position_only: bool = False,
+        max_exact_queries: float = 4294967296.0,
+    ) -> Solutions:
+        """Consecutive targets of a motion, preferring few state changes (``wsdensity ik --path``)."""
+
+class Design:
+    """The result of ``design``: parameters, start and best designs at the final settings, and
+    every evaluation of the search."""
+
+    @property
+    def parameters(self) -> list[dict[str, Any]]:
+        """``path``, ``lo``, ``hi``, ``integer``, ``domain``, ``start``, ``best`` per parameter."""
+    @property
+    def best_values(self) -> list[float]:
+        """The best values found, in the order of ``parameters``."""
+    @property
+    def start_values(self) -> list[float]:
+        """The spec's own values."""
+    @property
+    def best_objective(self) -> float:
+        """The objective's figure for the best design at the final settings."""
+    @property
+    def start_objective(self) -> float:
+        """The objective's figure for the start design at the final settings."""
+    @property
+    def maximises(self) -> bool:
+        """True for region objectives (higher is better)."""
+    @property
+    def best(self) -> Manipulator:
+        """The best design (the spec ``design.toml`` holds)."""
+    @property
+    def start(self) -> Manipulator:
+        """The start design."""
+    @property
+    def density(self) -> Density:
+        """The best design's density at the final settings."""
+    @property
+    def start_density(self) -> Density:
+        """The start design's density at the final settings."""
+    @property
+    def evaluations(self) -> list[dict[str, Any]]:
+        """Every evaluation: ``index``, ``run``, ``values``, ``score`` or ``infeasible``, ``seconds``."""
+    @property
+    def termination(self) -> str:
+        """Why the search ended."""
+    @property
+    def json(self) -> dict[str, Any]:
+        """Everything ``design.json`` holds."""
+    def save(self, dir: _Path) -> None:
+        """Write the CLI's result directory (``design.toml``, ``design.json``, density files,
+        ``design.png``), all or nothing."""
+
+def design(
+    m: Manipulator,
+    vary: Union[dict[str, tuple[float, float]], list[Union[str, tuple[str, float, float]]], str],
+    objective: Literal["match", "region"] = "match",
+    *,
+    target: Union[Density, _Path, None] = None,
+    absolute: bool = False,
+    regions: Optional[list[Union[str, tuple[tuple[float, float], ...]]]] = None,
+    frames: Union[_Path, "npt.ArrayLike", None] = None,
+    aggregate: Literal["min", "mean"] = "min",
+    require_reach: bool = False,
+    evaluations: int = 300,
+    time_limit: Optional[float] = None,
+    seed: int = 1,
+    sigma: float = 0.25,
+    max_configurations: float = ...,
+    memory_limit: int = 4096,
+) -> Design:
+    """Module parameters of ``m`` for a prescribed density (``wsdensity design``).
+
+    ``vary`` names the fields that may change and their bounds (``{"vgt.legs.min": (0.1, 0.3)}``
+    or ``["vgt.legs.min=0.1..0.3"]``). ``objective="match"`` minimises the relative L1
+    distance to ``target`` (unit-mass shapes unless ``absolute``); ``"region"`` maximises the
+    ``aggregate`` density over ``regions`` boxes (``"X0..X1,Y0..Y1[,T0..T1]"``) and/or
+    ``frames``. CMA-ES with restarts; releases the GIL."""

@@ -39,7 +39,7 @@ pub use evaluate::{SEARCH_SEGMENT_CONFIGURATIONS, evaluation_method};
 pub use objective::{Aggregate, Objective, Region, RegionBox, Score};
 pub use parameter::{Parameter, Vary};
 pub use problem::Problem;
-pub use report::write;
+pub use report::{design_json, write};
 
 use crate::error::{Error, Result};
 use crate::spec::Spec;
