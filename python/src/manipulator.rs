@@ -186,7 +186,7 @@ impl Manipulator {
     /// `auto_method` (what `workspace(m)` would do).
     fn info<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let chain = &self.spec.chain;
-        let grid = chain.grid(self.spec.spacing);
+        let grid = chain.grid(self.spec.spacing).py_err(py)?;
         let d = PyDict::new(py);
         d.set_item("name", &self.spec.name)?;
         d.set_item("source", &self.spec.source)?;

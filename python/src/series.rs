@@ -53,7 +53,7 @@ fn default_grid(series: &wsdensity::hermite::Series, dx: f64, angles: usize) -> 
     let n = series.sizes().nx.max(series.sizes().ny) as f64;
     let half = ((2.0 * n + 1.0).sqrt() + 3.0) * series.scale();
     let b = Bounds { x_min: -half, x_max: half, y_min: -half, y_max: half };
-    Ok(Grid::covering(spacing, &b, 0))
+    Grid::covering(spacing, &b, 0)
 }
 
 #[pymethods]
