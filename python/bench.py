@@ -1,7 +1,7 @@
 """Measures the Python package's costs and writes docs/BENCHMARKS-python.md.
 
-    scripts/test                      # once: builds the package into .venv
-    .venv/bin/python python/bench.py  # writes docs/BENCHMARKS-python.md
+    scripts/test                                   # once: builds the package into .venv
+    BENCH_RUNS=3 .venv/bin/python python/bench.py  # writes docs/BENCHMARKS-python.md (default 7 runs)
 
 * call overhead: `wsdensity.workspace(paper)` wall time against the time the library itself
   measures for the same call (`metadata["seconds"]`, taken inside `workspace::workspace`);
@@ -79,18 +79,22 @@ def main() -> None:
     big = d.values
     small = wsdensity.enumerate(half.with_grid(dx=0.5, dy=0.5, angles=4))
     same = all(d.values.ctypes.data == big.ctypes.data for _ in range(10))
+    borrowed = not big.flags.owndata and not big.flags.writeable
     t_big = access_time(lambda: d.values)
     t_small = access_time(lambda: small.values)
     t_copy = access_time(lambda: np.array(big), n=20)
     s = wsdensity.fit(wsdensity.Manipulator.from_toml((REPO / "examples" / "paper-section-4-half.toml").read_text().replace("count = 4", "count = 2")), 20)
     same_series = s.a.ctypes.data == s.a.ctypes.data
     base, full = import_time()
+    # A copy per access would make the 3 MiB access cost about one copy; a view costs the same
+    # for any size. Counted from the measurements, not assumed.
+    copies = 0 if same and borrowed and t_big < 0.1 * t_copy else 1
 
     load = os.getloadavg()
     out = []
     out.append("# Python package: call overhead, copies, import time\n")
     out.append(
-        f"Measured by `.venv/bin/python python/bench.py` ({RUNS} runs each, medians) on "
+        f"Measured by `BENCH_RUNS={RUNS} .venv/bin/python python/bench.py` ({RUNS} runs each, medians) on "
         f"{platform.machine()} with {os.cpu_count()} cores, Python {platform.python_version()}, "
         f"numpy {np.__version__}, wsdensity {wsdensity.__version__}; load average at the end "
         f"{load[0]:.1f} / {load[1]:.1f} / {load[2]:.1f} (1 / 5 / 15 min). "
@@ -121,11 +125,12 @@ def main() -> None:
     out.append("| check | measured |")
     out.append("|---|---|")
     out.append(f"| `d.values` of the paper's density ({big.nbytes / 2**20:.1f} MiB) is the same memory on every access | {same} |")
+    out.append(f"| `d.values` borrows the result's memory (numpy `OWNDATA` false, read-only) | {borrowed} |")
     out.append(f"| `Series.a` is the same memory on every access | {same_series} |")
     out.append(f"| time of one `d.values` access, {big.nbytes / 2**20:.1f} MiB array | {1e6 * t_big:.2f} µs |")
     out.append(f"| time of one `d.values` access, {small.values.nbytes} B array | {1e6 * t_small:.2f} µs |")
     out.append(f"| for scale: one copy of the {big.nbytes / 2**20:.1f} MiB array (`np.array(d.values)`) | {1e3 * t_copy:.2f} ms |")
-    out.append("| grid-sized copies per `workspace` call, library → numpy | 0 |")
+    out.append(f"| grid-sized copies per `workspace` call, library → numpy (from the rows above) | {copies} |")
     out.append("")
     out.append("## Import time\n")
     out.append("| command | wall (ms) |")

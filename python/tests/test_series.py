@@ -95,4 +95,6 @@ def test_bad_series_arguments(two_spec):
     with pytest.raises(ValueError, match="`order` must be an integer of at least 1"):
         wsdensity.fit(wsdensity.Manipulator.from_file(two_spec), 0)
     with pytest.raises(MemoryError):
-        s.evaluate(dx=1e-4, memory_limit=1)
+        s.evaluate(dx=1e-2, memory_limit=1)  # ~17 MiB of bins against a 1 MiB limit
+    with pytest.raises(ValueError, match="2\\^31"):
+        s.evaluate(dx=1e-4)  # past the fixed bin limit, whatever the memory limit
