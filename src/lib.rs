@@ -34,6 +34,7 @@
 //! documents the requirement) panic, listed under `# Panics`.
 #![deny(missing_docs)]
 
+pub mod atomic;
 pub mod binning;
 pub mod convolution;
 pub mod counter;

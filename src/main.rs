@@ -7,6 +7,7 @@ use clap::Parser;
 
 fn main() -> std::process::ExitCode {
     default_sigpipe();
+    interrupt_cleanly();
     let args = cli::Cli::parse();
     match cli::run(args) {
         Ok(()) => std::process::ExitCode::SUCCESS,
@@ -14,6 +15,21 @@ fn main() -> std::process::ExitCode {
             eprintln!("error: {e:#}");
             std::process::ExitCode::FAILURE
         }
+    }
+}
+
+/// On Ctrl-C (`SIGINT`) or `SIGTERM`: removes the temporaries of results not yet moved into
+/// place (waiting for a move in progress to finish), so an interrupted command leaves its
+/// result directory wholly as it was, and exits with status 130 as shells expect.
+/// The `ctrlc` crate runs the handler on its own thread (no work in signal context).
+fn interrupt_cleanly() {
+    let installed = ctrlc::set_handler(|| {
+        wsdensity::output::abandon_pending_writes();
+        eprintln!("interrupted: nothing written (earlier results are unchanged)");
+        std::process::exit(130);
+    });
+    if let Err(e) = installed {
+        eprintln!("warning: cannot handle Ctrl-C cleanly ({e}); an interrupted run may leave temporary files");
     }
 }
 

@@ -12,15 +12,20 @@
 //!   (`configurations` past 128 bits; `samples` and `noise_l1*` of methods that do not sample).
 //!
 //! Files are written to temporary names in the target directory and renamed into place only
-//! when all of them are complete, so an error never leaves a half-written result.
-//! [`AtomicFiles`] is the crate's one atomic file writer: results, pictures (rendered to bytes
-//! by [`crate::render`]) and series files ([`crate::hermite::write_series`]) all go through it.
+//! when all of them are complete, so an error or an interruption never leaves a half-written
+//! or half-replaced result: [`AtomicFiles`] (from [`crate::atomic`], re-exported here) is the
+//! crate's one atomic file writer, used by results, pictures (rendered to bytes by
+//! [`crate::render`]) and series files ([`crate::hermite::write_series`]).
 
 use crate::error::{Error, Result};
 use crate::grid::{Grid, Spacing};
 use crate::histogram::Histogram;
 use serde::{Deserialize, Serialize};
-use std::path::{Path, PathBuf};
+use std::path::Path;
+
+#[cfg(feature = "plots")]
+pub use crate::atomic::write_file_picture;
+pub use crate::atomic::{AtomicFiles, abandon_pending_writes, write_file};
 
 /// The grid as written in `density.json`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -111,97 +116,6 @@ pub struct Metadata {
     pub tool_version: String,
 }
 
-/// A temporary sibling of `path` (same directory, so the final rename is atomic).
-fn temp_path(path: &Path) -> PathBuf {
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    path.with_file_name(format!(".{name}.tmp-{}", std::process::id()))
-}
-
-/// A set of files written under temporary names and moved into place together.
-#[derive(Debug, Default)]
-pub struct AtomicFiles {
-    pending: Vec<(PathBuf, PathBuf)>,
-}
-
-impl AtomicFiles {
-    /// No files yet.
-    pub fn new() -> AtomicFiles {
-        AtomicFiles::default()
-    }
-
-    /// Reserves `path`; returns the temporary path to write instead.
-    pub fn reserve(&mut self, path: &Path) -> PathBuf {
-        let tmp = temp_path(path);
-        self.pending.push((tmp.clone(), path.to_path_buf()));
-        tmp
-    }
-
-    /// Writes bytes to (the temporary of) `path`, flushed to the disk.
-    ///
-    /// # Errors
-    /// [`Error::Io`] naming `path` when the temporary cannot be written.
-    pub fn write(&mut self, path: &Path, bytes: &[u8]) -> Result<()> {
-        let tmp = self.reserve(path);
-        let write = || -> std::io::Result<()> {
-            let mut f = std::fs::File::create(&tmp)?;
-            std::io::Write::write_all(&mut f, bytes)?;
-            f.sync_all()
-        };
-        write().map_err(|e| Error::io(path, e))
-    }
-
-    #[cfg(feature = "plots")]
-    /// Writes a picture rendered by [`crate::render`] to (the temporary of) `path`; a render
-    /// error is returned naming `path`.
-    ///
-    /// # Errors
-    /// The render error ([`Error::Render`] with `path`), or [`Error::Io`].
-    pub fn write_picture(&mut self, path: &Path, png: Result<Vec<u8>>) -> Result<()> {
-        let bytes = png.map_err(|e| match e {
-            Error::Render { message, .. } => Error::Render { path: path.to_path_buf(), message },
-            other => other,
-        })?;
-        self.write(path, &bytes)
-    }
-
-    /// Renames every temporary into place.
-    pub fn commit(mut self) -> Result<()> {
-        for (tmp, path) in std::mem::take(&mut self.pending) {
-            std::fs::rename(&tmp, &path).map_err(|e| Error::io(&path, e))?;
-        }
-        Ok(())
-    }
-}
-
-impl Drop for AtomicFiles {
-    fn drop(&mut self) {
-        for (tmp, _) in &self.pending {
-            let _ = std::fs::remove_file(tmp);
-        }
-    }
-}
-
-/// Writes one file atomically: a temporary sibling, flushed, renamed over `path`.
-///
-/// # Errors
-/// [`Error::Io`] naming `path`.
-pub fn write_file(path: &Path, bytes: &[u8]) -> Result<()> {
-    let mut files = AtomicFiles::new();
-    files.write(path, bytes)?;
-    files.commit()
-}
-
-#[cfg(feature = "plots")]
-/// Writes one rendered picture atomically (as [`write_file`]); a render error names `path`.
-///
-/// # Errors
-/// As [`AtomicFiles::write_picture`].
-pub fn write_file_picture(path: &Path, png: Result<Vec<u8>>) -> Result<()> {
-    let mut files = AtomicFiles::new();
-    files.write_picture(path, png)?;
-    files.commit()
-}
-
 /// Creates `dir` (and parents) and checks that files can be written in it.
 pub fn prepare_dir(dir: &Path) -> Result<()> {
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
@@ -213,8 +127,10 @@ pub fn prepare_dir(dir: &Path) -> Result<()> {
 
 /// Writes `density.npy` into the file set (reserving `dir/density.npy`).
 pub fn write_density(files: &mut AtomicFiles, dir: &Path, hist: &Histogram) -> Result<()> {
-    let tmp = files.reserve(&dir.join("density.npy"));
-    ndarray_npy::write_npy(&tmp, &hist.values).map_err(|e| Error::io(&tmp, std::io::Error::other(e.to_string())))
+    let path = dir.join("density.npy");
+    files.write_with(&path, |tmp| {
+        ndarray_npy::write_npy(tmp, &hist.values).map_err(|e| Error::io(&path, std::io::Error::other(e.to_string())))
+    })
 }
 
 /// Writes `density.json` into the file set.

@@ -232,6 +232,61 @@ fn defect_10_long_chains_are_linear() {
     assert!(e.contains("10000 modules"), "{e}");
 }
 
+/// Every file of a result directory, name → bytes (temporaries and backups included, so a
+/// leftover shows up as a difference).
+fn snapshot(dir: &Path) -> std::collections::BTreeMap<String, Vec<u8>> {
+    std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.is_file())
+        .map(|p| (p.file_name().unwrap().to_string_lossy().into_owned(), std::fs::read(&p).unwrap()))
+        .collect()
+}
+
+/// A result directory ends up wholly old or wholly new: a rename that fails half-way restores
+/// the files already replaced, and Ctrl-C (or SIGTERM) leaves the earlier result and no
+/// temporaries behind.
+#[test]
+fn defect_11_result_directories_are_wholly_old_or_wholly_new() {
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("o");
+    let out_s = out.to_str().unwrap();
+    let half = example("paper-section-4-half.toml");
+    let half = half.to_str().unwrap();
+    succeeds(&["sample", half, "--samples", "100000", "--seed", "1", "--out", out_s]);
+    // A failed rename: theta.png is a non-empty directory, so its rename fails after
+    // density.npy, density.json and xy.png were moved in; they must be restored.
+    std::fs::remove_file(out.join("theta.png")).unwrap();
+    std::fs::create_dir(out.join("theta.png")).unwrap();
+    std::fs::write(out.join("theta.png").join("x"), "x").unwrap();
+    let before = snapshot(&out);
+    assert!(before.contains_key("density.npy") && before.contains_key("xy.png"), "{:?}", before.keys());
+    let e = fails(&["sample", half, "--samples", "100000", "--seed", "2", "--out", out_s]);
+    assert!(e.contains("theta.png") && e.contains("no file of this result was changed"), "{e}");
+    assert_eq!(snapshot(&out), before, "the earlier result is intact, no temporaries");
+    std::fs::remove_dir_all(out.join("theta.png")).unwrap();
+    succeeds(&["sample", half, "--samples", "100000", "--seed", "3", "--out", out_s]);
+    let before = snapshot(&out);
+
+    // Interrupted runs: a sample far too long to finish, stopped by SIGINT and by SIGTERM.
+    for signal in ["-INT", "-TERM"] {
+        let child = std::process::Command::new(assert_cmd::cargo::cargo_bin("wsdensity"))
+            .args(["sample", half, "--samples", "1000000000000", "--out", out_s])
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        std::thread::sleep(std::time::Duration::from_millis(1500));
+        let killed = std::process::Command::new("kill").args([signal, &child.id().to_string()]).status().unwrap();
+        assert!(killed.success());
+        let o = child.wait_with_output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(130), "{signal}: {:?}, {err}", o.status);
+        assert!(err.contains("interrupted") && !err.contains("panicked"), "{err}");
+        assert_eq!(snapshot(&out), before, "{signal}: the earlier result is intact, no temporaries");
+    }
+}
+
 #[test]
 fn defect_12_csv_first_rows_are_not_dropped() {
     let d = tempfile::tempdir().unwrap();

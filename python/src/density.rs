@@ -123,18 +123,10 @@ pub fn write_result(dir: &Path, d: &Density, progress: &wsdensity::progress::Pro
     files.commit()
 }
 
-/// A PNG of the xy-marginal (the CLI's `xy.png`), through a temporary file.
+/// A PNG of the xy-marginal (the CLI's `xy.png`), rendered in memory.
 fn xy_png(d: &Density) -> wsdensity::Result<Vec<u8>> {
-    let path = std::env::temp_dir().join(format!(
-        "wsdensity-xy-{}-{:x}.png",
-        std::process::id(),
-        d as *const Density as usize
-    ));
     let title = format!("{} — {}: xy-marginal", d.meta.spec, d.meta.method);
-    let drawn = wsdensity::render::xy_heatmap(&path, &d.hist.xy_marginal(), &d.hist.grid, d.hist.log_factor, &title);
-    let bytes = drawn.and_then(|()| std::fs::read(&path).map_err(|e| wsdensity::Error::io(&path, e)));
-    let _ = std::fs::remove_file(&path);
-    bytes
+    wsdensity::render::xy_heatmap(&d.hist.xy_marginal(), &d.hist.grid, d.hist.log_factor, &title)
 }
 
 #[pymethods]
