@@ -117,6 +117,9 @@ pub struct Metadata {
 }
 
 /// Creates `dir` (and parents) and checks that files can be written in it.
+///
+/// # Errors
+/// [`Error::Io`] naming `dir` when it cannot be created or written in.
 pub fn prepare_dir(dir: &Path) -> Result<()> {
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
     let probe = dir.join(format!(".wsdensity-write-test-{}", std::process::id()));
@@ -126,6 +129,10 @@ pub fn prepare_dir(dir: &Path) -> Result<()> {
 }
 
 /// Writes `density.npy` into the file set (reserving `dir/density.npy`).
+///
+/// # Errors
+/// [`Error::Io`] naming `dir/density.npy`; [`Error::Cancelled`] after
+/// [`abandon_pending_writes`].
 pub fn write_density(files: &mut AtomicFiles, dir: &Path, hist: &Histogram) -> Result<()> {
     let path = dir.join("density.npy");
     files.write_with(&path, |tmp| {
@@ -138,6 +145,9 @@ pub fn write_density(files: &mut AtomicFiles, dir: &Path, hist: &Histogram) -> R
 /// # Errors
 /// [`Error::InvalidValue`] when a number is not finite (JSON would write `null`, and the
 /// file could not be read back), [`Error::Io`] when the file cannot be written.
+///
+/// # Panics
+/// Never: the metadata is plain data with every number checked finite first.
 pub fn write_metadata(files: &mut AtomicFiles, dir: &Path, meta: &Metadata) -> Result<()> {
     let path = dir.join("density.json");
     let ctx = path.display().to_string();

@@ -185,6 +185,9 @@ const BATCH: usize = 512;
 /// # Errors
 /// [`Error::InvalidValue`] for zero samples, [`Error::TooMuchMemory`] past the memory limit,
 /// [`Error::GridTooLarge`] as [`Chain::grid`].
+///
+/// # Panics
+/// Never: the count array has the grid's shape by construction.
 pub fn sample(chain: &Chain, spacing: Spacing, opts: &SampleOptions) -> Result<Sampled> {
     if opts.samples == 0 {
         return Err(Error::invalid("sample", "samples", "must be at least 1, got 0"));

@@ -465,6 +465,9 @@ impl Spec {
     }
 
     /// The paper's Section 4 manipulator (8 truss modules, 4^24 configurations).
+    ///
+    /// # Panics
+    /// Never: the built-in spec is valid (a unit test parses it).
     pub fn paper() -> Spec {
         Spec::parse(PAPER_SECTION_4, "<built-in paper-section-4>", Path::new(".")).expect("the built-in spec is valid")
     }

@@ -86,6 +86,9 @@ impl Method {
     }
 
     /// The settings as JSON for `density.json` (see [`Settings`]).
+    ///
+    /// # Panics
+    /// Never: the settings are plain data.
     pub fn settings(&self) -> serde_json::Value {
         serde_json::to_value(Settings::of(self)).expect("settings serialise")
     }

@@ -87,6 +87,9 @@ pub fn chain(segments: &[Histogram], opts: &Options) -> Result<Histogram> {
 /// # Errors
 /// [`Error::InvalidValue`] for no runs, a zero count or an even `r`; as [`power`] and
 /// [`chain`] otherwise.
+///
+/// # Panics
+/// Never: the empty case is refused first (the `expect` restates that).
 pub fn runs_coarsened(runs: &[(Histogram, usize)], r: usize, opts: &Options) -> Result<Histogram> {
     if runs.is_empty() {
         return Err(Error::invalid("chain", "segments", "must hold at least one histogram, got none"));

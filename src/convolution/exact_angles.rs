@@ -268,6 +268,9 @@ pub(crate) fn memory_needed(out: &Grid, outputs: usize, threads: usize) -> u64 {
 ///
 /// # Errors
 /// [`Error::Mismatch`] for different xy spacings; [`Error::TooMuchMemory`].
+///
+/// # Panics
+/// Never: every array is built with the shape it is indexed by.
 pub fn convolve_measures(
     a: &AngleMeasure,
     b: &AngleMeasure,
@@ -428,6 +431,9 @@ pub fn angle_cap(fine_angles: usize) -> usize {
 ///
 /// # Errors
 /// [`Error::TooMuchMemory`]; [`Error::InvalidValue`] for no runs or a zero count.
+///
+/// # Panics
+/// Never: the empty case is refused first.
 pub fn runs_exact_angles(
     runs: &[(Chain, usize)],
     fine: Spacing,

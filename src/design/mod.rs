@@ -264,6 +264,9 @@ impl<E: Fn(&[f64]) -> (Option<Score>, Option<String>) + Sync> Search for DesignS
 /// The objective does not fit the spec's grid (another angle count, spacing) or its region is
 /// empty; the start design itself is infeasible; zero evaluations; the final re-evaluation
 /// fails (limits).
+///
+/// # Panics
+/// If an evaluation panicked on another thread (a bug: evaluations return errors).
 pub fn design(problem: &Problem, objective: &Objective, opts: &Options) -> Result<Design> {
     let t0 = Instant::now();
     if opts.evaluations == 0 {

@@ -84,6 +84,9 @@ impl Problem {
     /// # Errors
     /// Whatever [`Spec::parse`] finds: an infeasible truss, `min > max`, ... — for the design
     /// these make the point infeasible.
+    ///
+    /// # Panics
+    /// Never: a TOML table always serialises.
     pub fn spec_at(&self, values: &[f64]) -> Result<Spec> {
         let text = toml::to_string(&self.table_at(values)).expect("a TOML table serialises");
         Spec::parse(&text, &self.source, Path::new("."))

@@ -69,6 +69,9 @@ pub fn design_json(d: &Design, objective: &Objective, spec_source: &str) -> serd
 ///
 /// # Errors
 /// An unwritable directory; drawing failures.
+///
+/// # Panics
+/// Never: a TOML table always serialises.
 pub fn write(dir: &Path, d: &Design, objective: &Objective, spec_source: &str) -> Result<()> {
     prepare_dir(dir)?;
     let mut files = AtomicFiles::new();

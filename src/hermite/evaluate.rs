@@ -105,6 +105,9 @@ impl Series {
     /// bin in x and y, exact in θ (`(1/Δθ)∫ cos kθ = cos kθ_c · sinc(kΔθ/2)` over a bin centred
     /// at `θ_c`). Separable: three matrix products. The histogram carries the series' log
     /// factor and no counts.
+    ///
+    /// # Panics
+    /// Never: the coefficient arrays are in standard layout by construction.
     pub fn bin_averages(&self, grid: &Grid) -> Histogram {
         let sz = self.sizes();
         let nt = grid.n_theta();

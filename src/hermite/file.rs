@@ -28,6 +28,9 @@ pub struct SeriesFile {
 /// [`Error::Io`] when the file cannot be written; [`Error::InvalidValue`] when `provenance` is
 /// neither an object nor null, or the series fails [`Series::check_finite`] (nothing is ever
 /// written with a NaN or `null`).
+///
+/// # Panics
+/// Never: a JSON value always serialises.
 pub fn write_series(path: impl AsRef<Path>, series: &Series, provenance: &Value) -> Result<()> {
     let path = path.as_ref();
     series.check_finite(&format!("{}: refusing to write", path.display()))?;
@@ -72,6 +75,9 @@ pub fn read_series(path: impl AsRef<Path>) -> Result<Series> {
 /// [`Error::Io`] when the file cannot be read or exceeds `MAX_SERIES_BYTES` (1 GiB),
 /// [`Error::Parse`] for malformed JSON, and [`Error::InvalidValue`] naming the file and the
 /// field for everything else (including a shape whose size overflows or disagrees).
+///
+/// # Panics
+/// Never: the array length is checked against the shape first.
 pub fn read_series_file(path: impl AsRef<Path>) -> Result<SeriesFile> {
     let path = path.as_ref();
     let ctx = path.display().to_string();

@@ -182,6 +182,9 @@ impl Series {
     ///
     /// # Errors
     /// As [`Series::fit_frames`], and [`Error::Mismatch`] when the weights' length differs.
+    ///
+    /// # Panics
+    /// Never: the chunk buffers are sized for the chunks.
     pub fn fit_weighted_frames(
         frames: &[Frame],
         weights: Option<&[f64]>,

@@ -113,6 +113,9 @@ pub fn hermite_functions(u: f64, n: usize) -> Vec<f64> {
 }
 
 /// The table `T[p, n] = h_n(points[p])`, shape `(points.len(), n)`.
+///
+/// # Panics
+/// Never: the table is allocated in standard layout.
 pub fn hermite_table(points: &[f64], n: usize) -> Array2<f64> {
     let rec = HermiteRecurrence::new(n);
     let mut t = Array2::zeros((points.len(), n));

@@ -14,6 +14,9 @@ use crate::powers::binary_power;
 ///
 /// # Errors
 /// Too many configurations to enumerate; a bad scale or sizes.
+///
+/// # Panics
+/// Never: a chain has at least one frame, so a partial fit always exists.
 pub fn fit_chain(chain: &Chain, sizes: Sizes, scale: Scale, opts: &EnumerateOptions) -> Result<Series> {
     check_enumerable(chain, opts.max_configurations)?;
     let l = resolve_scale(scale, sizes, || chain.moments(), "Hermite fit")?;

@@ -41,6 +41,9 @@ impl Sizes {
     }
 
     /// Refuses sizes with a zero axis.
+    ///
+    /// # Errors
+    /// [`Error::InvalidValue`] naming `context` when an axis has no term.
     pub fn validate(&self, context: &str) -> Result<()> {
         for (name, v) in [("nx", self.nx), ("ny", self.ny), ("nk", self.nk)] {
             if v == 0 {

@@ -77,12 +77,18 @@ impl Module {
     }
 
     /// A revolute link of length `length` with the given joint angles.
+    ///
+    /// # Errors
+    /// [`Error::InvalidValue`] for a non-finite length or angle, or no angles (as [`Module::new`]).
     pub fn revolute(name: impl Into<String>, length: f64, angles: &[f64]) -> Result<Module> {
         let states = angles.iter().map(|&phi| Pose::new(-length * phi.sin(), length * phi.cos(), phi)).collect();
         Module::new(name, ModuleKind::Revolute { length }, states)
     }
 
     /// A prismatic link with the given extensions.
+    ///
+    /// # Errors
+    /// [`Error::InvalidValue`] for a non-finite extension, or none (as [`Module::new`]).
     pub fn prismatic(name: impl Into<String>, extensions: &[f64]) -> Result<Module> {
         Module::new(name, ModuleKind::Prismatic, extensions.iter().map(|&d| Pose::new(0.0, d, 0.0)).collect())
     }
