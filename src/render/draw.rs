@@ -128,7 +128,12 @@ pub(super) fn draw_axes(
     Ok(())
 }
 
-/// Fills each non-zero bin's rectangle `[x_i ± Δx/2] × [y_j ± Δy/2]` with its colour.
+/// Colour of the workspace border (edges between drawn and empty bins).
+const BORDER: RGBColor = RGBColor(70, 70, 70);
+
+/// Fills each non-zero bin's rectangle `[x_i ± Δx/2] × [y_j ± Δy/2]` with its colour, then
+/// draws the workspace border: every bin edge between a drawn bin and an empty one (or the
+/// grid's edge).
 pub(super) fn draw_bins(
     root: &Area,
     plot: &Frame,
@@ -143,6 +148,30 @@ pub(super) fn draw_bins(
             let (x0, y0) = plot.to_px(x - hx, y + hy);
             let (x1, y1) = plot.to_px(x + hx, y - hy);
             root.draw(&Rectangle::new([(x0, y0), (x1, y1)], c.filled()))?;
+        }
+    }
+    let (nx, ny) = values.dim();
+    let empty = |i: isize, j: isize| {
+        i < 0 || j < 0 || i >= nx as isize || j >= ny as isize || values[[i as usize, j as usize]] == 0.0
+    };
+    let style = BORDER.stroke_width(1);
+    for ((i, j), v) in values.indexed_iter() {
+        if *v == 0.0 {
+            continue;
+        }
+        let (x, y) = (grid.x_centre(i), grid.y_centre(j));
+        let (x0, y1) = plot.to_px(x - hx, y - hy); // left, bottom
+        let (x1, y0) = plot.to_px(x + hx, y + hy); // right, top
+        let (ii, jj) = (i as isize, j as isize);
+        for (outside, a, b) in [
+            (empty(ii - 1, jj), (x0, y0), (x0, y1)),
+            (empty(ii + 1, jj), (x1, y0), (x1, y1)),
+            (empty(ii, jj - 1), (x0, y1), (x1, y1)),
+            (empty(ii, jj + 1), (x0, y0), (x1, y0)),
+        ] {
+            if outside {
+                root.draw(&PathElement::new(vec![a, b], style))?;
+            }
         }
     }
     Ok(())
@@ -185,7 +214,7 @@ pub(super) fn colour_bar(area: &Area, scale: &ColourScale, label: &str) -> DrawR
     }
     area.draw(&Rectangle::new([(0, 0), (CBAR_STRIP, h - 1)], BLACK.stroke_width(1)))?;
     let (pos_ticks, pos_dec) = nice_ticks(0.0, scale.hi, (pos_h / 80).max(2) as usize);
-    let mut ticks: Vec<(f64, String)> = pos_ticks.into_iter().map(|v| (v, format_tick(v, pos_dec))).collect();
+    let mut ticks: Vec<(f64, String)> = pos_ticks.into_iter().map(|v| (v, format_value_tick(v, pos_dec))).collect();
     if neg_h > 0 {
         area.draw(&PathElement::new(vec![(0, pos_h), (CBAR_STRIP, pos_h)], BLACK.stroke_width(1)))?;
         let (neg_ticks, neg_dec) = nice_ticks(scale.lo, 0.0, (neg_h / 45).max(2) as usize);
@@ -193,9 +222,9 @@ pub(super) fn colour_bar(area: &Area, scale: &ColourScale, label: &str) -> DrawR
         if below.is_empty() {
             // Too narrow for a round tick: label the most negative value itself.
             let dec = (2.0 - (-scale.lo).log10().floor()).max(0.0) as usize;
-            ticks.push((scale.lo, format_tick(scale.lo, dec)));
+            ticks.push((scale.lo, format_value_tick(scale.lo, dec)));
         } else {
-            ticks.extend(below.into_iter().map(|v| (v, format_tick(v, neg_dec))));
+            ticks.extend(below.into_iter().map(|v| (v, format_value_tick(v, neg_dec))));
         }
     }
     let tick_style = text(TICK_SIZE).pos(Pos::new(HPos::Left, VPos::Center));

@@ -11,16 +11,37 @@
 //!   and the same axes in every panel (the union of the panels' extents).
 //!
 //! ## Colours
-//! Zero bins are not drawn (white background: outside the workspace). Positive values use
+//! Empty bins (below) are not drawn (white background: outside the workspace); a thin dark
+//! grey line, the **workspace border**, runs along every edge between a drawn bin and an
+//! empty one. Positive values use
 //! viridis **reversed** — pale yellow for sparse bins, dark purple for dense ones, like the
 //! paper's white → dark grey. Negative values (the ripples of a truncated Hermite–Fourier
 //! series) use a separate red ramp with **its own linear scale**: the colour bar then has a red
 //! segment below zero, with its own tick labels, at least 15 % of the bar high however small the
 //! negative values are, so that they are always visible.
 //!
+//! ## Empty bins
+//! A bin is drawn as empty when its value is zero — or, for a result with negative values
+//! whose largest magnitude is at most [`ARTEFACT_RATIO`](checks::ARTEFACT_RATIO) (10⁻⁶) of
+//! its peak magnitude, when its magnitude is at most that of the most negative value. Such
+//! negative values are artefacts of the method, not of the manipulator: the discrete
+//! convolution's moment-corrected kernel has small negative weights (on the paper's arm,
+//! `wsdensity workspace`, the xy-marginal's most negative value is 9.7·10⁻⁹ of its peak) and
+//! FFT round-off is about 10⁻¹³ of the peak, so the method's own error at a bin is at least
+//! that large, and a value no larger is indistinguishable from zero. Drawn, they would put a
+//! pale red ring around the whole workspace. The price: bins that do hold a few frames but
+//! fewer than the method can resolve are drawn empty too (on the paper's arm 336 of the 3490
+//! positive bins, all at the border and in the central hole); an exact or Monte Carlo result
+//! draws every one. Counts (enumeration, Monte
+//! Carlo) are never negative, so every bin holding a frame is drawn. Negative values above
+//! that ratio — the ripples of a truncated Hermite–Fourier series, 10⁻³–10⁻¹ of the peak —
+//! are features of the result and are drawn (in red, below). The rule is applied to each
+//! result separately, to the marginal that is drawn.
+//!
 //! ## Magnitudes
 //! Values are `v · e^λ` (`λ` = `log_factor`, [`crate::histogram::Histogram`]). Tick labels
-//! stay short: when the largest `|v · e^λ|` lies outside `[10⁻², 10⁴)` the labels show the
+//! stay short (at most three decimals, else scientific notation such as `−4·10⁻⁸`): when
+//! the largest `|v · e^λ|` lies outside `[10⁻², 10⁴)` the labels show the
 //! density divided by `10^P`, and the axis label ends in `× 10^P`. This is computed in the log
 //! domain, so it works when `v · e^λ` overflows `f64` (the label then says e.g. `× 10⁵³⁶`, i.e.
 //! the paper's `× e^λ` written in decimal).
@@ -200,7 +221,7 @@ pub fn theta_plot(theta: &Array1<f64>, grid: &Grid, log_factor: f64, title: &str
         let angles = [-PI, -PI / 2.0, 0.0, PI / 2.0, PI];
         let x_ticks: Vec<(f64, String)> = angles.iter().map(|&a| (a, angle_label(a))).collect();
         let (y_ticks, y_dec) = nice_ticks(y_range.0, y_range.1, 6);
-        let y_ticks: Vec<(f64, String)> = y_ticks.into_iter().map(|v| (v, format_tick(v, y_dec))).collect();
+        let y_ticks: Vec<(f64, String)> = y_ticks.into_iter().map(|v| (v, format_value_tick(v, y_dec))).collect();
         draw_axes(root, &plot, &x_ticks, &y_ticks, "θ (rad)", Some(&with_exponent(THETA_LABEL, exponent)))?;
         if all_zero {
             note_all_zero(root, plot.centre())?;

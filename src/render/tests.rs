@@ -243,3 +243,57 @@ fn ticks_and_labels() {
     assert_eq!(p, 434); // 2·e^1000 ≈ 3.9·10^434
     assert!((shown[0][[0, 0]] - 3.94).abs() < 0.01);
 }
+
+#[test]
+fn artefact_negatives_are_empty_and_ripples_are_drawn() {
+    let mut v = Array2::from_elem((4, 1), 0.0);
+    v[[0, 0]] = 1.0;
+    v[[1, 0]] = -1e-9; // the kernel's artefact
+    v[[2, 0]] = 5e-10; // smaller than the artefact: indistinguishable from zero
+    v[[3, 0]] = 2e-9; // larger: drawn
+    assert_eq!(negligible_floor(&v), 1e-9);
+    let (shown, _) = display_values(&[(&v, 0.0)]);
+    let col = shown[0].column(0).to_vec();
+    assert_eq!((col[1], col[2]), (0.0, 0.0), "{col:?}");
+    assert!((col[0] - 1.0).abs() < 1e-12 && (col[3] / 2e-9 - 1.0).abs() < 1e-9, "{col:?}");
+    v[[1, 0]] = -1e-3; // a series' ripple: a feature, every nonzero value drawn
+    assert_eq!(negligible_floor(&v), 0.0);
+    let (shown, _) = display_values(&[(&v, 0.0)]);
+    assert!(shown[0].iter().filter(|x| **x != 0.0).count() == 4);
+    // Counts are never negative: nothing is dropped, however small.
+    let counts = Array2::from_shape_vec((2, 1), vec![1e15, 1.0]).unwrap();
+    assert_eq!(negligible_floor(&counts), 0.0);
+}
+
+/// The picture's right and bottom edges stay white: no label or colour bar runs off it, for
+/// tick labels of every magnitude.
+#[test]
+fn nothing_is_cut_off() {
+    let (_keep, dir) = out_dir();
+    for (name, ripple_scale) in [("small", 1e-5), ("tiny", 2e-6), ("large", 0.3)] {
+        let (mut v, grid) = crescent(true);
+        let peak = v.iter().fold(0.0f64, |m, x| m.max(*x));
+        let lo = v.iter().fold(0.0f64, |m, x| m.min(*x));
+        v.mapv_inplace(|x| if x < 0.0 { x / lo * -ripple_scale * peak } else { x });
+        let p = dir.join(format!("crescent_ripple_{name}.png"));
+        save(&p, xy_heatmap(&xy_of(&v, &grid), &grid, 30.0, &format!("ripples {ripple_scale:e} of the peak"))).unwrap();
+        let img = image::open(&p).unwrap().to_rgb8();
+        let (w, h) = img.dimensions();
+        for y in 0..h {
+            for x in w - 3..w {
+                assert_eq!(img.get_pixel(x, y).0, [255, 255, 255], "{name}: pixel ({x}, {y}) at the right edge");
+            }
+        }
+        for x in 0..w {
+            assert_eq!(img.get_pixel(x, h - 1).0, [255, 255, 255], "{name}: pixel ({x}, {}) at the bottom", h - 1);
+        }
+    }
+}
+
+#[test]
+fn value_ticks_stay_short() {
+    assert_eq!(format_value_tick(-0.00000004, 8), "−4·10⁻⁸");
+    assert_eq!(format_value_tick(-0.000025, 6), "−2.5·10⁻⁵");
+    assert_eq!(format_value_tick(0.25, 2), "0.25");
+    assert_eq!(format_value_tick(0.0, 9), "0.000");
+}

@@ -46,6 +46,22 @@ pub(super) fn format_tick(v: f64, decimals: usize) -> String {
     }
 }
 
+/// Most decimals a value label is written with; finer labels use scientific notation.
+pub(super) const MAX_DECIMALS: usize = 3;
+
+/// A value label as [`format_tick`], or in scientific notation (`−4·10⁻⁸`, mantissa to one
+/// decimal when needed) when it would need more than [`MAX_DECIMALS`] decimals — short
+/// labels at any magnitude, so nothing runs off the picture.
+pub(super) fn format_value_tick(v: f64, decimals: usize) -> String {
+    if decimals <= MAX_DECIMALS || v == 0.0 {
+        return format_tick(v, decimals.min(MAX_DECIMALS));
+    }
+    let e = v.abs().log10().floor() as i64;
+    let m = v / 10f64.powi(e as i32);
+    let m = if (m.round() - m).abs() < 1e-6 { format_tick(m, 0) } else { format_tick(m, 1) };
+    format!("{m}·10{}", superscript(e))
+}
+
 /// Label of an angle tick at a multiple of π/2.
 pub(super) fn angle_label(v: f64) -> String {
     match (v / (PI / 2.0)).round() as i64 {
