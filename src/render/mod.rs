@@ -22,7 +22,7 @@
 //!
 //! ## Empty bins
 //! A bin is drawn as empty when its value is zero — or, for a result with negative values
-//! whose largest magnitude is at most [`ARTEFACT_RATIO`](checks::ARTEFACT_RATIO) (10⁻⁶) of
+//! whose largest magnitude is at most `ARTEFACT_RATIO` = 10⁻⁶ of
 //! its peak magnitude, when its magnitude is at most that of the most negative value. Such
 //! negative values are artefacts of the method, not of the manipulator: the discrete
 //! convolution's moment-corrected kernel has small negative weights (on the paper's arm,
