@@ -1,21 +1,10 @@
 //! Integration tests of `wsdensity design`: a small planted recovery through the binary, the
 //! result files (design.toml runs as a spec), and bad input named in the message.
 
-use assert_cmd::Command;
+mod common;
+
+use common::cli::{fails, wsd};
 use std::path::{Path, PathBuf};
-
-fn wsd() -> Command {
-    Command::cargo_bin("wsdensity").unwrap()
-}
-
-/// Runs and expects failure; returns stderr.
-fn fails(args: &[&str]) -> String {
-    let out = wsd().args(args).output().unwrap();
-    assert!(!out.status.success(), "expected failure for {args:?}");
-    let err = String::from_utf8_lossy(&out.stderr).to_string();
-    assert!(!err.contains("panicked"), "panic for {args:?}: {err}");
-    err
-}
 
 /// A 3-module truss chain (19683 configurations).
 fn spec(dir: &Path, name: &str, min: f64, max: f64, angles: usize) -> PathBuf {

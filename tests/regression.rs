@@ -1,33 +1,10 @@
 //! Regression tests of issue 8's defects, one named test each, through the command line
 //! (library-level reproducers are unit tests next to the code they guard).
 
-use assert_cmd::Command;
-use std::path::{Path, PathBuf};
+mod common;
 
-fn wsd() -> Command {
-    Command::cargo_bin("wsdensity").unwrap()
-}
-
-fn example(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("examples").join(name)
-}
-
-/// Runs and expects a clean failure (no panic, no abort); returns stderr.
-fn fails(args: &[&str]) -> String {
-    let out = wsd().args(args).timeout(std::time::Duration::from_secs(60)).output().unwrap();
-    let err = String::from_utf8_lossy(&out.stderr).to_string();
-    assert!(!out.status.success(), "expected failure for {args:?}; stderr: {err}");
-    assert_eq!(out.status.code(), Some(1), "expected exit 1 (not a signal or abort) for {args:?}: {err}");
-    assert!(!err.contains("panicked"), "panic for {args:?}: {err}");
-    err
-}
-
-fn succeeds(args: &[&str]) -> String {
-    let out = wsd().args(args).timeout(std::time::Duration::from_secs(120)).output().unwrap();
-    let err = String::from_utf8_lossy(&out.stderr).to_string();
-    assert!(out.status.success(), "expected success for {args:?}: {err}");
-    String::from_utf8_lossy(&out.stdout).to_string() + &err
-}
+use common::cli::{errors as fails, example, succeeds_all as succeeds, wsd};
+use std::path::Path;
 
 fn spec(dir: &Path, name: &str, text: &str) -> String {
     let p = dir.join(name);

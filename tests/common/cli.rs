@@ -14,20 +14,44 @@ pub fn example(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("examples").join(name)
 }
 
-/// Runs `wsdensity args` expecting failure without a panic; returns stderr.
+/// The longest a test command may run before it counts as a hang.
+pub const TIMEOUT: std::time::Duration = std::time::Duration::from_secs(120);
+
+/// Runs `wsdensity args` expecting a failure that is an exit (not a signal or an abort), within
+/// [`TIMEOUT`], without a panic; returns stderr.
 pub fn fails(args: &[&str]) -> String {
-    let out = wsd().args(args).output().unwrap();
-    assert!(!out.status.success(), "expected failure for {args:?}");
+    let out = wsd().args(args).timeout(TIMEOUT).output().unwrap();
     let err = String::from_utf8_lossy(&out.stderr).to_string();
+    assert!(!out.status.success(), "expected failure for {args:?}; stderr: {err}");
+    assert!(out.status.code().is_some(), "{args:?} ended by a signal or timed out ({:?}): {err}", out.status);
     assert!(!err.contains("panicked"), "panic for {args:?}: {err}");
     err
 }
 
-/// Runs `wsdensity args` expecting success; returns stdout.
+/// As [`fails`], and the exit status is 1: an error the library reported (not a usage error,
+/// which exits with 2); returns stderr.
+pub fn errors(args: &[&str]) -> String {
+    let out = wsd().args(args).timeout(TIMEOUT).output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr).to_string();
+    assert_eq!(out.status.code(), Some(1), "expected exit 1 (not a signal or abort) for {args:?}: {err}");
+    assert!(!err.contains("panicked"), "panic for {args:?}: {err}");
+    err
+}
+
+/// Runs `wsdensity args` expecting success within [`TIMEOUT`]; returns stdout.
 pub fn succeeds(args: &[&str]) -> String {
-    let out = wsd().args(args).output().unwrap();
+    let out = wsd().args(args).timeout(TIMEOUT).output().unwrap();
     assert!(out.status.success(), "{args:?} failed: {}", String::from_utf8_lossy(&out.stderr));
     String::from_utf8_lossy(&out.stdout).to_string()
+}
+
+/// As [`succeeds`], returning stdout followed by stderr (for messages a command prints to
+/// either).
+pub fn succeeds_all(args: &[&str]) -> String {
+    let out = wsd().args(args).timeout(TIMEOUT).output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr).to_string();
+    assert!(out.status.success(), "expected success for {args:?}: {err}");
+    String::from_utf8_lossy(&out.stdout).to_string() + &err
 }
 
 /// Writes `text` to `dir/spec.toml` and returns its path.
