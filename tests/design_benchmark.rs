@@ -12,6 +12,7 @@
 //! `WSD_DESIGN_OUT` (where to write the table, default `docs/BENCHMARKS-design.md`; its
 //! pictures go beside it, and the summary between the `design-benchmark` markers of
 //! `README.md` is rewritten when the table is the default one),
+//! `WSD_BENCH_NOTE` (a sentence about the machine's state added to the table's header),
 //! `WSD_DESIGN_CACHE` (where the Monte Carlo targets are kept between runs, default
 //! `target/design-benchmark-cache`: a 10^9-sample target takes minutes and is the same every
 //! run, so it is generated once, timed on its own, and reused).
@@ -151,11 +152,11 @@ fn design_benchmark() {
          Written by `cargo test --release --test design_benchmark -- --ignored --nocapture`\n\
          (`tests/design_benchmark.rs`; env `WSD_DESIGN_SAMPLES` = {samples}, `WSD_DESIGN_TIME` = {time} s).\n\
          Every case runs the `wsdensity` binary as a user would; seeds: Monte Carlo targets 7,\n\
-         optimiser 1 (the default). Machine: {} cores, **shared with three other engineers' builds\n\
-         and tests** (load average at the start: {}; at the end: see the last line), so wall-clock\n\
-         times are inflated; rerun the command on an idle machine for real figures.\n",
+         optimiser 1 (the default). Machine: {} cores; load average at the start: {} (at the end:\n\
+         see the last line; it counts every runnable process, whatever its priority).{}\n",
         std::thread::available_parallelism().map(|n| n.get()).unwrap_or(0),
-        load.split_whitespace().take(3).collect::<Vec<_>>().join(" ")
+        load.split_whitespace().take(3).collect::<Vec<_>>().join(" "),
+        std::env::var("WSD_BENCH_NOTE").map(|n| format!(" {n}")).unwrap_or_default()
     );
     // 1. Planted recovery against Monte Carlo targets of the paper's arm.
     let _ = writeln!(
@@ -436,7 +437,7 @@ fn readme_summary(lines: &[String], all_ok: bool) {
         return;
     };
     let mut block = format!(
-        "{open}\nMeasured by the benchmark ([docs/BENCHMARKS-design.md](docs/BENCHMARKS-design.md), shared loaded machine; all criteria met: {}):\n\n",
+        "{open}\nMeasured by the benchmark ([docs/BENCHMARKS-design.md](docs/BENCHMARKS-design.md); all criteria met: {}):\n\n",
         if all_ok { "yes" } else { "no" }
     );
     for l in lines {
