@@ -52,15 +52,24 @@ def access_time(f, n=2000):
     return (time.perf_counter() - t) / n
 
 
+# Timed inside a fresh interpreter, after numpy is loaded: the cost `import wsdensity` adds
+# (the difference of two whole-interpreter timings drowns in their own noise).
+ONLY_WSDENSITY = (
+    "import time, numpy\nt = time.perf_counter()\nimport wsdensity\nprint(time.perf_counter() - t)"
+)
+
+
 def import_time():
     py = sys.executable
-    base, full = [], []
+    base, full, own = [], [], []
     for _ in range(RUNS):
         for code, acc in [("import numpy", base), ("import numpy, wsdensity", full)]:
             t = time.perf_counter()
             subprocess.run([py, "-c", code], check=True)
             acc.append(time.perf_counter() - t)
-    return statistics.median(base), statistics.median(full)
+        out = subprocess.run([py, "-c", ONLY_WSDENSITY], check=True, capture_output=True, text=True)
+        own.append(float(out.stdout))
+    return statistics.median(base), statistics.median(full), statistics.median(own)
 
 
 def main() -> None:
@@ -85,7 +94,7 @@ def main() -> None:
     t_copy = access_time(lambda: np.array(big), n=20)
     s = wsdensity.fit(wsdensity.Manipulator.from_toml((REPO / "examples" / "paper-section-4-half.toml").read_text().replace("count = 4", "count = 2")), 20)
     same_series = s.a.ctypes.data == s.a.ctypes.data
-    base, full = import_time()
+    base, full, own = import_time()
     # A copy per access would make the 3 MiB access cost about one copy; a view costs the same
     # for any size. Counted from the measurements, not assumed.
     copies = 0 if same and borrowed and t_big < 0.1 * t_copy else 1
@@ -98,8 +107,8 @@ def main() -> None:
         f"{platform.machine()} with {os.cpu_count()} cores, Python {platform.python_version()}, "
         f"numpy {np.__version__}, wsdensity {wsdensity.__version__}; load average at the end "
         f"{load[0]:.1f} / {load[1]:.1f} / {load[2]:.1f} (1 / 5 / 15 min). "
-        + ("**The machine was shared and loaded** (other builds running): absolute times are "
-           "inflated and noisy; the overhead ratio is the figure to read. " if load[0] > 1.5 else "")
+        + "The load average counts every runnable process, whatever its priority. "
+        + (os.environ["WSD_BENCH_NOTE"] + " " if os.environ.get("WSD_BENCH_NOTE") else "")
         + "Rerun the command on an idle machine for clean figures.\n"
     )
     out.append("## Call overhead (target ≤ 5%)\n")
@@ -137,7 +146,7 @@ def main() -> None:
     out.append("|---|---|")
     out.append(f"| `python -c \"import numpy\"` | {1e3 * base:.0f} |")
     out.append(f"| `python -c \"import numpy, wsdensity\"` | {1e3 * full:.0f} |")
-    out.append(f"| `import wsdensity` itself (difference) | {1e3 * (full - base):.0f} |")
+    out.append(f"| `import wsdensity` itself, timed inside the interpreter after numpy | {1e3 * own:.1f} |")
     out.append("")
     path = REPO / "docs" / "BENCHMARKS-python.md"
     path.write_text("\n".join(out))
