@@ -243,7 +243,7 @@ fn get_plan(rep: &Reporter, spec: &Spec, a: &IkArgs) -> anyhow::Result<Plan> {
                     p.exact_tail()
                 );
             }
-            rep.say(format!("plan {} loaded in {:.2} s", dir.display(), p.build_seconds()));
+            rep.say(format!("plan {} loaded in {:.1} ms", dir.display(), 1e3 * p.build_seconds()));
             p
         }
         None => {

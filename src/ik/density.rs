@@ -62,32 +62,51 @@ pub struct TailField {
 /// # Errors
 /// Memory limits of enumeration or convolution.
 pub fn tail_histograms(chain: &Chain, opts: &TailOptions) -> Result<Vec<(Histogram, &'static str)>> {
+    let mut out = Vec::with_capacity(chain.len());
+    for_each_tail(chain, opts, |_, h, method| {
+        out.push((h.clone(), method));
+        Ok(())
+    })?;
+    Ok(out)
+}
+
+/// Calls `f(m, ρ_m, method)` for `m = 1 … B` in turn, keeping only the histogram the next tail
+/// is convolved from (a long chain's tails together would not fit in memory).
+///
+/// # Errors
+/// Memory limits of enumeration or convolution; whatever `f` returns.
+pub fn for_each_tail(
+    chain: &Chain,
+    opts: &TailOptions,
+    mut f: impl FnMut(usize, &Histogram, &'static str) -> Result<()>,
+) -> Result<()> {
     let b = chain.len();
     let eopts = EnumerateOptions { max_configurations: f64::INFINITY, memory_limit: opts.memory_limit, progress: None };
     let copts = convolution::Options { kernel: Kernel::MomentCorrected, memory_limit: opts.memory_limit, threads: 0 };
     let mut modules: Vec<(Arc<crate::manipulator::Module>, Histogram)> = Vec::new();
-    let mut out: Vec<(Histogram, &'static str)> = Vec::with_capacity(b);
+    let mut prev: Option<Histogram> = None;
     for m in 1..=b {
         let tail = chain.slice(b - m..b);
-        if tail.configurations().as_f64() <= opts.enumerate_limit {
-            out.push((enumerate(&tail, opts.spacing, &eopts)?, "enumerate"));
-            continue;
-        }
-        let module = &chain.modules[b - m];
-        let mh = match modules.iter().find(|(x, _)| Arc::ptr_eq(x, module) || **x == **module) {
-            Some((_, h)) => h.clone(),
-            None => {
-                let h = enumerate(&Chain::new(vec![module.clone()]), opts.spacing, &eopts)?;
-                modules.push((module.clone(), h.clone()));
-                h
-            }
+        let (h, method) = if tail.configurations().as_f64() <= opts.enumerate_limit {
+            (enumerate(&tail, opts.spacing, &eopts)?, "enumerate")
+        } else {
+            let module = &chain.modules[b - m];
+            let mh = match modules.iter().find(|(x, _)| Arc::ptr_eq(x, module) || **x == **module) {
+                Some((_, h)) => h.clone(),
+                None => {
+                    let h = enumerate(&Chain::new(vec![module.clone()]), opts.spacing, &eopts)?;
+                    modules.push((module.clone(), h.clone()));
+                    h
+                }
+            };
+            let mut h = convolution::convolve(&mh, prev.as_ref().expect("m ≥ 2: a previous tail"), &copts)?;
+            h.counts = None;
+            (h, "discrete")
         };
-        let prev = &out[m - 2].0;
-        let mut h = convolution::convolve(&mh, prev, &copts)?;
-        h.counts = None;
-        out.push((h, "discrete"));
+        f(m, &h, method)?;
+        prev = Some(h);
     }
-    Ok(out)
+    Ok(())
 }
 
 /// Distance from every query to the nearest of `points` in `(x, y, ℓθ)` (θ periodic with period

@@ -1,8 +1,9 @@
-//! Plan directories: `plan.json` (format version, the chain's fingerprint, the settings, each
-//! tail field's grid) and `fields.f32` (every tail field's `ln ρ_m`, cost, xy `ln ρ` and xy cost,
-//! little-endian `f32`, in the order `plan.json` lists them). The exact tail's k-d tree is
-//! rebuilt from the chain on load (its frames are a deterministic function of the chain, which
-//! the fingerprint pins), so a plan file stays small ([docs/ik.md](../../docs/ik.md), "Plans").
+//! Plan directories ([docs/ik.md](../../docs/ik.md), "Plans"): `plan.json` (format version, the
+//! chain's fingerprint, the settings, each tail field's grid, the tree file's size),
+//! `fields.f32` (every tail field's `ln ρ_m`, cost, xy `ln ρ` and xy cost, little-endian `f32`,
+//! in the order `plan.json` lists them) and `tail-tree.rkyv` (the exact tail's k-d tree as
+//! kiddo's `rkyv` archive, [`super::tree::FrameTree::write`]). Loading maps the tree file instead
+//! of rebuilding the tree, so a plan loads in milliseconds whatever the tail's size.
 
 use super::density::TailField;
 use super::plan::{Plan, fingerprint};
@@ -17,8 +18,12 @@ use std::path::Path;
 use std::sync::OnceLock;
 use std::time::Instant;
 
-/// The plan format this build writes and reads.
-pub const FORMAT_VERSION: u32 = 1;
+/// The plan format this build writes and reads (1: fields only, the tree rebuilt on load;
+/// 2: the tree archived in `tail-tree.rkyv`).
+pub const FORMAT_VERSION: u32 = 2;
+
+/// The tree file's name inside a plan directory.
+pub const TREE_FILE: &str = "tail-tree.rkyv";
 
 #[derive(Debug, Serialize, Deserialize)]
 struct FieldJson {
@@ -39,6 +44,14 @@ struct PlanJson {
     build_seconds: f64,
     tool_version: String,
     fields: Vec<FieldJson>,
+    tree: TreeJson,
+}
+
+#[derive(Debug, Serialize, Deserialize)]
+struct TreeJson {
+    file: String,
+    frames: u64,
+    bytes: u64,
 }
 
 fn put(out: &mut Vec<u8>, v: &[f32]) {
@@ -77,22 +90,28 @@ impl Plan {
                 .iter()
                 .map(|f| FieldJson { modules: f.modules, method: f.method.clone(), grid: f.grid.into() })
                 .collect(),
+            tree: TreeJson { file: String::new(), frames: 0, bytes: 0 },
         };
-        let json = serde_json::to_string_pretty(&meta).expect("plain data");
-        // plan.json is removed first so that a crash between the two writes leaves no plan at all.
+        // plan.json is removed first so that a crash between the writes leaves no plan at all.
         let pj = dir.join("plan.json");
         if pj.exists() {
             std::fs::remove_file(&pj).map_err(|e| Error::io(&pj, e))?;
         }
         write_atomic(&dir.join("fields.f32"), &bytes)?;
+        let tree_bytes = self.tree.write(&dir.join(TREE_FILE))?;
+        let meta =
+            PlanJson { tree: TreeJson { file: TREE_FILE.into(), frames: self.tree.len(), bytes: tree_bytes }, ..meta };
+        let json = serde_json::to_string_pretty(&meta).expect("plain data");
         write_atomic(&pj, json.as_bytes())
     }
 
-    /// Reads a plan written by [`Plan::save`] for `chain`, rebuilding the tail tree.
+    /// Reads a plan written by [`Plan::save`] for `chain`. The tail tree is memory-mapped from
+    /// `tail-tree.rkyv`, not rebuilt ([`FrameTree::open`]); `memory_limit` bounds the trees
+    /// built later (the position-only tree, on first use).
     ///
     /// # Errors
-    /// [`Error::Io`] / [`Error::Parse`] for a missing or malformed file; [`Error::PlanMismatch`]
-    /// for a plan of another format version or of a different chain.
+    /// [`Error::Io`] / [`Error::Parse`] for a missing, malformed or truncated file;
+    /// [`Error::PlanMismatch`] for a plan of another format version or of a different chain.
     pub fn load(dir: &Path, chain: &Chain, memory_limit: u64) -> Result<Plan> {
         let start = Instant::now();
         let pj = dir.join("plan.json");
@@ -104,8 +123,9 @@ impl Plan {
             return Err(Error::PlanMismatch {
                 path: dir.into(),
                 reason: format!(
-                    "it has format version {}, this wsdensity reads version {FORMAT_VERSION}",
-                    found.map(|v| v.to_string()).unwrap_or_else(|| "(none)".into())
+                    "it has format version {}, this wsdensity reads version {FORMAT_VERSION}{}",
+                    found.map(|v| v.to_string()).unwrap_or_else(|| "(none)".into()),
+                    if found == Some(1) { " (version 1 plans did not store the tail tree)" } else { "" }
                 ),
             });
         }
@@ -164,7 +184,18 @@ impl Plan {
                 cost_xy: take(n2),
             });
         }
-        let tree = FrameTree::build(&chain.slice(b - meta.exact_tail..b), meta.angle_weight, memory_limit)?;
+        if meta.tree.file != TREE_FILE {
+            return Err(bad(format!("tree file `{}`, expected `{TREE_FILE}`", meta.tree.file)));
+        }
+        let tpath = dir.join(TREE_FILE);
+        let on_disk = std::fs::metadata(&tpath).map_err(|e| Error::io(&tpath, e))?.len();
+        if on_disk != meta.tree.bytes {
+            return Err(Error::Parse {
+                path: tpath,
+                message: format!("{on_disk} bytes, plan.json records {}", meta.tree.bytes),
+            });
+        }
+        let tree = FrameTree::open(&tpath, &chain.slice(b - meta.exact_tail..b), meta.angle_weight)?;
         Ok(Plan {
             chain: chain.clone(),
             fingerprint: fingerprint(chain),

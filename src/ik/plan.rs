@@ -3,7 +3,7 @@
 //! ([`super::tree`]) and the suffix hulls ([`super::reach`]) — so that a query takes
 //! milliseconds ([docs/ik.md](../../docs/ik.md)).
 
-use super::density::{TailField, TailOptions, tail_histograms};
+use super::density::{TailField, TailOptions, for_each_tail};
 use super::distance::{Errors, default_angle_weight, end_frame, errors};
 use super::reach::Reach;
 use super::tree::FrameTree;
@@ -216,13 +216,11 @@ impl Plan {
             enumerate_limit: options.enumerate_limit,
             memory_limit: options.memory_limit,
         };
-        let hists = tail_histograms(chain, &topts)?;
-        use rayon::prelude::*;
-        let fields = hists
-            .par_iter()
-            .enumerate()
-            .map(|(i, (h, method))| TailField::new(h, i + 1, method, angle_weight))
-            .collect::<Vec<_>>();
+        let mut fields = Vec::with_capacity(b);
+        for_each_tail(chain, &topts, |m, h, method| {
+            fields.push(TailField::new(h, m, method, angle_weight));
+            Ok(())
+        })?;
         Ok(Plan {
             chain: chain.clone(),
             fingerprint: fingerprint(chain),

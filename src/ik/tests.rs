@@ -134,26 +134,53 @@ fn bad_queries_are_refused() {
 #[test]
 fn plans_round_trip_and_refuse_other_chains() {
     let chain = mixed_chain();
-    let plan = Plan::build(&chain, &PlanOptions { exact_tail: Some(2), ..PlanOptions::default() }).unwrap();
+    let plan = Plan::build(&chain, &PlanOptions { exact_tail: Some(3), ..PlanOptions::default() }).unwrap();
     let dir = tempfile::tempdir().unwrap();
     plan.save(dir.path()).unwrap();
     let back = Plan::load(dir.path(), &chain, 1 << 30).unwrap();
+    assert!(back.tree.is_mapped(), "a loaded plan maps its tree instead of rebuilding it");
     assert_eq!(back.fields, plan.fields);
     assert_eq!((back.angle_weight(), back.exact_tail()), (plan.angle_weight(), plan.exact_tail()));
-    for t in targets(&chain, 30, 11) {
-        assert_eq!(
-            back.solve(&t, &SolveOptions::default()).unwrap(),
-            plan.solve(&t, &SolveOptions::default()).unwrap()
-        );
+    // The loaded plan answers every solver, with and without θ, exactly as the built one.
+    for t in targets(&chain, 60, 11) {
+        for solver in [Solver::Beam, Solver::Exact, Solver::Greedy] {
+            for position_only in [false, true] {
+                let o = SolveOptions { solver, position_only, beam: 4, ..SolveOptions::default() };
+                let (a, b) = (back.solve(&t, &o).unwrap(), plan.solve(&t, &o).unwrap());
+                if solver == Solver::Exact {
+                    // The parallel exact walk may return either of two tied optima.
+                    assert_eq!(a.distance, b.distance, "exact at {t:?}");
+                } else {
+                    assert_eq!(a, b, "{solver:?} at {t:?}");
+                }
+            }
+        }
+    }
+    // A loaded plan saves again to the same files.
+    let again = tempfile::tempdir().unwrap();
+    back.save(again.path()).unwrap();
+    for f in ["fields.f32", file::TREE_FILE] {
+        assert_eq!(std::fs::read(again.path().join(f)).unwrap(), std::fs::read(dir.path().join(f)).unwrap(), "{f}");
     }
     let other = truss_chain(5);
     let e = Plan::load(dir.path(), &other, 1 << 30).unwrap_err();
     assert!(e.to_string().contains("different manipulator") && e.to_string().contains("ik-plan"), "{e}");
+    // A tree file that does not match plan.json, or is missing: refused, naming the file.
+    let tp = dir.path().join(file::TREE_FILE);
+    let tree = std::fs::read(&tp).unwrap();
+    std::fs::write(&tp, &tree[..tree.len() - 8]).unwrap();
+    let e = Plan::load(dir.path(), &chain, 1 << 30).unwrap_err().to_string();
+    assert!(e.contains(file::TREE_FILE) && e.contains("bytes"), "{e}");
+    std::fs::remove_file(&tp).unwrap();
+    assert!(Plan::load(dir.path(), &chain, 1 << 30).unwrap_err().to_string().contains(file::TREE_FILE));
+    std::fs::write(&tp, &tree).unwrap();
+    assert!(Plan::load(dir.path(), &chain, 1 << 30).is_ok());
+    // Older formats are refused with a message.
     let pj = dir.path().join("plan.json");
-    let text = std::fs::read_to_string(&pj).unwrap().replace("\"format_version\": 1", "\"format_version\": 0");
+    let text = std::fs::read_to_string(&pj).unwrap().replace("\"format_version\": 2", "\"format_version\": 1");
     std::fs::write(&pj, text).unwrap();
-    let e = Plan::load(dir.path(), &chain, 1 << 30).unwrap_err();
-    assert!(e.to_string().contains("format version 0"), "{e}");
+    let e = Plan::load(dir.path(), &chain, 1 << 30).unwrap_err().to_string();
+    assert!(e.contains("format version 1") && e.contains("reads version 2") && e.contains("ik-plan"), "{e}");
     std::fs::write(dir.path().join("fields.f32"), b"xx").unwrap();
     assert!(Plan::load(dir.path(), &chain, 1 << 30).is_err());
 }

@@ -7,13 +7,47 @@
 //! `θ ∓ 2π` whenever that image could be nearer than the best frame found so far. The minimum is
 //! the same (for θ values in one turn the copy `θ_g ± 2π` is near `θ_q` exactly when `θ_g` is near
 //! the image `θ_q ∓ 2π`), at a third of the memory — 2^24 frames stay at ~0.5 GB instead of 1.5.
+//!
+//! A tree is written to a file with kiddo's `rkyv` archive ([`FrameTree::write`]) and opened again
+//! without rebuilding ([`FrameTree::open`]): the file is memory-mapped and queried in place (kiddo
+//! queries an archived tree exactly as a built one), so opening a 2^24-frame tree takes
+//! milliseconds; pages are read from disk as queries touch them.
 
 use crate::error::{Error, Result};
 use crate::manipulator::Chain;
 use crate::se2::{Frame, Pose, wrap_angle};
-use kiddo::{ImmutableKdTree, SquaredEuclidean};
+use kiddo::kd_tree::ArchivedKdTree;
+use kiddo::leaf_strategy::VecOfArenas;
+use kiddo::{Eytzinger, ImmutableKdTree, SquaredEuclidean};
 use std::f64::consts::PI;
+use std::io::Write as _;
 use std::num::NonZero;
+use std::path::Path;
+
+/// The archived form of [`ImmutableKdTree<f64, 3>`] (the same type parameters).
+type ArchivedTree = ArchivedKdTree<f64, u32, Eytzinger, VecOfArenas<f64, u32, 3, 32>, 3, 32>;
+
+/// Where a tree's nodes live: built in memory, or a memory-mapped archive validated on opening.
+enum Store {
+    Built(ImmutableKdTree<f64, 3>),
+    Mapped(memmap2::Mmap),
+}
+
+/// Runs `$body` with `$t` bound to the tree, whichever store holds it (kiddo's query builder
+/// has the same methods on both).
+macro_rules! with_tree {
+    ($store:expr, |$t:ident| $body:expr) => {
+        match $store {
+            Store::Built($t) => $body,
+            Store::Mapped(m) => {
+                // SAFETY: the bytes were validated by `rkyv::access` in `FrameTree::open` and a
+                // read-only map does not change (plans are replaced by rename, never rewritten in place).
+                let $t = unsafe { rkyv::access_unchecked::<ArchivedTree>(m) };
+                $body
+            }
+        }
+    };
+}
 
 /// Bytes a tree needs per frame (point, item index and the tree's own layout), for the
 /// memory check before building.
@@ -34,7 +68,7 @@ pub struct Nearest {
 
 /// A k-d tree over every end frame of a chain.
 pub struct FrameTree {
-    tree: ImmutableKdTree<f64, 3>,
+    store: Store,
     radix: Vec<usize>,
     angle_weight: f64,
     len: u64,
@@ -44,8 +78,11 @@ impl std::fmt::Debug for FrameTree {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         write!(
             f,
-            "FrameTree {{ frames: {}, modules: {:?}, angle_weight: {} }}",
-            self.len, self.radix, self.angle_weight
+            "FrameTree {{ frames: {}, modules: {:?}, angle_weight: {}, mapped: {} }}",
+            self.len,
+            self.radix,
+            self.angle_weight,
+            matches!(self.store, Store::Mapped(_))
         )
     }
 }
@@ -94,7 +131,91 @@ impl FrameTree {
         drop(head);
         let tree = ImmutableKdTree::new_from_slice(&points)
             .map_err(|e| Error::invalid("IK tail tree", "frames", format!("the k-d tree could not be built: {e:?}")))?;
-        Ok(FrameTree { tree, radix: chain.modules.iter().map(|m| m.len()).collect(), angle_weight, len: n })
+        Ok(FrameTree {
+            store: Store::Built(tree),
+            radix: chain.modules.iter().map(|m| m.len()).collect(),
+            angle_weight,
+            len: n,
+        })
+    }
+
+    /// Writes the tree to `path` as kiddo's `rkyv` archive (through a temporary name, so the file
+    /// is only ever read complete) and returns its size in bytes.
+    ///
+    /// # Errors
+    /// [`Error::Io`] naming the file; [`Error::InvalidValue`] when the archive cannot be written.
+    pub fn write(&self, path: &Path) -> Result<u64> {
+        let tmp = path.with_extension("tmp");
+        let file = std::fs::File::create(&tmp).map_err(|e| Error::io(&tmp, e))?;
+        let mut out = std::io::BufWriter::with_capacity(1 << 20, file);
+        match &self.store {
+            Store::Built(t) => {
+                rkyv::api::high::to_bytes_in::<_, rkyv::rancor::Error>(t, rkyv::ser::writer::IoWriter::new(&mut out))
+                    .map_err(|e| {
+                    Error::invalid("IK tail tree", path.display().to_string(), format!("cannot archive: {e}"))
+                })?;
+            }
+            Store::Mapped(m) => out.write_all(m).map_err(|e| Error::io(&tmp, e))?,
+        }
+        let file = out.into_inner().map_err(|e| Error::io(&tmp, e.into_error()))?;
+        file.sync_all().map_err(|e| Error::io(&tmp, e))?;
+        let bytes = file.metadata().map_err(|e| Error::io(&tmp, e))?.len();
+        drop(file);
+        std::fs::rename(&tmp, path).map_err(|e| Error::io(path, e))?;
+        Ok(bytes)
+    }
+
+    /// Opens a tree written by [`FrameTree::write`] for the end frames of `chain` with angle
+    /// weight `ℓ`, without rebuilding it: the file is memory-mapped, its archive validated, its
+    /// size checked against the chain, and a few frames of the chain looked up (each must be in
+    /// the tree at distance 0), so a tree of another chain or weight is refused.
+    ///
+    /// # Errors
+    /// [`Error::Io`] for a missing file; [`Error::Parse`] naming the file for a malformed or
+    /// truncated archive or one that does not hold `chain`'s frames.
+    pub fn open(path: &Path, chain: &Chain, angle_weight: f64) -> Result<FrameTree> {
+        let bad = |m: String| Error::Parse { path: path.into(), message: m };
+        let file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+        // SAFETY: a read-only private map; plan files are written under a temporary name and
+        // renamed into place, so a map never sees its file change (see `with_tree!`).
+        let map = unsafe { memmap2::Mmap::map(&file) }.map_err(|e| Error::io(path, e))?;
+        let archived = rkyv::access::<ArchivedTree, rkyv::rancor::Error>(&map)
+            .map_err(|e| bad(format!("not a valid k-d tree archive ({e})")))?;
+        let want = chain.configurations().exact.unwrap_or(u128::MAX);
+        if archived.size() as u128 != want {
+            return Err(bad(format!(
+                "the tree holds {} frames, the exact tail ({} modules) has {want}",
+                archived.size(),
+                chain.len()
+            )));
+        }
+        let tree = FrameTree {
+            store: Store::Mapped(map),
+            radix: chain.modules.iter().map(|m| m.len()).collect(),
+            angle_weight,
+            len: want as u64,
+        };
+        // Spot checks: configurations spread over the index range must be in the tree exactly.
+        let n = tree.len;
+        for i in 0..17u64 {
+            let index = ((n - 1) as u128 * i as u128 / 16) as u64;
+            let states = tree.states(index);
+            let g = super::distance::end_frame(chain, &states);
+            let hit = tree.nearest(&g);
+            if hit.distance2 > 1e-18 {
+                return Err(bad(format!(
+                    "configuration {index} of the exact tail is not in the tree (nearest at d = {:.3e}): \
+                     it was built for other frames or another angle weight",
+                    hit.distance2.sqrt()
+                )));
+            }
+        }
+        Ok(tree)
+    }
+
+    /// True when the tree is a memory-mapped file ([`FrameTree::open`]).
+    pub fn is_mapped(&self) -> bool {
+        matches!(self.store, Store::Mapped(_))
     }
 
     /// Number of frames.
@@ -132,12 +253,11 @@ impl FrameTree {
         let probe = |t: f64, best: &mut Option<Nearest>, bound: &mut f64| {
             let p = [query.x, query.y, l * t];
             if bound.is_finite() {
-                let r = self
-                    .tree
+                let r = with_tree!(&self.store, |t| t
                     .query(&p)
                     .nearest_n::<SquaredEuclidean<f64>>(NonZero::<usize>::MIN)
                     .within(*bound)
-                    .execute();
+                    .execute());
                 if let Some(hit) = r.first()
                     && hit.distance < *bound
                 {
@@ -145,7 +265,7 @@ impl FrameTree {
                     *best = Some(Nearest { index: hit.item as u64, distance2: hit.distance });
                 }
             } else {
-                let hit = self.tree.query(&p).nearest_one::<SquaredEuclidean<f64>>().execute();
+                let hit = with_tree!(&self.store, |t| t.query(&p).nearest_one::<SquaredEuclidean<f64>>().execute());
                 *bound = hit.distance;
                 *best = Some(Nearest { index: hit.item as u64, distance2: hit.distance });
             }
@@ -194,6 +314,42 @@ mod tests {
                 assert!(tree.nearest_within(&q, scan * scan * 0.999).is_none());
             }
         }
+    }
+
+    #[test]
+    fn written_trees_open_mapped_and_answer_alike() {
+        let r = Module::revolute("r", 0.3, &linspace(7, -3.0, 3.0)).unwrap();
+        let chain = Chain::repeat(r.clone(), 3);
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("t.rkyv");
+        let built = FrameTree::build(&chain, 0.2, 1 << 30).unwrap();
+        let bytes = built.write(&path).unwrap();
+        assert_eq!(bytes, std::fs::metadata(&path).unwrap().len());
+        let opened = FrameTree::open(&path, &chain, 0.2).unwrap();
+        assert!(opened.is_mapped() && !built.is_mapped() && opened.len() == built.len());
+        let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(9);
+        for _ in 0..500 {
+            let q = Pose::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0), rng.random_range(-PI..PI));
+            assert_eq!(opened.nearest(&q), built.nearest(&q));
+            let b = rng.random_range(0.0..0.05);
+            assert_eq!(opened.nearest_within(&q, b), built.nearest_within(&q, b));
+        }
+        // A mapped tree writes the same bytes again.
+        let again = dir.path().join("u.rkyv");
+        opened.write(&again).unwrap();
+        assert_eq!(std::fs::read(&again).unwrap(), std::fs::read(&path).unwrap());
+        // Another chain, another weight, a truncated or foreign file: refused, naming the file.
+        let other = Chain::repeat(Module::revolute("r", 0.31, &linspace(7, -3.0, 3.0)).unwrap(), 3);
+        let e = FrameTree::open(&path, &other, 0.2).unwrap_err().to_string();
+        assert!(e.contains("t.rkyv") && e.contains("not in the tree"), "{e}");
+        assert!(FrameTree::open(&path, &chain, 0.3).is_err());
+        let e = FrameTree::open(&path, &Chain::repeat(r, 2), 0.2).unwrap_err().to_string();
+        assert!(e.contains("holds 343 frames"), "{e}");
+        let full = std::fs::read(&path).unwrap();
+        std::fs::write(&path, &full[..full.len() / 2]).unwrap();
+        assert!(FrameTree::open(&path, &chain, 0.2).unwrap_err().to_string().contains("t.rkyv"));
+        std::fs::write(&path, b"not a tree at all").unwrap();
+        assert!(FrameTree::open(&path, &chain, 0.2).is_err());
     }
 
     #[test]
