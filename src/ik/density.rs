@@ -11,7 +11,8 @@
 //! estimate of the distance `d` the tail can still reach from a residual target in each bin,
 //! `cost = D + e(ρ)`. `D` is the distance (in `(x, y, ℓθ)`, θ periodic) from the bin centre to
 //! the nearest occupied bin centre, so residual targets outside the tail's workspace rank by
-//! how far outside they are instead of all alike; `e(ρ)` is the mean nearest-neighbour distance
+//! how far outside they are instead of all alike (computed exactly for every bin at once by a
+//! separable distance transform, [`distance_transform`]); `e(ρ)` is the mean nearest-neighbour distance
 //! of a Poisson cloud of that density (`0.554·(ℓ/ρ)^{1/3}` in 3-D, `0.5·ρ_xy^{−1/2}` for the
 //! position-only fields over the xy-marginal), floored at one frame a bin.
 
@@ -21,9 +22,8 @@ use crate::error::Result;
 use crate::grid::{Grid, Spacing};
 use crate::histogram::Histogram;
 use crate::manipulator::Chain;
-use crate::se2::{Pose, wrap_angle};
-use kiddo::{ImmutableKdTree, SquaredEuclidean};
-use std::f64::consts::{PI, TAU};
+use crate::se2::Pose;
+use std::f64::consts::TAU;
 use std::sync::Arc;
 
 /// Options for computing the tail densities.
@@ -109,9 +109,108 @@ pub fn for_each_tail(
     Ok(())
 }
 
+/// Squared distance transform along one line (Felzenszwalb & Huttenlocher, "Distance transforms
+/// of sampled functions", 2012): `out[q] = min_p (s·(q − p))² + f[p]` over the finite `f[p]`
+/// (`+∞` where none), for sample spacing `s > 0`. `v`, `z` are scratch.
+fn line_transform(f: &[f64], s: f64, out: &mut [f64], v: &mut Vec<usize>, z: &mut Vec<f64>) {
+    let s2 = s * s;
+    v.clear();
+    z.clear();
+    // Parabolas in index units: (q − p)² + f[p]/s².
+    let g = |p: usize| f[p] / s2;
+    for (q, fq) in f.iter().enumerate() {
+        if !fq.is_finite() {
+            continue;
+        }
+        loop {
+            let Some(&p) = v.last() else {
+                v.push(q);
+                z.push(f64::NEG_INFINITY);
+                break;
+            };
+            let x = ((g(q) + (q * q) as f64) - (g(p) + (p * p) as f64)) / (2.0 * (q - p) as f64);
+            if x <= *z.last().expect("one boundary per parabola") {
+                v.pop();
+                z.pop();
+                continue;
+            }
+            v.push(q);
+            z.push(x);
+            break;
+        }
+    }
+    if v.is_empty() {
+        out.iter_mut().for_each(|o| *o = f64::INFINITY);
+        return;
+    }
+    let mut k = 0;
+    for (q, o) in out.iter_mut().enumerate() {
+        while k + 1 < v.len() && z[k + 1] < q as f64 {
+            k += 1;
+        }
+        let p = v[k];
+        let d = q as f64 - p as f64;
+        *o = s2 * (d * d) + f[p];
+    }
+}
+
+/// Squared distance from every bin centre of an `(nx, ny, nt)` C-order grid to the nearest bin
+/// centre marked `occupied`, in `(x, y, ℓθ)` with spacings `(dx, dy, ℓ·dθ)`, θ periodic (`ℓ = 0`:
+/// θ ignored). Exact, separable: one line transform per axis ([`line_transform`]); the periodic
+/// axis is transformed over three copies of each line, the middle copy kept.
+pub fn distance_transform(occupied: &[bool], shape: (usize, usize, usize), spacing: (f64, f64, f64)) -> Vec<f64> {
+    let (nx, ny, nt) = shape;
+    assert_eq!(occupied.len(), nx * ny * nt, "expected one flag per bin");
+    let (dx, dy, dt) = spacing;
+    let mut d: Vec<f64> = occupied.iter().map(|&o| if o { 0.0 } else { f64::INFINITY }).collect();
+    let (mut v, mut z) = (Vec::new(), Vec::new());
+    // θ, periodic (contiguous lines).
+    if nt > 1 {
+        let mut line = vec![0.0; 3 * nt];
+        let mut out = vec![0.0; 3 * nt];
+        for chunk in d.chunks_exact_mut(nt) {
+            if dt == 0.0 {
+                let m = chunk.iter().copied().fold(f64::INFINITY, f64::min);
+                chunk.iter_mut().for_each(|c| *c = m);
+                continue;
+            }
+            for r in 0..3 {
+                line[r * nt..(r + 1) * nt].copy_from_slice(chunk);
+            }
+            line_transform(&line, dt, &mut out, &mut v, &mut z);
+            chunk.copy_from_slice(&out[nt..2 * nt]);
+        }
+    }
+    // y (stride nt), then x (stride ny·nt).
+    let mut pass = |n: usize, stride: usize, outer: usize, outer_stride: usize, s: f64, d: &mut Vec<f64>| {
+        let mut line = vec![0.0; n];
+        let mut out = vec![0.0; n];
+        for o in 0..outer {
+            for inner in 0..stride {
+                let base = o * outer_stride + inner;
+                for (q, l) in line.iter_mut().enumerate() {
+                    *l = d[base + q * stride];
+                }
+                line_transform(&line, s, &mut out, &mut v, &mut z);
+                for (q, x) in out.iter().enumerate() {
+                    d[base + q * stride] = *x;
+                }
+            }
+        }
+    };
+    pass(ny, nt, nx, ny * nt, dy, &mut d);
+    pass(nx, ny * nt, 1, 0, dx, &mut d);
+    d
+}
+
 /// Distance from every query to the nearest of `points` in `(x, y, ℓθ)` (θ periodic with period
-/// `2π·ℓ` when `l > 0`); points and queries carry raw `(x, y, θ)`.
+/// `2π·ℓ` when `l > 0`); points and queries carry raw `(x, y, θ)`. The slow twin of
+/// [`distance_transform`].
+#[cfg(test)]
 fn nearest_distances(points: &[[f64; 3]], queries: &[[f64; 3]], l: f64) -> Vec<f64> {
+    use crate::se2::wrap_angle;
+    use kiddo::{ImmutableKdTree, SquaredEuclidean};
+    use std::f64::consts::PI;
     if points.is_empty() {
         return vec![f64::INFINITY; queries.len()];
     }
@@ -150,7 +249,6 @@ impl TailField {
         let lf = h.log_factor;
         let mut log_density = vec![f32::NEG_INFINITY; g.len()];
         let mut xy = vec![0.0f64; nx * ny];
-        let mut occ: Vec<[f64; 3]> = Vec::new();
         let mut empty: Vec<(usize, [f64; 3])> = Vec::new();
         for i in 0..nx {
             for j in 0..ny {
@@ -160,7 +258,6 @@ impl TailField {
                     let c = [g.x_centre(i), g.y_centre(j), g.theta_centre(k)];
                     if occupied(v) {
                         log_density[idx] = (v.ln() + lf) as f32;
-                        occ.push(c);
                     } else {
                         empty.push((idx, c));
                     }
@@ -177,15 +274,15 @@ impl TailField {
         for (c, ld) in cost.iter_mut().zip(&log_density) {
             *c = e3(*ld as f64) as f32;
         }
-        let queries: Vec<[f64; 3]> = empty.iter().map(|e| e.1).collect();
-        for ((idx, _), d) in empty.iter().zip(nearest_distances(&occ, &queries, l)) {
-            cost[*idx] += d as f32;
+        let flags: Vec<bool> = log_density.iter().map(|v| v.is_finite()).collect();
+        let d2 = distance_transform(&flags, (nx, ny, nt), (g.spacing.dx, g.spacing.dy, l * g.spacing.dtheta()));
+        for (idx, _) in &empty {
+            cost[*idx] += d2[*idx].sqrt() as f32;
         }
         // Position-only fields over the xy-marginal.
         let dt = g.spacing.dtheta();
         let floor2 = -(area.ln());
         let mut log_density_xy = vec![f32::NEG_INFINITY; nx * ny];
-        let mut occ2 = Vec::new();
         let mut empty2 = Vec::new();
         for i in 0..nx {
             for j in 0..ny {
@@ -193,7 +290,6 @@ impl TailField {
                 let c = [g.x_centre(i), g.y_centre(j), 0.0];
                 if v * area >= 0.5 * (-lf).exp() {
                     log_density_xy[i * ny + j] = (v.ln() + lf) as f32;
-                    occ2.push(c);
                 } else {
                     empty2.push((i * ny + j, c));
                 }
@@ -201,9 +297,10 @@ impl TailField {
         }
         let e2 = |ld: f64| 0.5 * (-0.5 * ld.max(floor2)).exp();
         let mut cost_xy: Vec<f32> = log_density_xy.iter().map(|ld| e2(*ld as f64) as f32).collect();
-        let q2: Vec<[f64; 3]> = empty2.iter().map(|e| e.1).collect();
-        for ((idx, _), d) in empty2.iter().zip(nearest_distances(&occ2, &q2, 0.0)) {
-            cost_xy[*idx] += d as f32;
+        let flags2: Vec<bool> = log_density_xy.iter().map(|v| v.is_finite()).collect();
+        let d2 = distance_transform(&flags2, (nx, ny, 1), (g.spacing.dx, g.spacing.dy, 0.0));
+        for (idx, _) in &empty2 {
+            cost_xy[*idx] += d2[*idx].sqrt() as f32;
         }
         TailField { modules, method: method.into(), grid: g, log_density, cost, log_density_xy, cost_xy }
     }
@@ -266,6 +363,7 @@ impl TailField {
 mod tests {
     use super::*;
     use crate::manipulator::{Module, linspace};
+    use crate::se2::wrap_angle;
 
     fn truss(states: usize, n: usize) -> Chain {
         let l = linspace(states, 0.15, 0.25);
@@ -288,6 +386,38 @@ mod tests {
         // One convolution of spiky binary-truss densities on the paper grid is coarse (~30% in the
         // xy-marginal): good enough to rank by, which is all the solvers use it for.
         assert!(tails[3].0.relative_l1_xy(&exact) < 0.4, "{}", tails[3].0.relative_l1_xy(&exact));
+    }
+
+    #[test]
+    fn distance_transform_equals_nearest_neighbour_search() {
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(3);
+        let (nx, ny, nt) = (7, 5, 9);
+        let (dx, dy, dt) = (0.05, 0.04, TAU / nt as f64);
+        for (l, density) in [(0.2, 0.1), (0.0, 0.05), (1.0, 0.02), (0.3, 0.0)] {
+            let occ: Vec<bool> = (0..nx * ny * nt).map(|_| rng.random_bool(density)).collect();
+            let centre = |i: usize| {
+                let (a, b, c) = (i / (ny * nt), (i / nt) % ny, i % nt);
+                [a as f64 * dx, b as f64 * dy, wrap_angle(c as f64 * dt)]
+            };
+            let points: Vec<[f64; 3]> = (0..occ.len()).filter(|&i| occ[i]).map(centre).collect();
+            let queries: Vec<[f64; 3]> = (0..occ.len()).map(centre).collect();
+            let slow = nearest_distances(&points, &queries, l);
+            let fast = distance_transform(&occ, (nx, ny, nt), (dx, dy, l * dt));
+            for (a, b) in slow.iter().zip(&fast) {
+                assert!(a == &b.sqrt() || (a - b.sqrt()).abs() < 1e-12, "ℓ = {l}: {a} vs {}", b.sqrt());
+            }
+            // The same in 2-D.
+            let occ2: Vec<bool> = (0..nx * ny).map(|_| rng.random_bool(0.1)).collect();
+            let p2: Vec<[f64; 3]> =
+                (0..nx * ny).filter(|&i| occ2[i]).map(|i| [(i / ny) as f64 * dx, (i % ny) as f64 * dy, 0.0]).collect();
+            let q2: Vec<[f64; 3]> = (0..nx * ny).map(|i| [(i / ny) as f64 * dx, (i % ny) as f64 * dy, 0.0]).collect();
+            let slow = nearest_distances(&p2, &q2, 0.0);
+            let fast = distance_transform(&occ2, (nx, ny, 1), (dx, dy, 0.0));
+            for (a, b) in slow.iter().zip(&fast) {
+                assert!(a == &b.sqrt() || (a - b.sqrt()).abs() < 1e-12, "2-D: {a} vs {}", b.sqrt());
+            }
+        }
     }
 
     #[test]
