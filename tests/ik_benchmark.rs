@@ -279,11 +279,43 @@ fn scaling_spacing() -> Spacing {
 #[test]
 #[ignore = "slow: minutes; run with --ignored (docs/BENCHMARKS-ik.md)"]
 fn accuracy() {
-    let mut out = serde_json::Map::new();
-    out.insert("load_start".into(), json!(load_avg()));
     let started = Instant::now();
+    let parts = std::env::var("WSD_IK_PARTS").unwrap_or_else(|_| "fig1,paper,scaling".into());
+    let part = |p: &str| parts.split(',').any(|x| x.trim() == p);
+    save_part("load_start", json!(load_avg()));
+    if part("fig1") {
+        save_part("fig1", accuracy_fig1());
+        println!("fig1 done at {:.0} s", started.elapsed().as_secs_f64());
+    }
+    if part("paper") {
+        save_part("paper", accuracy_paper());
+        println!("paper done at {:.0} s", started.elapsed().as_secs_f64());
+    }
+    if part("scaling") {
+        accuracy_scaling(&started);
+    }
+    save_part("load_end", json!(load_avg()));
+}
 
-    // 1 and 4: the Fig. 1 arm.
+/// Sets `key` in `target/ik-benchmark/accuracy.json` (kept between runs, so parts can be rerun
+/// alone: `WSD_IK_PARTS=fig1,paper,scaling`).
+fn save_part(key: &str, v: Value) {
+    let path = cache().join("accuracy.json");
+    let mut all: serde_json::Map<String, Value> =
+        std::fs::read_to_string(&path).ok().and_then(|t| serde_json::from_str(&t).ok()).unwrap_or_default();
+    if let (Some(Value::Object(old)), Value::Object(new)) = (all.get_mut(key), &v)
+        && key == "scaling"
+    {
+        for (k, x) in new {
+            old.insert(k.clone(), x.clone());
+        }
+    } else {
+        all.insert(key.into(), v);
+    }
+    std::fs::write(&path, serde_json::to_string(&Value::Object(all)).unwrap()).unwrap();
+}
+
+fn accuracy_fig1() -> Value {
     let fig1 = Spec::from_file(&root().join("examples/fig1-binary.toml")).unwrap();
     let (plan, build) = build_and_save("fig1", &fig1.chain, fig1.spacing);
     let s = sets("fig1", &fig1.chain, || field_occupancy(&plan), 300, 100);
@@ -295,11 +327,10 @@ fn accuracy() {
             f.insert(format!("{set}/{}", solver.name()), json!(distances(&plan, t, solver)));
         }
     }
-    out.insert("fig1".into(), Value::Object(f));
-    drop(plan);
-    println!("fig1 done at {:.0} s", started.elapsed().as_secs_f64());
+    Value::Object(f)
+}
 
-    // 2: the paper's 8-module arm.
+fn accuracy_paper() -> Value {
     let paper = Spec::paper();
     let (plan, build) = build_and_save("paper", &paper.chain, paper.spacing);
     let s = sets("paper", &paper.chain, || sampled_occupancy(&paper.chain, paper.spacing), 300, 200);
@@ -316,10 +347,10 @@ fn accuracy() {
             println!("paper {set}: {ne} exact solves in {:.0} s", t0.elapsed().as_secs_f64());
         }
     }
-    out.insert("paper".into(), Value::Object(f));
-    drop(plan);
-    println!("paper done at {:.0} s", started.elapsed().as_secs_f64());
+    Value::Object(f)
+}
 
+fn accuracy_scaling(started: &Instant) {
     // 3: scaling. The reference re-solves the last 6 modules of each beam solution exactly
     // (meet in the middle on a plan of those 6 modules: 2 more than the beam's exact tail).
     let n = env_usize("WSD_IK_SCALING_N", 10_000);
@@ -355,12 +386,9 @@ fn accuracy() {
             format!("{b}"),
             json!({ "build_seconds": build, "exact_tail": plan.exact_tail(), "beam": d, "resolved": resolved, "failures": failures }),
         );
+        save_part("scaling", Value::Object(sc.clone()));
         println!("B = {b} done at {:.0} s", started.elapsed().as_secs_f64());
     }
-    out.insert("scaling".into(), Value::Object(sc));
-    out.insert("load_end".into(), json!(load_avg()));
-    out.insert("seconds".into(), json!(started.elapsed().as_secs_f64()));
-    std::fs::write(cache().join("accuracy.json"), serde_json::to_string(&Value::Object(out)).unwrap()).unwrap();
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -4,8 +4,8 @@
 //! `ρ_m` comes from the project's own methods: exact enumeration ([`crate::enumerate`]) while
 //! the tail has at most [`TailOptions::enumerate_limit`] configurations, else one discrete
 //! convolution ([`crate::convolution::convolve`], moment-corrected kernel) of the module's own
-//! density with `ρ_{m−1}` — so every `ρ_m` reuses the one before it, and identical modules
-//! share one module histogram.
+//! density with `ρ_{m−1}`, cropped to the tail's exact position bounds — so every `ρ_m` reuses
+//! the one before it, and identical modules share one module histogram.
 //!
 //! Besides `ln ρ_m` (what the 1996a rule maximises) each tail keeps a *cost* field: an
 //! estimate of the distance `d` the tail can still reach from a residual target in each bin,
@@ -25,6 +25,10 @@ use crate::manipulator::Chain;
 use crate::se2::Pose;
 use std::f64::consts::TAU;
 use std::sync::Arc;
+
+/// Bins kept beyond a convolved tail's position bounds (each convolution's kernel spreads a
+/// little mass past them: ~1e-5 of it beyond one bin for binary trusses on the paper grid).
+const CROP_PAD: i64 = 3;
 
 /// Options for computing the tail densities.
 #[derive(Debug, Clone, Copy)]
@@ -99,9 +103,13 @@ pub fn for_each_tail(
                     h
                 }
             };
-            let mut h = convolution::convolve(&mh, prev.as_ref().expect("m ≥ 2: a previous tail"), &copts)?;
-            h.counts = None;
-            (h, "discrete")
+            let h = convolution::convolve(&mh, prev.as_ref().expect("m ≥ 2: a previous tail"), &copts)?;
+            // The output grid is the module's box widened by the previous tail's box turned
+            // any way (its corner radius): cropped back to the tail's own position bounds, or
+            // each tail's grid would grow by √2 a module.
+            let grid = Grid::covering(opts.spacing, &tail.position_bounds(), CROP_PAD)?;
+            let values = h.values_on(&grid, h.log_factor);
+            (Histogram { grid, values, log_factor: h.log_factor, counts: None }, "discrete")
         };
         f(m, &h, method)?;
         prev = Some(h);
@@ -380,7 +388,8 @@ mod tests {
             ["enumerate", "enumerate", "enumerate", "discrete", "discrete"]
         );
         for (m, (h, _)) in tails.iter().enumerate() {
-            assert!((h.mass() / 8f64.powi(m as i32 + 1) - 1.0).abs() < 1e-9, "m = {}", m + 1);
+            let rel = (h.mass() / 8f64.powi(m as i32 + 1) - 1.0).abs();
+            assert!(rel < 1e-9, "m = {}: mass off by {rel:e}", m + 1);
         }
         let exact = enumerate(&chain.slice(1..5), Spacing::default(), &EnumerateOptions::default()).unwrap();
         // One convolution of spiky binary-truss densities on the paper grid is coarse (~30% in the
