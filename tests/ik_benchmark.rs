@@ -338,13 +338,33 @@ fn accuracy_paper() -> Value {
     f.insert("build_seconds".into(), json!(build));
     f.insert("exact_tail".into(), json!(plan.exact_tail()));
     let ne = env_usize("WSD_IK_PAPER_EXACT", 40);
+    let previous: Option<Value> = std::env::var("WSD_IK_REUSE_EXACT")
+        .is_ok_and(|v| v == "1")
+        .then(|| std::fs::read_to_string(cache().join("accuracy.json")).ok())
+        .flatten()
+        .and_then(|t| serde_json::from_str::<Value>(&t).ok())
+        .map(|v| v["paper"].clone());
     for (set, t) in [("reach", &s.reach), ("unif", &s.unif), ("boundary", &s.boundary)] {
         f.insert(format!("{set}/beam"), json!(distances(&plan, t, Solver::Beam)));
         f.insert(format!("{set}/greedy"), json!(distances(&plan, t, Solver::Greedy)));
         if set != "reach" {
-            let t0 = Instant::now();
-            f.insert(format!("{set}/exact"), json!(distances(&plan, &t[..ne.min(t.len())], Solver::Exact)));
-            println!("paper {set}: {ne} exact solves in {:.0} s", t0.elapsed().as_secs_f64());
+            let key = format!("{set}/exact");
+            // The optimum does not depend on the heuristics: WSD_IK_REUSE_EXACT=1 keeps the last
+            // run's exact distances of the same committed targets (minutes of solves).
+            let old = previous.as_ref().and_then(|p| p.get(&key)).map(floats).filter(|v| v.len() == ne);
+            let d = match old {
+                Some(v) => {
+                    f.insert("exact_reused".into(), json!(true));
+                    v
+                }
+                None => {
+                    let t0 = Instant::now();
+                    let d = distances(&plan, &t[..ne.min(t.len())], Solver::Exact);
+                    println!("paper {set}: {ne} exact solves in {:.0} s", t0.elapsed().as_secs_f64());
+                    d
+                }
+            };
+            f.insert(key, json!(d));
         }
     }
     Value::Object(f)

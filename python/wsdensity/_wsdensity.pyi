@@ -295,7 +295,7 @@ class IkPlan:
         target: _Target,
         solver: _Solver = "beam",
         *,
-        beam: int = 16,
+        beam: int = 32,
         position_only: bool = False,
         max_exact_queries: float = 4294967296.0,
     ) -> Solution:
@@ -305,7 +305,7 @@ class IkPlan:
         targets: "npt.ArrayLike",
         solver: _Solver = "beam",
         *,
-        beam: int = 16,
+        beam: int = 32,
         position_only: bool = False,
         max_exact_queries: float = 4294967296.0,
     ) -> Solutions:
@@ -316,7 +316,7 @@ class IkPlan:
         solver: _Solver = "beam",
         *,
         tolerance: float = 0.005,
-        beam: int = 16,
+        beam: int = 32,
         position_only: bool = False,
         max_exact_queries: float = 4294967296.0,
     ) -> Solutions:

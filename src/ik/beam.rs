@@ -13,13 +13,21 @@
 
 use super::plan::Plan;
 use crate::error::Result;
-use crate::se2::{Frame, Pose};
+use crate::se2::{Frame, Pose, wrap_angle};
 
-/// A partial configuration: its frame and its states.
+/// A partial configuration: the residual target `P⁻¹·t` its tail must still reach, and its states.
 #[derive(Clone)]
 struct Partial {
-    frame: Frame,
+    residual: Pose,
     states: Vec<usize>,
+}
+
+/// `f⁻¹·r` from `f`'s stored rotation (no trigonometry): the residual target after one more
+/// module in state `f`, from the residual `r` before it.
+#[inline]
+pub(crate) fn step_residual(f: &Frame, r: &Pose) -> Pose {
+    let (dx, dy) = (r.x - f.x, r.y - f.y);
+    Pose { x: f.c * dx + f.s * dy, y: -f.s * dx + f.c * dy, theta: wrap_angle(r.theta - f.theta) }
 }
 
 /// The beam's configuration for `target` with width `width`.
@@ -30,26 +38,25 @@ pub fn solve(plan: &Plan, target: &Pose, position_only: bool, width: usize) -> R
     let b = plan.chain.len();
     let h = b - plan.exact_tail;
     let tree = plan.tail_tree(position_only)?;
-    let residual = |f: &Frame| f.pose().inverse().compose(target);
-    let mut beam = vec![Partial { frame: Frame::IDENTITY, states: Vec::with_capacity(b) }];
+    let mut beam = vec![Partial { residual: target.wrapped(), states: Vec::with_capacity(b) }];
     for k in 0..h {
         let frames = plan.module_frames(k);
         let m = b - k - 1; // modules left after module k
         let field = plan.field(m);
-        let mut children: Vec<(f64, u32, u32, Frame)> = Vec::with_capacity(beam.len() * frames.len());
+        let mut children: Vec<(f64, u32, u32, Pose)> = Vec::with_capacity(beam.len() * frames.len());
         for (p, part) in beam.iter().enumerate() {
             for (s, f) in frames.iter().enumerate() {
-                let c = part.frame.compose(f);
-                children.push((field.cost_at(&residual(&c), position_only), p as u32, s as u32, c));
+                let r = step_residual(f, &part.residual);
+                children.push((field.cost_at(&r, position_only), p as u32, s as u32, r));
             }
         }
         if k + 1 == h {
-            // The exact tail completes every child.
+            // The exact tail completes every child, cheapest first (a tight bound early).
             children.sort_by(|a, b| a.0.total_cmp(&b.0));
             let mut best = f64::INFINITY;
             let mut chosen: Option<(u32, u32, u64)> = None;
-            for (_, p, s, c) in &children {
-                if let Some(hit) = tree.nearest_within(&residual(c), best) {
+            for (_, p, s, r) in &children {
+                if let Some(hit) = tree.nearest_within(r, best) {
                     best = hit.distance2;
                     chosen = Some((*p, *s, hit.index));
                 }
@@ -66,14 +73,33 @@ pub fn solve(plan: &Plan, target: &Pose, position_only: bool, width: usize) -> R
         }
         beam = children
             .into_iter()
-            .map(|(_, p, s, c)| {
+            .map(|(_, p, s, r)| {
                 let mut states = beam[p as usize].states.clone();
                 states.push(s as usize);
-                Partial { frame: c, states }
+                Partial { residual: r, states }
             })
             .collect();
     }
     // No head: the whole chain is the exact tail.
     let hit = tree.nearest(target);
     Ok(tree.states(hit.index))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn step_residual_is_the_inverse_composed() {
+        for (f, r) in [
+            (Pose::new(0.1, 0.2, 3.0), Pose::new(-0.4, 0.7, -3.1)),
+            (Pose::new(-1.0, 0.0, -3.1), Pose::new(0.0, 0.0, 0.0)),
+            (Pose::new(0.3, -0.2, 0.5), Pose::new(1.2, 0.4, 2.9)),
+        ] {
+            let want = f.inverse().compose(&r);
+            let got = step_residual(&Frame::from_pose(&f), &r);
+            assert!((got.x - want.x).abs() < 1e-14 && (got.y - want.y).abs() < 1e-14, "{got:?} vs {want:?}");
+            assert!(crate::ik::distance::angle_difference(got.theta, want.theta).abs() < 1e-14, "{got:?} vs {want:?}");
+        }
+    }
 }

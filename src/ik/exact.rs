@@ -10,9 +10,10 @@
 //! target is farther from the suffix's position hull ([`super::reach`]) than that — both are
 //! bounds, so the result is the true optimum (ties: the first found).
 
+use super::beam::step_residual;
 use super::plan::Plan;
 use crate::error::{Error, Result};
-use crate::se2::{Frame, Pose};
+use crate::se2::Pose;
 use std::sync::atomic::{AtomicU64, Ordering};
 
 /// The best `(d², states)` below a head prefix.
@@ -21,22 +22,17 @@ struct Best {
     states: Vec<usize>,
 }
 
-fn residual(prefix: &Frame, target: &Pose) -> Pose {
-    prefix.pose().inverse().compose(target)
-}
-
 /// What every step of the walk shares.
 struct Search<'a> {
     plan: &'a Plan,
-    target: &'a Pose,
     position_only: bool,
     shared: &'a AtomicU64,
 }
 
-fn walk(cx: &Search, k: usize, frame: Frame, states: &mut Vec<usize>, best: &mut Best) -> Result<()> {
-    let Search { plan, target, position_only, shared } = *cx;
+/// Walks the head below a prefix of `k` modules whose residual target is `r = P⁻¹·t`.
+fn walk(cx: &Search, k: usize, r: Pose, states: &mut Vec<usize>, best: &mut Best) -> Result<()> {
+    let Search { plan, position_only, shared } = *cx;
     let h = plan.chain.len() - plan.exact_tail;
-    let r = residual(&frame, target);
     let bound = best.d2.min(f64::from_bits(shared.load(Ordering::Relaxed)));
     if k == h {
         let tree = plan.tail_tree(position_only)?;
@@ -52,14 +48,14 @@ fn walk(cx: &Search, k: usize, frame: Frame, states: &mut Vec<usize>, best: &mut
     if lb * lb >= bound {
         return Ok(());
     }
-    let mut children: Vec<(f64, usize, Frame)> = plan
+    let mut children: Vec<(f64, usize, Pose)> = plan
         .module_frames(k)
-        .into_iter()
+        .iter()
         .enumerate()
         .map(|(s, f)| {
-            let c = frame.compose(&f);
+            let c = step_residual(f, &r);
             let m = plan.chain.len() - k - 1;
-            let score = if m >= 1 { plan.field(m).cost_at(&residual(&c, target), position_only) } else { 0.0 };
+            let score = if m >= 1 { plan.field(m).cost_at(&c, position_only) } else { 0.0 };
             (score, s, c)
         })
         .collect();
@@ -88,7 +84,7 @@ pub fn solve(plan: &Plan, target: &Pose, position_only: bool, max_queries: f64) 
         });
     }
     // Split the first levels into at least 64 independent prefixes for the threads.
-    let mut prefixes: Vec<(Vec<usize>, Frame)> = vec![(Vec::new(), Frame::IDENTITY)];
+    let mut prefixes: Vec<(Vec<usize>, Pose)> = vec![(Vec::new(), target.wrapped())];
     let mut depth = 0;
     while depth < h && prefixes.len() < 64 {
         let frames = plan.module_frames(depth);
@@ -98,7 +94,7 @@ pub fn solve(plan: &Plan, target: &Pose, position_only: bool, max_queries: f64) 
                 frames.iter().enumerate().map(move |(i, m)| {
                     let mut s2 = s.clone();
                     s2.push(i);
-                    (s2, f.compose(m))
+                    (s2, step_residual(m, &f))
                 })
             })
             .collect();
@@ -108,11 +104,11 @@ pub fn solve(plan: &Plan, target: &Pose, position_only: bool, max_queries: f64) 
     if depth < b {
         let m = b - depth;
         if m < b && m >= 1 {
-            prefixes.sort_by_cached_key(|(_, f)| ordered(plan.field(m).cost_at(&residual(f, target), position_only)));
+            prefixes.sort_by_cached_key(|(_, r)| ordered(plan.field(m).cost_at(r, position_only)));
         }
     }
     let shared = AtomicU64::new(f64::INFINITY.to_bits());
-    let cx = Search { plan, target, position_only, shared: &shared };
+    let cx = Search { plan, position_only, shared: &shared };
     use rayon::prelude::*;
     let results: Vec<Result<Best>> = prefixes
         .into_par_iter()

@@ -17,8 +17,12 @@ use std::time::Instant;
 /// The default bound on the exact tail's frames (`--exact-tail` picks the largest tail within it).
 pub const DEFAULT_MAX_TAIL_FRAMES: u64 = 1 << 24;
 
-/// The default beam width (16; not yet chosen by measurement — the IK benchmark is still to come).
-pub const DEFAULT_BEAM: usize = 16;
+/// The default beam width, chosen by measurement (docs/BENCHMARKS-ik.md): on the paper's
+/// 8-module arm, unif targets, median d fell 1.37e-4 → 1.16e-4 → 1.02e-4 → 0.95e-4 for
+/// W = 16, 24, 32, 48 at 1.07, 0.92, 1.14, 1.52 ms a target (batch, 2 cores, cold tree pages); 32
+/// is the widest within about a millisecond. The Fig. 1 arm's head (2 modules) is searched
+/// whole by any W ≥ 8.
+pub const DEFAULT_BEAM: usize = 32;
 
 /// The default limit on the head configurations the exact solver visits.
 pub const DEFAULT_MAX_EXACT_QUERIES: f64 = 4_294_967_296.0;
