@@ -244,11 +244,24 @@ fn plan_dir(name: &str) -> PathBuf {
     cache().join(format!("plan-{name}"))
 }
 
+/// Builds and saves the plan `name`; with `WSD_IK_REUSE_PLANS=1` a plan saved by an earlier
+/// run (and its recorded build time) is loaded instead — plans do not depend on the solvers'
+/// heuristics, only on the chain and the settings, which the plan's fingerprint and `ℓ` check.
 fn build_and_save(name: &str, chain: &Chain, spacing: Spacing) -> (Plan, f64) {
+    let recorded = plan_dir(name).join("build_seconds.txt");
+    if std::env::var("WSD_IK_REUSE_PLANS").is_ok_and(|v| v == "1")
+        && let Ok(text) = std::fs::read_to_string(&recorded)
+        && let Ok(plan) = Plan::load(&plan_dir(name), chain, 4 << 30)
+        && plan.angle_weight() == L
+    {
+        println!("{name}: saved plan reused");
+        return (plan, text.trim().parse().unwrap());
+    }
     let t = Instant::now();
     let plan = Plan::build(chain, &PlanOptions { angle_weight: Some(L), spacing, ..PlanOptions::default() }).unwrap();
     let secs = t.elapsed().as_secs_f64();
     plan.save(&plan_dir(name)).unwrap();
+    std::fs::write(&recorded, format!("{secs}")).unwrap();
     println!("{name}: plan built in {secs:.1} s (exact tail {} modules), saved", plan.exact_tail());
     (plan, secs)
 }
@@ -458,8 +471,8 @@ fn timing() {
     let s1 = sets("fig1", &fig1.chain, || unreachable!("committed"), 300, 100);
     let (plan, secs) = load("fig1", &fig1.chain);
     tm.insert("fig1/load".into(), secs);
-    // Warm the mapped tree (first touches read pages from disk), then time.
-    let _ = time_per_query(&plan, &s1.unif, Solver::Beam, true, 0.0);
+    // The first pass maps the tree's pages as queries touch them (cold); then warm figures.
+    tm.insert("fig1/beam_cold".into(), time_per_query(&plan, &s1.unif, Solver::Beam, true, 0.0));
     tm.insert("fig1/exact".into(), time_per_query(&plan, &s1.unif, Solver::Exact, false, 2.0));
     tm.insert("fig1/beam".into(), time_per_query(&plan, &s1.unif, Solver::Beam, true, 2.0));
     tm.insert("fig1/beam1".into(), time_per_query(&plan, &s1.unif, Solver::Beam, false, 2.0));
@@ -468,9 +481,19 @@ fn timing() {
 
     let paper = Spec::paper();
     let s2 = sets("paper", &paper.chain, || unreachable!("committed"), 300, 200);
+    // The plan build is a timed figure too: rebuilt here, on the quiet machine (not saved).
+    let t0 = Instant::now();
+    drop(
+        Plan::build(
+            &paper.chain,
+            &PlanOptions { angle_weight: Some(L), spacing: paper.spacing, ..PlanOptions::default() },
+        )
+        .unwrap(),
+    );
+    tm.insert("paper/build".into(), t0.elapsed().as_secs_f64());
     let (plan, secs) = load("paper", &paper.chain);
     tm.insert("paper/load".into(), secs);
-    let _ = time_per_query(&plan, &s2.unif, Solver::Beam, true, 0.0);
+    tm.insert("paper/beam_cold".into(), time_per_query(&plan, &s2.unif, Solver::Beam, true, 0.0));
     tm.insert("paper/beam".into(), time_per_query(&plan, &s2.unif, Solver::Beam, true, 3.0));
     tm.insert("paper/beam1".into(), time_per_query(&plan, &s2.unif, Solver::Beam, false, 3.0));
     tm.insert("paper/exact".into(), time_per_query(&plan, &s2.unif[..3], Solver::Exact, false, 0.0));
@@ -483,13 +506,16 @@ fn timing() {
         tm.insert(format!("b{b}/load"), secs);
         let _ = time_per_query(&plan, &t[..1000], Solver::Beam, true, 0.0);
         tm.insert(format!("b{b}/beam"), time_per_query(&plan, &t[..2000], Solver::Beam, true, 2.0));
-        tm.insert(format!("b{b}/beam1"), time_per_query(&plan, &t[..1000], Solver::Beam, false, 2.0));
+        tm.insert(format!("b{b}/beam1"), time_per_query(&plan, &t[..200], Solver::Beam, false, 1.0));
     }
     let load_end = load_avg();
     std::fs::write(cache().join("timing.json"), serde_json::to_string_pretty(&tm).unwrap()).unwrap();
     let out = std::env::var("WSD_IK_OUT").map(PathBuf::from).unwrap_or_else(|_| root().join("docs/BENCHMARKS-ik.md"));
-    let md = table(&acc, &tm, &load_start, &load_end, threads);
+    let (md, summary) = table(&acc, &tm, &load_start, &load_end, threads);
     std::fs::write(&out, &md).unwrap();
+    if std::env::var("WSD_IK_OUT").is_err() {
+        readme(&summary, &format!("{load_start} → {load_end}"));
+    }
     picture(&acc, &out.with_file_name("ik-errors.png"));
     println!("{md}");
 }
@@ -506,7 +532,17 @@ fn mark(ok: bool) -> &'static str {
     if ok { "met" } else { "**missed**" }
 }
 
-fn table(acc: &Value, tm: &BTreeMap<String, f64>, load_start: &str, load_end: &str, threads: usize) -> String {
+/// One summary row: arm, figure, target, measured, met.
+type Row = (&'static str, String, String, String, bool);
+
+fn table(
+    acc: &Value,
+    tm: &BTreeMap<String, f64>,
+    load_start: &str,
+    load_end: &str,
+    threads: usize,
+) -> (String, Vec<Row>) {
+    let mut summary: Vec<Row> = Vec::new();
     let f1 = &acc["fig1"];
     let p = &acc["paper"];
     let mut s = String::new();
@@ -565,9 +601,10 @@ fn table(acc: &Value, tm: &BTreeMap<String, f64>, load_start: &str, load_end: &s
     ];
     for (a, b, c, ok) in rows1 {
         writeln!(s, "| {a} | {b} | {c} | {} |", mark(ok)).unwrap();
+        summary.push(("Fig. 1 arm", a.into(), b.into(), c, ok));
     }
-    writeln!(s, "\nBeam one query at a time: {} ms. Exact optimum on unif for reference: median {:.4}, p90 {:.4}, max {:.4}, within 0.025 {:.1}%; reach solved exactly by `exact` {:.1}%.\n",
-        ms(tm["fig1/beam1"]), quantile(&ex, 0.5), quantile(&ex, 0.9), quantile(&ex, 1.0), frac(&ex, |d| d <= 0.025), frac(&re, |d| d < 1e-9)).unwrap();
+    writeln!(s, "\nBeam one query at a time: {} ms; the first batch after loading (tree pages mapped as queries touch them): {} ms a query. Exact optimum on unif for reference: median {:.4}, p90 {:.4}, max {:.4}, within 0.025 {:.1}%; reach solved exactly by `exact` {:.1}%.\n",
+        ms(tm["fig1/beam1"]), ms(tm["fig1/beam_cold"]), quantile(&ex, 0.5), quantile(&ex, 0.9), quantile(&ex, 1.0), frac(&ex, |d| d <= 0.025), frac(&re, |d| d < 1e-9)).unwrap();
 
     // 4. greedy next to IK.md.
     writeln!(s, "## 4. The 1996a rule (`greedy`) on the Fig. 1 arm, next to IK.md's numpy reconstruction\n").unwrap();
@@ -596,6 +633,16 @@ fn table(acc: &Value, tm: &BTreeMap<String, f64>, load_start: &str, load_end: &s
     writeln!(s, "| IK.md: exact optimum (numpy) | 0.0073 | 0.016 | 0.042 | 98% | 100% | – | – |").unwrap();
     writeln!(s, "| IK.md: 1996a greedy (numpy) | 0.076 | 0.55 | 2.9 | 24% | – | – | – |").unwrap();
     writeln!(s, "| IK.md: beam of 16 + exact last 5 (numpy) | 0.0094 | 0.022 | 0.50 | 92% | 27% | – | – |\n").unwrap();
+    writeln!(
+        s,
+        "Our `greedy` is the rule as published with two differences from the numpy reconstruction: every \
+         tail density of this arm is an exact enumeration (each tail has at most 2^30 configurations), and \
+         where every state leaves the residual in an empty bin (where the rule says nothing) it takes the \
+         state of least cost (distance to the remaining workspace) instead of an arbitrary one; the last \
+         module takes the nearest state. That is why its tail (p90, max) is far below IK.md's. `beam` \
+         searches this arm's 2-module head whole (W ≥ 8), so it is the optimum here.\n"
+    )
+    .unwrap();
     let _ = gr;
 
     // 2. The paper arm.
@@ -609,7 +656,7 @@ fn table(acc: &Value, tm: &BTreeMap<String, f64>, load_start: &str, load_end: &s
     writeln!(s, "## 2. The paper's 8-module arm (4^24 configurations)\n").unwrap();
     writeln!(
         s,
-        "Plan: built in {:.1} s (exact tail {} modules, head 4^12), loaded in {} ms. The gap to the optimum is over the first {} unif and {} boundary targets (each solved by `exact`); beam's own figures over all {}.\n",
+        "Plan: built in {:.1} s in the accuracy phase (exact tail {} modules, head 4^12), loaded in {} ms. The gap to the optimum is over the first {} unif and {} boundary targets (each solved by `exact`); beam's own figures over all {}.\n",
         p["build_seconds"].as_f64().unwrap(),
         p["exact_tail"],
         ms(tm["paper/load"]),
@@ -618,6 +665,9 @@ fn table(acc: &Value, tm: &BTreeMap<String, f64>, load_start: &str, load_end: &s
         pu.len()
     )
     .unwrap();
+    if p["exact_reused"].as_bool() == Some(true) {
+        writeln!(s, "(The exact distances were kept from the previous accuracy run over the same committed targets — the optimum does not depend on the heuristics; `WSD_IK_REUSE_EXACT=1`.)\n").unwrap();
+    }
     writeln!(s, "| figure | target | measured | |\n|---|---|---|---|").unwrap();
     let rows2 = [
         (
@@ -631,19 +681,21 @@ fn table(acc: &Value, tm: &BTreeMap<String, f64>, load_start: &str, load_end: &s
         ("beam: median d, reach", "≤ 1e-4", sci(quantile(&pr, 0.5)), quantile(&pr, 0.5) <= 1e-4),
         ("beam: ms a query, batch on all cores", "≤ 1", ms(tm["paper/beam"]), tm["paper/beam"] <= 1e-3),
         (
-            "plan build, s",
+            "plan build, s (rebuilt in the timing phase)",
             "≤ 10",
-            format!("{:.1}", p["build_seconds"].as_f64().unwrap()),
-            p["build_seconds"].as_f64().unwrap() <= 10.0,
+            format!("{:.1}", tm["paper/build"]),
+            tm["paper/build"] <= 10.0,
         ),
     ];
     for (a, b, c, ok) in rows2 {
         writeln!(s, "| {a} | {b} | {c} | {} |", mark(ok)).unwrap();
+        summary.push(("paper arm", a.into(), b.into(), c, ok));
     }
     writeln!(
         s,
-        "\nBeam one query at a time: {} ms. Boundary targets: beam gap median {}, p99 {}, max {}. Exact optimum on unif: median {}, p90 {}. Beam on unif (all {}): median d {}, p90 {}, max {}. Greedy on unif: median d {}, p90 {}.\n",
+        "\nBeam one query at a time: {} ms; first batch after loading: {} ms a query. Boundary targets: beam gap median {}, p99 {}, max {}. Exact optimum on unif: median {}, p90 {}. Beam on unif (all {}): median d {}, p90 {}, max {}. Greedy on unif: median d {}, p90 {}.\n",
         ms(tm["paper/beam1"]),
+        ms(tm["paper/beam_cold"]),
         sci(quantile(&g2b, 0.5)),
         sci(quantile(&g2b, 0.99)),
         sci(quantile(&g2b, 1.0)),
@@ -677,6 +729,19 @@ fn table(acc: &Value, tm: &BTreeMap<String, f64>, load_start: &str, load_end: &s
         }
         let d = floats(&e["beam"]);
         let g = gaps(&d, &floats(&e["resolved"]));
+        summary.push((
+            "scaling",
+            format!("B = {b}: beam median d / median gap to re-solving the last modules / failures / ms a query"),
+            "no growth with B, 0 failures".into(),
+            format!(
+                "{} / {} / {} / {}",
+                sci(quantile(&d, 0.5)),
+                sci(quantile(&g, 0.5)),
+                e["failures"],
+                ms(tm[&format!("b{b}/beam")])
+            ),
+            e["failures"].as_u64() == Some(0),
+        ));
         writeln!(
             s,
             "| {b} | {} | {:.1} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
@@ -696,7 +761,27 @@ fn table(acc: &Value, tm: &BTreeMap<String, f64>, load_start: &str, load_end: &s
     }
     writeln!(s, "\n![error distributions](ik-errors.png)\n").unwrap();
     writeln!(s, "`ik-errors.png`: the share of targets whose error is at most x, for each solver against the optimum (`d − d_exact`, left: Fig. 1 arm, unif; middle: paper arm, unif, the targets solved exactly) and beam's `d` itself (right), log x; a gap of exactly 0 is drawn at the left edge.").unwrap();
-    s
+    (s, summary)
+}
+
+/// Rewrites the generated lines between the `ik-benchmark` markers of README.md.
+fn readme(summary: &[Row], load: &str) {
+    let path = root().join("README.md");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let (open, close) = ("<!-- ik-benchmark: generated by tests/ik_benchmark.rs -->", "<!-- /ik-benchmark -->");
+    let (Some(a), Some(b)) = (text.find(open), text.find(close)) else {
+        println!("README.md has no ik-benchmark markers; not updated");
+        return;
+    };
+    let mut block = format!(
+        "{open}\nMeasured by the benchmark ([docs/BENCHMARKS-ik.md](docs/BENCHMARKS-ik.md); timing alone on the 2-core machine, load average {load}):\n\n| arm | figure | target | measured | |\n|---|---|---|---|---|\n"
+    );
+    for (arm, f, t, m, ok) in summary {
+        writeln!(block, "| {arm} | {f} | {t} | {m} | {} |", mark(*ok)).unwrap();
+    }
+    block.push_str("\n![ik-errors.png: error distributions of each solver against the optimum](docs/ik-errors.png)\n");
+    let out = format!("{}{block}{}", &text[..a], &text[b..]);
+    std::fs::write(&path, out).unwrap();
 }
 
 fn picture(acc: &Value, path: &Path) {

@@ -6,7 +6,11 @@
 //! that tail can still reach ([`super::density`]): the density decides inside the tail's
 //! workspace (denser is better), and outside it the distance to the nearest occupied bin does,
 //! which is what keeps the rule from failing near the workspace boundary (the plain density is
-//! zero for every residual outside and ranks them all alike). At the last head module every
+//! zero for every residual outside and ranks them all alike). The rank is at least the distance
+//! from the residual's position to the exact position hull of the remaining modules
+//! ([`super::reach`]): convolved densities of long tails spread past the true boundary, and
+//! without that bound the beam followed them out of reach (B = 32 paper modules: 95 of 10^4
+//! targets ended more than a module width off). At the last head module every
 //! child of the beam is completed exactly by a nearest-frame query in the exact tail's k-d tree
 //! (within the best distance so far, children in cost order), so the answer is the optimum over
 //! all `W·K` heads that reach the last level.
@@ -47,7 +51,11 @@ pub fn solve(plan: &Plan, target: &Pose, position_only: bool, width: usize) -> R
         for (p, part) in beam.iter().enumerate() {
             for (s, f) in frames.iter().enumerate() {
                 let r = step_residual(f, &part.residual);
-                children.push((field.cost_at(&r, position_only), p as u32, s as u32, r));
+                // The cost field estimates; the exact hull bounds from below (a residual outside
+                // the remaining modules' hull is at least that far from anything they reach,
+                // however a convolved density smeared past the boundary).
+                let cost = field.cost_at(&r, position_only).max(plan.reach.distance_fast(k + 1, r.x, r.y));
+                children.push((cost, p as u32, s as u32, r));
             }
         }
         if k + 1 == h {

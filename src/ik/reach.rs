@@ -9,6 +9,9 @@ use crate::manipulator::{Chain, convex_hull};
 #[derive(Debug, Clone, PartialEq)]
 pub struct Reach {
     hulls: Vec<Vec<[f64; 2]>>,
+    /// Per hull: its vertex centroid and the radius of a disc about it inside the hull (0 for
+    /// degenerate hulls), so that most points inside are recognised without visiting the edges.
+    inner: Vec<([f64; 2], f64)>,
 }
 
 impl Reach {
@@ -28,13 +31,49 @@ impl Reach {
             hulls.push(convex_hull(pts));
         }
         hulls.reverse();
-        Reach { hulls }
+        let inner = hulls.iter().map(|h| inner_disc(h)).collect();
+        Reach { hulls, inner }
+    }
+
+    /// [`Reach::distance`], quick for points inside the hull's inner disc (the beam ranks every
+    /// child by it).
+    #[inline]
+    pub fn distance_fast(&self, k: usize, x: f64, y: f64) -> f64 {
+        let ([cx, cy], r) = self.inner[k];
+        let (dx, dy) = (x - cx, y - cy);
+        if dx * dx + dy * dy <= r * r {
+            return 0.0;
+        }
+        self.distance(k, x, y)
     }
 
     /// Distance from `(x, y)` to the hull of the modules `k..B` (0 inside).
     pub fn distance(&self, k: usize, x: f64, y: f64) -> f64 {
         polygon_distance(&self.hulls[k], x, y)
     }
+}
+
+/// The vertex centroid of a counter-clockwise convex polygon and the distance from it to the
+/// nearest edge line (a disc inside the polygon), or radius 0 when degenerate.
+fn inner_disc(hull: &[[f64; 2]]) -> ([f64; 2], f64) {
+    let n = hull.len();
+    let c = hull.iter().fold([0.0, 0.0], |a, p| [a[0] + p[0] / n as f64, a[1] + p[1] / n as f64]);
+    if n < 3 {
+        return (c, 0.0);
+    }
+    let mut r = f64::INFINITY;
+    for i in 0..n {
+        let (a, b) = (hull[i], hull[(i + 1) % n]);
+        let (ex, ey) = (b[0] - a[0], b[1] - a[1]);
+        let len = ex.hypot(ey);
+        if len == 0.0 {
+            continue;
+        }
+        // Signed distance of c to the left of edge a→b (inside for a counter-clockwise hull).
+        let d = (ex * (c[1] - a[1]) - ey * (c[0] - a[0])) / len;
+        r = r.min(d);
+    }
+    (c, if r.is_finite() { r.max(0.0) * (1.0 - 1e-12) } else { 0.0 })
 }
 
 /// Distance from a point to a convex polygon given counter-clockwise (0 inside); also right for
@@ -82,6 +121,15 @@ mod tests {
             assert!(lb <= exact + 1e-12, "({x}, {y}): bound {lb} > nearest {exact}");
         }
         assert!(reach.distance(0, 5.0, 0.0) > 4.0);
+        // The quick form agrees everywhere.
+        for k in 0..=3 {
+            for i in -30..=30 {
+                for j in -30..=30 {
+                    let (x, y) = (i as f64 * 0.05, j as f64 * 0.05);
+                    assert_eq!(reach.distance_fast(k, x, y), reach.distance(k, x, y), "k {k} at ({x}, {y})");
+                }
+            }
+        }
         assert_eq!(reach.distance(3, 0.0, 0.0), 0.0);
         assert!((polygon_distance(&[[0.0, 0.0], [1.0, 0.0]], 0.5, 2.0) - 2.0).abs() < 1e-12);
     }
