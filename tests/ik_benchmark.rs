@@ -510,6 +510,7 @@ fn timing() {
     }
     let load_end = load_avg();
     std::fs::write(cache().join("timing.json"), serde_json::to_string_pretty(&tm).unwrap()).unwrap();
+    std::fs::write(cache().join("timing-load.json"), json!([load_start, load_end]).to_string()).unwrap();
     let out = std::env::var("WSD_IK_OUT").map(PathBuf::from).unwrap_or_else(|_| root().join("docs/BENCHMARKS-ik.md"));
     let (md, summary) = table(&acc, &tm, &load_start, &load_end, threads);
     std::fs::write(&out, &md).unwrap();
@@ -518,6 +519,37 @@ fn timing() {
     }
     picture(&acc, &out.with_file_name("ik-errors.png"));
     println!("{md}");
+}
+
+/// Rewrites the table, README summary and picture from the last accuracy and timing phases
+/// (`target/ik-benchmark/{accuracy,timing}.json`) without measuring again.
+#[test]
+#[ignore = "after `accuracy` and `timing` (docs/BENCHMARKS-ik.md)"]
+fn table_only() {
+    let read = |f: &str| -> Value { serde_json::from_str(&std::fs::read_to_string(cache().join(f)).unwrap()).unwrap() };
+    let acc = read("accuracy.json");
+    let t = read("timing.json");
+    let tm: BTreeMap<String, f64> =
+        t.as_object().unwrap().iter().map(|(k, v)| (k.clone(), v.as_f64().unwrap())).collect();
+    let loads = read("timing-load.json");
+    let (a, b) = (loads[0].as_str().unwrap(), loads[1].as_str().unwrap());
+    let out = root().join("docs/BENCHMARKS-ik.md");
+    let (md, summary) = table(&acc, &tm, a, b, rayon::current_num_threads());
+    std::fs::write(&out, &md).unwrap();
+    readme(&summary, &format!("{a} → {b}"));
+    picture(&acc, &out.with_file_name("ik-errors.png"));
+}
+
+/// Redraws `docs/ik-errors.png` from the last accuracy phase alone (no timing).
+#[test]
+#[ignore = "after `accuracy` (docs/BENCHMARKS-ik.md)"]
+fn picture_only() {
+    let acc: Value = serde_json::from_str(
+        &std::fs::read_to_string(cache().join("accuracy.json")).expect("run the `accuracy` phase first"),
+    )
+    .unwrap();
+    let out = std::env::var("WSD_IK_OUT").map(PathBuf::from).unwrap_or_else(|_| root().join("docs/BENCHMARKS-ik.md"));
+    picture(&acc, &out.with_file_name("ik-errors.png"));
 }
 
 fn ms(s: f64) -> String {
@@ -722,6 +754,7 @@ fn table(
     )
     .unwrap();
     writeln!(s, "| B | targets | plan build s | load ms | median d | p90 d | max d | median gap | p99 gap | failures | ms a query (batch) | ms a query (one at a time) |\n|---|---|---|---|---|---|---|---|---|---|---|---|").unwrap();
+    let mut p90_first: Option<f64> = None;
     for b in scaling_bs() {
         let e = &sc[format!("{b}")];
         if e.is_null() {
@@ -731,16 +764,20 @@ fn table(
         let g = gaps(&d, &floats(&e["resolved"]));
         summary.push((
             "scaling",
-            format!("B = {b}: beam median d / median gap to re-solving the last modules / failures / ms a query"),
-            "no growth with B, 0 failures".into(),
             format!(
-                "{} / {} / {} / {}",
+                "B = {b}: beam median d / p90 d / median gap to re-solving the last modules / failures / ms a query"
+            ),
+            "0 failures (NaN or d > 0.2); error not growing with B".into(),
+            format!(
+                "{} / {} / {} / {} / {}",
                 sci(quantile(&d, 0.5)),
+                sci(quantile(&d, 0.9)),
                 sci(quantile(&g, 0.5)),
                 e["failures"],
                 ms(tm[&format!("b{b}/beam")])
             ),
-            e["failures"].as_u64() == Some(0),
+            e["failures"].as_u64() == Some(0)
+                && quantile(&d, 0.9) <= 2.0 * p90_first.get_or_insert(quantile(&d, 0.9)).abs(),
         ));
         writeln!(
             s,
@@ -830,7 +867,13 @@ fn picture(acc: &Value, path: &Path) {
             .y_label_area_size(50)
             .build_cartesian_2d((lo..10.0).log_scale(), 0.0..1.0)
             .unwrap();
-        chart.configure_mesh().x_desc(xlabel).y_desc("share of targets").draw().unwrap();
+        chart
+            .configure_mesh()
+            .x_desc(xlabel)
+            .y_desc("share of targets")
+            .x_label_formatter(&|v| format!("{v:.0e}"))
+            .draw()
+            .unwrap();
         for (i, (name, v)) in lines.into_iter().enumerate() {
             let c: RGBColor = colours[i % colours.len()];
             chart

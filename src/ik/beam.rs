@@ -7,8 +7,8 @@
 //! workspace (denser is better), and outside it the distance to the nearest occupied bin does,
 //! which is what keeps the rule from failing near the workspace boundary (the plain density is
 //! zero for every residual outside and ranks them all alike). The rank is at least the distance
-//! from the residual's position to the exact position hull of the remaining modules
-//! ([`super::reach`]): convolved densities of long tails spread past the true boundary, and
+//! from the residual's position to the support half-planes holding the exact position hull of
+//! the remaining modules ([`super::reach::Reach::lower_bound`], a lower bound of `d`): convolved densities of long tails spread past the true boundary, and
 //! without that bound the beam followed them out of reach (B = 32 paper modules: 95 of 10^4
 //! targets ended more than a module width off). At the last head module every
 //! child of the beam is completed exactly by a nearest-frame query in the exact tail's k-d tree
@@ -54,7 +54,7 @@ pub fn solve(plan: &Plan, target: &Pose, position_only: bool, width: usize) -> R
                 // The cost field estimates; the exact hull bounds from below (a residual outside
                 // the remaining modules' hull is at least that far from anything they reach,
                 // however a convolved density smeared past the boundary).
-                let cost = field.cost_at(&r, position_only).max(plan.reach.distance_fast(k + 1, r.x, r.y));
+                let cost = field.cost_at(&r, position_only).max(plan.reach.lower_bound(k + 1, r.x, r.y));
                 children.push((cost, p as u32, s as u32, r));
             }
         }

@@ -9,9 +9,17 @@ use crate::manipulator::{Chain, convex_hull};
 #[derive(Debug, Clone, PartialEq)]
 pub struct Reach {
     hulls: Vec<Vec<[f64; 2]>>,
-    /// Per hull: its vertex centroid and the radius of a disc about it inside the hull (0 for
-    /// degenerate hulls), so that most points inside are recognised without visiting the edges.
-    inner: Vec<([f64; 2], f64)>,
+    /// Per hull: its support values `h_i = max_v v·u_i` in [`DIRECTIONS`] fixed directions
+    /// `u_i`, the half-planes `p·u_i ≤ h_i` whose intersection holds the hull.
+    support: Vec<[f64; DIRECTIONS]>,
+}
+
+/// Directions of the support half-planes ([`Reach::lower_bound`]).
+pub const DIRECTIONS: usize = 32;
+
+fn direction(i: usize) -> (f64, f64) {
+    let a = std::f64::consts::TAU * i as f64 / DIRECTIONS as f64;
+    (a.cos(), a.sin())
 }
 
 impl Reach {
@@ -31,20 +39,31 @@ impl Reach {
             hulls.push(convex_hull(pts));
         }
         hulls.reverse();
-        let inner = hulls.iter().map(|h| inner_disc(h)).collect();
-        Reach { hulls, inner }
+        let support = hulls
+            .iter()
+            .map(|h| {
+                let mut s = [f64::NEG_INFINITY; DIRECTIONS];
+                for (i, si) in s.iter_mut().enumerate() {
+                    let (c, sn) = direction(i);
+                    *si = h.iter().map(|v| v[0] * c + v[1] * sn).fold(f64::NEG_INFINITY, f64::max);
+                }
+                s
+            })
+            .collect();
+        Reach { hulls, support }
     }
 
-    /// [`Reach::distance`], quick for points inside the hull's inner disc (the beam ranks every
-    /// child by it).
+    /// A lower bound of [`Reach::distance`] in `DIRECTIONS` multiply-adds, whatever the hull's
+    /// size: the largest distance from `(x, y)` past one of the support half-planes that hold
+    /// the hull (0 inside all). Within a factor `cos(π/DIRECTIONS)` of the distance far away.
     #[inline]
-    pub fn distance_fast(&self, k: usize, x: f64, y: f64) -> f64 {
-        let ([cx, cy], r) = self.inner[k];
-        let (dx, dy) = (x - cx, y - cy);
-        if dx * dx + dy * dy <= r * r {
-            return 0.0;
+    pub fn lower_bound(&self, k: usize, x: f64, y: f64) -> f64 {
+        let mut best = 0.0f64;
+        for (i, h) in self.support[k].iter().enumerate() {
+            let (c, s) = direction_table()[i];
+            best = best.max(x * c + y * s - h);
         }
-        self.distance(k, x, y)
+        best
     }
 
     /// Distance from `(x, y)` to the hull of the modules `k..B` (0 inside).
@@ -53,27 +72,10 @@ impl Reach {
     }
 }
 
-/// The vertex centroid of a counter-clockwise convex polygon and the distance from it to the
-/// nearest edge line (a disc inside the polygon), or radius 0 when degenerate.
-fn inner_disc(hull: &[[f64; 2]]) -> ([f64; 2], f64) {
-    let n = hull.len();
-    let c = hull.iter().fold([0.0, 0.0], |a, p| [a[0] + p[0] / n as f64, a[1] + p[1] / n as f64]);
-    if n < 3 {
-        return (c, 0.0);
-    }
-    let mut r = f64::INFINITY;
-    for i in 0..n {
-        let (a, b) = (hull[i], hull[(i + 1) % n]);
-        let (ex, ey) = (b[0] - a[0], b[1] - a[1]);
-        let len = ex.hypot(ey);
-        if len == 0.0 {
-            continue;
-        }
-        // Signed distance of c to the left of edge a→b (inside for a counter-clockwise hull).
-        let d = (ex * (c[1] - a[1]) - ey * (c[0] - a[0])) / len;
-        r = r.min(d);
-    }
-    (c, if r.is_finite() { r.max(0.0) * (1.0 - 1e-12) } else { 0.0 })
+/// The directions `u_i = (cos, sin)(2π i / DIRECTIONS)`, computed once.
+fn direction_table() -> &'static [(f64, f64); DIRECTIONS] {
+    static TABLE: std::sync::OnceLock<[(f64, f64); DIRECTIONS]> = std::sync::OnceLock::new();
+    TABLE.get_or_init(|| std::array::from_fn(direction))
 }
 
 /// Distance from a point to a convex polygon given counter-clockwise (0 inside); also right for
@@ -121,14 +123,19 @@ mod tests {
             assert!(lb <= exact + 1e-12, "({x}, {y}): bound {lb} > nearest {exact}");
         }
         assert!(reach.distance(0, 5.0, 0.0) > 4.0);
-        // The quick form agrees everywhere.
+        // The quick bound never exceeds the distance, and is close to it far away.
+        let cos = (std::f64::consts::PI / DIRECTIONS as f64).cos();
         for k in 0..=3 {
             for i in -30..=30 {
                 for j in -30..=30 {
                     let (x, y) = (i as f64 * 0.05, j as f64 * 0.05);
-                    assert_eq!(reach.distance_fast(k, x, y), reach.distance(k, x, y), "k {k} at ({x}, {y})");
+                    let (lb, d) = (reach.lower_bound(k, x, y), reach.distance(k, x, y));
+                    assert!(lb <= d + 1e-12, "k {k} at ({x}, {y}): {lb} > {d}");
+                    assert!(d == 0.0 || lb >= 0.0);
                 }
             }
+            let d = reach.distance(k, 9.0, 4.0);
+            assert!(reach.lower_bound(k, 9.0, 4.0) >= cos * d - 1e-9 * d, "k {k}");
         }
         assert_eq!(reach.distance(3, 0.0, 0.0), 0.0);
         assert!((polygon_distance(&[[0.0, 0.0], [1.0, 0.0]], 0.5, 2.0) - 2.0).abs() < 1e-12);
