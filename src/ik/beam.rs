@@ -6,20 +6,32 @@
 //! that tail can still reach ([`super::density`]): the density decides inside the tail's
 //! workspace (denser is better), and outside it the distance to the nearest occupied bin does,
 //! which is what keeps the rule from failing near the workspace boundary (the plain density is
-//! zero for every residual outside and ranks them all alike). At the last head module every
+//! zero for every residual outside and ranks them all alike). The rank is at least the distance
+//! from the residual's position to the support half-planes holding the exact position hull of
+//! the remaining modules ([`super::reach::Reach::lower_bound`], a lower bound of `d`): convolved densities of long tails spread past the true boundary, and
+//! without that bound the beam followed them out of reach (B = 32 paper modules: 95 of 10^4
+//! targets ended more than a module width off). At the last head module every
 //! child of the beam is completed exactly by a nearest-frame query in the exact tail's k-d tree
 //! (within the best distance so far, children in cost order), so the answer is the optimum over
 //! all `W·K` heads that reach the last level.
 
 use super::plan::Plan;
 use crate::error::Result;
-use crate::se2::{Frame, Pose};
+use crate::se2::{Frame, Pose, wrap_angle};
 
-/// A partial configuration: its frame and its states.
+/// A partial configuration: the residual target `P⁻¹·t` its tail must still reach, and its states.
 #[derive(Clone)]
 struct Partial {
-    frame: Frame,
+    residual: Pose,
     states: Vec<usize>,
+}
+
+/// `f⁻¹·r` from `f`'s stored rotation (no trigonometry): the residual target after one more
+/// module in state `f`, from the residual `r` before it.
+#[inline]
+pub(crate) fn step_residual(f: &Frame, r: &Pose) -> Pose {
+    let (dx, dy) = (r.x - f.x, r.y - f.y);
+    Pose { x: f.c * dx + f.s * dy, y: -f.s * dx + f.c * dy, theta: wrap_angle(r.theta - f.theta) }
 }
 
 /// The beam's configuration for `target` with width `width`.
@@ -30,26 +42,29 @@ pub fn solve(plan: &Plan, target: &Pose, position_only: bool, width: usize) -> R
     let b = plan.chain.len();
     let h = b - plan.exact_tail;
     let tree = plan.tail_tree(position_only)?;
-    let residual = |f: &Frame| f.pose().inverse().compose(target);
-    let mut beam = vec![Partial { frame: Frame::IDENTITY, states: Vec::with_capacity(b) }];
+    let mut beam = vec![Partial { residual: target.wrapped(), states: Vec::with_capacity(b) }];
     for k in 0..h {
         let frames = plan.module_frames(k);
         let m = b - k - 1; // modules left after module k
         let field = plan.field(m);
-        let mut children: Vec<(f64, u32, u32, Frame)> = Vec::with_capacity(beam.len() * frames.len());
+        let mut children: Vec<(f64, u32, u32, Pose)> = Vec::with_capacity(beam.len() * frames.len());
         for (p, part) in beam.iter().enumerate() {
             for (s, f) in frames.iter().enumerate() {
-                let c = part.frame.compose(f);
-                children.push((field.cost_at(&residual(&c), position_only), p as u32, s as u32, c));
+                let r = step_residual(f, &part.residual);
+                // The cost field estimates; the exact hull bounds from below (a residual outside
+                // the remaining modules' hull is at least that far from anything they reach,
+                // however a convolved density smeared past the boundary).
+                let cost = field.cost_at(&r, position_only).max(plan.reach.lower_bound(k + 1, r.x, r.y));
+                children.push((cost, p as u32, s as u32, r));
             }
         }
         if k + 1 == h {
-            // The exact tail completes every child.
+            // The exact tail completes every child, cheapest first (a tight bound early).
             children.sort_by(|a, b| a.0.total_cmp(&b.0));
             let mut best = f64::INFINITY;
             let mut chosen: Option<(u32, u32, u64)> = None;
-            for (_, p, s, c) in &children {
-                if let Some(hit) = tree.nearest_within(&residual(c), best) {
+            for (_, p, s, r) in &children {
+                if let Some(hit) = tree.nearest_within(r, best) {
                     best = hit.distance2;
                     chosen = Some((*p, *s, hit.index));
                 }
@@ -66,14 +81,33 @@ pub fn solve(plan: &Plan, target: &Pose, position_only: bool, width: usize) -> R
         }
         beam = children
             .into_iter()
-            .map(|(_, p, s, c)| {
+            .map(|(_, p, s, r)| {
                 let mut states = beam[p as usize].states.clone();
                 states.push(s as usize);
-                Partial { frame: c, states }
+                Partial { residual: r, states }
             })
             .collect();
     }
     // No head: the whole chain is the exact tail.
     let hit = tree.nearest(target);
     Ok(tree.states(hit.index))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn step_residual_is_the_inverse_composed() {
+        for (f, r) in [
+            (Pose::new(0.1, 0.2, 3.0), Pose::new(-0.4, 0.7, -3.1)),
+            (Pose::new(-1.0, 0.0, -3.1), Pose::new(0.0, 0.0, 0.0)),
+            (Pose::new(0.3, -0.2, 0.5), Pose::new(1.2, 0.4, 2.9)),
+        ] {
+            let want = f.inverse().compose(&r);
+            let got = step_residual(&Frame::from_pose(&f), &r);
+            assert!((got.x - want.x).abs() < 1e-14 && (got.y - want.y).abs() < 1e-14, "{got:?} vs {want:?}");
+            assert!(crate::ik::distance::angle_difference(got.theta, want.theta).abs() < 1e-14, "{got:?} vs {want:?}");
+        }
+    }
 }

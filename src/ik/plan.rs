@@ -3,7 +3,7 @@
 //! ([`super::tree`]) and the suffix hulls ([`super::reach`]) — so that a query takes
 //! milliseconds ([docs/ik.md](../../docs/ik.md)).
 
-use super::density::{TailField, TailOptions, tail_histograms};
+use super::density::{TailField, TailOptions, for_each_tail};
 use super::distance::{Errors, default_angle_weight, end_frame, errors};
 use super::reach::Reach;
 use super::tree::FrameTree;
@@ -17,8 +17,12 @@ use std::time::Instant;
 /// The default bound on the exact tail's frames (`--exact-tail` picks the largest tail within it).
 pub const DEFAULT_MAX_TAIL_FRAMES: u64 = 1 << 24;
 
-/// The default beam width (16; not yet chosen by measurement — the IK benchmark is still to come).
-pub const DEFAULT_BEAM: usize = 16;
+/// The default beam width, chosen by measurement (docs/BENCHMARKS-ik.md): on the paper's
+/// 8-module arm, unif targets, median d fell 1.37e-4 → 1.16e-4 → 1.02e-4 → 0.95e-4 for
+/// W = 16, 24, 32, 48 at 1.07, 0.92, 1.14, 1.52 ms a target (batch, 2 cores, cold tree pages); 32
+/// is the widest within about a millisecond. The Fig. 1 arm's head (2 modules) is searched
+/// whole by any W ≥ 8.
+pub const DEFAULT_BEAM: usize = 32;
 
 /// The default limit on the head configurations the exact solver visits.
 pub const DEFAULT_MAX_EXACT_QUERIES: f64 = 4_294_967_296.0;
@@ -216,13 +220,11 @@ impl Plan {
             enumerate_limit: options.enumerate_limit,
             memory_limit: options.memory_limit,
         };
-        let hists = tail_histograms(chain, &topts)?;
-        use rayon::prelude::*;
-        let fields = hists
-            .par_iter()
-            .enumerate()
-            .map(|(i, (h, method))| TailField::new(h, i + 1, method, angle_weight))
-            .collect::<Vec<_>>();
+        let mut fields = Vec::with_capacity(b);
+        for_each_tail(chain, &topts, |m, h, method| {
+            fields.push(TailField::new(h, m, method, angle_weight));
+            Ok(())
+        })?;
         Ok(Plan {
             chain: chain.clone(),
             fingerprint: fingerprint(chain),
