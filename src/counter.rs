@@ -49,3 +49,48 @@ where
             },
         )
 }
+
+/// Splits `0..weights.len()` into at most about `parts` contiguous ranges of near-equal weight
+/// sums.
+pub fn balanced_ranges(weights: &[usize], parts: usize) -> Vec<std::ops::Range<usize>> {
+    let total: usize = weights.iter().sum();
+    let per = total.div_ceil(parts.max(1)).max(1);
+    let mut out = Vec::new();
+    let (mut start, mut acc) = (0, 0);
+    for (i, w) in weights.iter().enumerate() {
+        acc += w;
+        if acc >= per {
+            out.push(start..i + 1);
+            start = i + 1;
+            acc = 0;
+        }
+    }
+    if start < weights.len() {
+        out.push(start..weights.len());
+    }
+    out
+}
+
+/// Runs `work(range, out)` for every range across the rayon pool, each with its own zeroed
+/// `f64` array of `len` values, and sums the arrays in range order (so the result depends only
+/// on the ranges, not on the scheduling).
+pub fn sum_parts(
+    ranges: Vec<std::ops::Range<usize>>,
+    len: usize,
+    work: impl Fn(std::ops::Range<usize>, &mut [f64]) + Sync,
+) -> Vec<f64> {
+    let parts: Vec<Vec<f64>> = ranges
+        .into_par_iter()
+        .map(|r| {
+            let mut out = vec![0.0; len];
+            work(r, &mut out);
+            out
+        })
+        .collect();
+    let mut it = parts.into_iter();
+    let mut total = it.next().unwrap_or_else(|| vec![0.0; len]);
+    for p in it {
+        total.iter_mut().zip(&p).for_each(|(a, b)| *a += b);
+    }
+    total
+}

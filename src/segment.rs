@@ -26,10 +26,16 @@ pub struct Run {
 /// Linear in the chain length: the prefix count only grows, so the scan stops at the first
 /// prefix past the limit.
 pub fn default_segment_length(chain: &Chain) -> usize {
+    default_segment_length_of(chain.modules.iter().map(|m| m.len()), chain.len())
+}
+
+/// [`default_segment_length`] of any chain given its modules' state counts (base first) and its
+/// length: the spatial chains ([`crate::spatial::convolution`]) use the same rule.
+pub fn default_segment_length_of(sizes: impl Iterator<Item = usize>, len: usize) -> usize {
     let mut best = 1;
     let mut count = 1.0f64;
-    for (s, m) in chain.modules.iter().take((chain.len() / 2).max(1)).enumerate() {
-        count *= m.len() as f64;
+    for (s, n) in sizes.take((len / 2).max(1)).enumerate() {
+        count *= n as f64;
         if count > DEFAULT_SEGMENT_CONFIGURATIONS {
             break;
         }

@@ -75,6 +75,24 @@ pub enum MethodArg {
     Hermite,
 }
 
+/// The spatial discrete convolution's bin representative ([`wsdensity::spatial::convolution::Model`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum SpatialModelArg {
+    /// Each bin's mass-weighted mean frame (exact first moments through every product).
+    BinMean,
+    /// Each bin's voxel centre and orientation-cell centre (the paper's bin-centre model).
+    BinCentre,
+}
+
+impl From<SpatialModelArg> for wsdensity::spatial::convolution::Model {
+    fn from(m: SpatialModelArg) -> Self {
+        match m {
+            SpatialModelArg::BinMean => wsdensity::spatial::convolution::Model::BinMean,
+            SpatialModelArg::BinCentre => wsdensity::spatial::convolution::Model::BinCentre,
+        }
+    }
+}
+
 /// `--scale`: a positive length or `auto`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ScaleArg(pub wsdensity::hermite::Scale);
@@ -193,6 +211,14 @@ pub struct WorkspaceArgs {
     /// report of each stage's error against a Monte Carlo reference (--samples).
     #[arg(long, conflicts_with_all = PAPER_FIXES)]
     pub paper: bool,
+    /// Spatial specs only (space = "SE3"), discrete method: how a factor's bin enters a
+    /// product (default bin-mean).
+    #[arg(long, value_enum, value_name = "MODEL")]
+    pub model: Option<SpatialModelArg>,
+    /// Spatial specs only, discrete method: orientation level of the segments and their
+    /// products (default: the spec's level + 1, at most 3).
+    #[arg(long, value_name = "L")]
+    pub factor_level: Option<u32>,
     /// Monte Carlo samples (the sample method, and the reference of --paper).
     #[arg(long, short = 'n', default_value_t = 100_000_000)]
     pub samples: u64,

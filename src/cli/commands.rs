@@ -30,6 +30,9 @@ fn runs(chain: &Chain) -> Vec<(usize, usize, &wsdensity::manipulator::Module)> {
 }
 
 pub fn info(rep: &Reporter, a: &InfoArgs) -> anyhow::Result<()> {
+    if super::spatial::is_spatial(&a.spec)? {
+        return super::spatial::info(rep, a);
+    }
     let spec = load_spec(&a.spec)?;
     let chain = &spec.chain;
     rep.say(format!("spec: {} ({})", spec.name, spec.source));
@@ -81,17 +84,36 @@ pub fn info(rep: &Reporter, a: &InfoArgs) -> anyhow::Result<()> {
 }
 
 pub fn enumerate(rep: &Reporter, a: &EnumerateArgs) -> anyhow::Result<()> {
+    if super::spatial::is_spatial(&a.spec)? {
+        return super::spatial::enumerate_cmd(rep, a);
+    }
     let spec = load_spec(&a.spec)?;
     run_method(rep, &spec, Method::Enumerate, a.limits(), &a.out)
 }
 
 pub fn sample(rep: &Reporter, a: &SampleArgs) -> anyhow::Result<()> {
+    if super::spatial::is_spatial(&a.spec)? {
+        return super::spatial::sample_cmd(rep, a);
+    }
     let spec = load_spec(&a.spec)?;
     let limits = (&a.memory).into();
     run_method(rep, &spec, Method::Sample { samples: a.samples, seed: a.seed }, limits, &a.out)
 }
 
 pub fn workspace(rep: &Reporter, a: &WorkspaceArgs) -> anyhow::Result<()> {
+    if super::spatial::is_spatial(&a.spec)? {
+        return super::spatial::workspace(rep, a);
+    }
+    anyhow::ensure!(
+        a.model.is_none() && a.factor_level.is_none(),
+        "{} is an option of spatial specs only (space = \"SE3\"); {} is planar",
+        if a.model.is_some() { "--model" } else { "--factor-level" },
+        a.spec
+            .spec
+            .as_ref()
+            .map(|p| p.display().to_string())
+            .unwrap_or_else(|| "the built-in paper manipulator".into())
+    );
     let spec = load_spec(&a.spec)?;
     let method = a.method(&spec.chain);
     if a.method == MethodArg::Auto {
@@ -213,6 +235,38 @@ pub fn power(rep: &Reporter, a: &PowerArgs) -> anyhow::Result<()> {
 
 /// Prints the distance of one result from another (always, even with `--quiet`: it is the output).
 pub fn diff(a: &DiffArgs) -> anyhow::Result<()> {
+    use wsdensity::spatial::output::{is_spatial_result, read_spatial_position};
+    match (is_spatial_result(&a.estimate), is_spatial_result(&a.reference)) {
+        (true, true) => {
+            let limit = wsdensity::grid::DEFAULT_MEMORY_LIMIT;
+            let (est, me) = read_spatial_position(&a.estimate, limit)?;
+            let (reference, mr) = read_spatial_position(&a.reference, limit)?;
+            anyhow::ensure!(
+                est.voxels.spacing == reference.voxels.spacing,
+                "cannot compare {} with {}: voxel spacings {:?} and {:?} differ",
+                a.estimate.display(),
+                a.reference.display(),
+                est.voxels.spacing,
+                reference.voxels.spacing
+            );
+            println!("estimate:  {} ({}, {})", a.estimate.display(), me.spec, me.method);
+            println!("reference: {} ({}, {})", a.reference.display(), mr.spec, mr.method);
+            println!("relative L1, position marginal: {}", percent(est.relative_l1(&reference)));
+            println!(
+                "mass: {} (reference {}, {})",
+                mass_text(est.log_total()),
+                mass_text(reference.log_total()),
+                ratio_text(est.log_total() - reference.log_total())
+            );
+            return Ok(());
+        }
+        (false, false) => {}
+        _ => anyhow::bail!(
+            "cannot compare a spatial result with a planar one: {} and {}",
+            a.estimate.display(),
+            a.reference.display()
+        ),
+    }
     let (est, me) = read_histogram(&a.estimate)?;
     let (reference, mr) = read_histogram(&a.reference)?;
     wsdensity::convolution::check_compatible(&est.grid, &reference.grid)

@@ -2,7 +2,8 @@
 //! command module calls the library, [`result`] writes what they computed.
 //!
 //! Dependencies flow one way: `args` and `result` are used by the command modules
-//! (`commands`, `series`, `compare`, `paper`); no command module uses another.
+//! (`commands`, `series`, `compare`, `paper`); no command module uses another, except that the
+//! spec commands of `commands` hand spatial specs (`space = "SE3"`) to `spatial`.
 
 mod args;
 mod commands;
@@ -13,6 +14,7 @@ mod paper;
 mod report;
 mod result;
 mod series;
+mod spatial;
 
 pub use args::*;
 
@@ -23,7 +25,11 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Info(a) => commands::info(&rep, &a),
         Command::Enumerate(a) => commands::enumerate(&rep, &a),
         Command::Sample(a) => commands::sample(&rep, &a),
-        Command::Workspace(a) if a.paper => paper::reproduce(&rep, &a),
+        Command::Workspace(a)
+            if a.paper && a.model.is_none() && a.factor_level.is_none() && !spatial::is_spatial(&a.spec)? =>
+        {
+            paper::reproduce(&rep, &a)
+        }
         Command::Workspace(a) => commands::workspace(&rep, &a),
         Command::Compare(a) => compare::compare(&rep, &a),
         Command::Convolve(a) => match (Input::of(&a.a), Input::of(&a.b)) {

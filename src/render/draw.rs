@@ -85,6 +85,11 @@ pub(super) fn draw_title(root: &Area, title: &str, size: u32, at: (i32, i32)) ->
 /// apart; x and y named; y tick labels only when `y_labels` (panels right of the first share
 /// the first one's).
 pub(super) fn draw_xy_axes(root: &Area, plot: &Frame, y_labels: bool) -> DrawResult {
+    draw_plane_axes(root, plot, y_labels, ("x", "y"))
+}
+
+/// [`draw_xy_axes`] with other axis names (`names.0` horizontal, `names.1` vertical).
+pub(super) fn draw_plane_axes(root: &Area, plot: &Frame, y_labels: bool, names: (&str, &str)) -> DrawResult {
     let px_per_unit = plot.w as f64 / (plot.x.1 - plot.x.0);
     let step = nice_step(TICK_SPACING / px_per_unit);
     let (x_ticks, x_dec) = ticks_every(plot.x.0, plot.x.1, step);
@@ -92,7 +97,7 @@ pub(super) fn draw_xy_axes(root: &Area, plot: &Frame, y_labels: bool) -> DrawRes
     let x_ticks: Vec<(f64, String)> = x_ticks.into_iter().map(|v| (v, format_tick(v, x_dec))).collect();
     let y_ticks: Vec<(f64, String)> =
         y_ticks.into_iter().map(|v| (v, if y_labels { format_tick(v, y_dec) } else { String::new() })).collect();
-    draw_axes(root, plot, &x_ticks, &y_ticks, "x", y_labels.then_some("y"))
+    draw_axes(root, plot, &x_ticks, &y_ticks, names.0, y_labels.then_some(names.1))
 }
 
 /// Draws the frame around `plot`, outward ticks with labels on the bottom and left edges, and

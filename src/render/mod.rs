@@ -124,6 +124,27 @@ pub(crate) use draw::render_png;
 /// # Panics
 /// When `xy` is not of shape `(grid.nx, grid.ny)`.
 pub fn xy_heatmap(xy: &Array2<f64>, grid: &Grid, log_factor: f64, title: &str) -> Result<Vec<u8>> {
+    heatmap(xy, grid, log_factor, title, ("x", "y"), XY_LABEL)
+}
+
+/// [`xy_heatmap`] of any plane: `values[(i, j)]` over the bins of `grid` (only its `i0, nx,
+/// dx` and `j0, ny, dy` are used), axes named `axes` (horizontal, vertical) and the colour bar
+/// labelled `bar_label`. The spatial pictures (projections of a position marginal, the
+/// tool-axis map) are drawn with it.
+///
+/// # Errors
+/// As [`xy_heatmap`].
+///
+/// # Panics
+/// When `values` is not of shape `(grid.nx, grid.ny)`.
+pub fn heatmap(
+    xy: &Array2<f64>,
+    grid: &Grid,
+    log_factor: f64,
+    title: &str,
+    axes: (&str, &str),
+    bar_label: &str,
+) -> Result<Vec<u8>> {
     check_xy(xy, grid, log_factor)?;
     let (shown, exponent) = display_values(&[(xy, log_factor)]);
     let shown = &shown[0];
@@ -135,12 +156,12 @@ pub fn xy_heatmap(xy: &Array2<f64>, grid: &Grid, log_factor: f64, title: &str) -
         let plot = Frame::new((Y_AREA, TITLE_H), &layout);
         draw_title(root, title, TITLE_SIZE, (plot.centre().0, 14))?;
         draw_bins(root, &plot, shown, grid, &scale)?;
-        draw_xy_axes(root, &plot, true)?;
+        draw_plane_axes(root, &plot, true, axes)?;
         if scale.all_zero {
             note_all_zero(root, plot.centre())?;
         }
         let bar = root.clone().shrink((Y_AREA + layout.pw + CBAR_GAP, TITLE_H), (CBAR_W, layout.ph));
-        colour_bar(&bar, &scale, &with_exponent(XY_LABEL, exponent))
+        colour_bar(&bar, &scale, &with_exponent(bar_label, exponent))
     })
 }
 

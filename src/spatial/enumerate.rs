@@ -98,6 +98,71 @@ pub fn enumerate(
     Ok(SpatialHistogram::from_dense(voxels, orientation, &counts, true).cropped())
 }
 
+/// [`enumerate`] that also records, per occupied bin, the mass-weighted mean frame of its
+/// frames ([`SpatialHistogram::means`]): the representatives of the bin-mean convolution model
+/// ([`super::convolution`]). A second pass over every frame with the same binning kernel (so
+/// every frame finds its bin), summing positions and rotation matrices per occupied bin.
+///
+/// # Errors
+/// As [`enumerate`]; the memory check adds a bin-index map (4 bytes a bin).
+pub fn enumerate_with_means(
+    chain: &SpatialChain,
+    spacing: VoxelSpacing,
+    orientation: OrientationGrid,
+    opts: &SpatialEnumerateOptions,
+) -> Result<SpatialHistogram> {
+    let count = chain.configurations();
+    if count.as_f64() > opts.max_configurations {
+        return Err(crate::Error::TooManyConfigurations {
+            configurations: count.to_string(),
+            limit: opts.max_configurations,
+        });
+    }
+    let voxels = chain_voxels(chain, spacing);
+    let wide = count.as_f64() >= u32::MAX as f64;
+    check_counting_memory(
+        &voxels,
+        &orientation,
+        wide,
+        opts.memory_limit.saturating_sub((voxels.len() * orientation.len() * 4) as u64),
+        "exact enumeration with bin means",
+    )?;
+    let counts = enumerate_counts(chain, &voxels, &orientation, opts.progress);
+    let mut slot = vec![u32::MAX; counts.len()];
+    let (mut keys, mut mass) = (Vec::new(), Vec::new());
+    for (k, &c) in counts.iter().enumerate() {
+        if c != 0 {
+            slot[k] = keys.len() as u32;
+            keys.push(k as u64);
+            mass.push(c as f64);
+        }
+    }
+    drop(counts);
+    let split = split_point(chain);
+    let prefixes = chain.slice(0..split).frames();
+    let leaf_frames = chain.slice(split..chain.len()).frames();
+    let leaves = Leaves::new(&leaf_frames);
+    let (vb, cb) = (VoxelBinner::new(&voxels), CellBinner::new(&orientation));
+    let ncell = orientation.len() as f64;
+    let ranges = crate::counter::balanced_ranges(&vec![1; prefixes.len()], 4 * rayon::current_num_threads());
+    const N: usize = super::histogram::STATS;
+    let sums = crate::counter::sum_parts(ranges, keys.len() * N, |range, out| {
+        let mut idx = vec![0u32; leaf_frames.len()];
+        for p in &prefixes[range] {
+            leaf_indices_dispatch(p, &leaves, &vb, &cb, ncell, &mut idx);
+            for (&k, leaf) in idx.iter().zip(&leaf_frames) {
+                let f = p.compose(leaf);
+                let s = slot[k as usize] as usize * N;
+                let st = super::histogram::frame_stats(&f.p, &f.r);
+                out[s..s + N].iter_mut().zip(&st).for_each(|(a, b)| *a += b);
+            }
+        }
+    });
+    let means = sums.chunks_exact(N).zip(&mass).map(|(s, &m)| std::array::from_fn(|e| s[e] / m)).collect();
+    let h = SpatialHistogram { voxels, orientation, keys, mass, log_factor: 0.0, exact: true, means: Some(means) };
+    Ok(h.cropped())
+}
+
 /// The bin rule in hot-loop form: reciprocals and offsets precomputed, positions outside the
 /// grid clamped to the border voxels (callers pass grids that hold every frame).
 #[derive(Debug, Clone)]
@@ -156,13 +221,13 @@ fn split_point(chain: &SpatialChain) -> usize {
 }
 
 /// Leaf frames as arrays: position `q` and the three rotation columns.
-struct Leaves {
+pub(crate) struct Leaves {
     q: [Vec<f64>; 3],
     col: [[Vec<f64>; 3]; 3],
 }
 
 impl Leaves {
-    fn new(frames: &[Pose3]) -> Leaves {
+    pub(crate) fn new(frames: &[Pose3]) -> Leaves {
         let get = |f: &dyn Fn(&Pose3) -> f64| frames.iter().map(f).collect::<Vec<f64>>();
         Leaves {
             q: [get(&|p| p.p[0]), get(&|p| p.p[1]), get(&|p| p.p[2])],
@@ -170,7 +235,7 @@ impl Leaves {
         }
     }
 
-    fn len(&self) -> usize {
+    pub(crate) fn len(&self) -> usize {
         self.q[0].len()
     }
 }
@@ -228,7 +293,14 @@ fn bin_all<C: Counter>(
 
 /// [`leaf_indices`] compiled for AVX2 where the processor has it (same operations, no FMA
 /// contraction, so both paths give identical keys).
-fn leaf_indices_dispatch(p: &Pose3, leaves: &Leaves, vb: &VoxelBinner, cb: &CellBinner, ncell: f64, idx: &mut [u32]) {
+pub(crate) fn leaf_indices_dispatch(
+    p: &Pose3,
+    leaves: &Leaves,
+    vb: &VoxelBinner,
+    cb: &CellBinner,
+    ncell: f64,
+    idx: &mut [u32],
+) {
     #[cfg(target_arch = "x86_64")]
     if std::is_x86_feature_detected!("avx2") {
         // SAFETY: AVX2 was just detected on this processor.

@@ -11,6 +11,50 @@ use super::orientation::OrientationGrid;
 use super::voxel::VoxelGrid;
 use ndarray::Array3;
 
+/// Length of a frame's statistics vector ([`frame_stats`]).
+pub const STATS: usize = 42;
+
+/// The statistics of one frame `(p, R)` that bins record: `[p_x, p_y, p_z, R_00, R_01, …, R_22]`
+/// and, for each axis `a`, the 10 products `z_i z_j` (`i ≤ j`, row-major) of `z = (p_a, R_a0,
+/// R_a1, R_a2)` — what the spread of `p_a + R_a· q` needs for any `q`.
+#[inline(always)]
+pub fn frame_stats(p: &[f64; 3], r: &[[f64; 3]; 3]) -> [f64; STATS] {
+    let mut s = [0.0; STATS];
+    s[..3].copy_from_slice(p);
+    for e in 0..9 {
+        s[3 + e] = r[e / 3][e % 3];
+    }
+    for a in 0..3 {
+        let z = [p[a], r[a][0], r[a][1], r[a][2]];
+        let mut n = 12 + 10 * a;
+        for i in 0..4 {
+            for j in i..4 {
+                s[n] = z[i] * z[j];
+                n += 1;
+            }
+        }
+    }
+    s
+}
+
+/// The variance along axis `a` of `p_a + R_a· q` over the frames whose mean [`frame_stats`]
+/// are `s`, for a fixed `q`.
+#[inline(always)]
+pub fn spread_along(s: &[f64; STATS], a: usize, q: &[f64; 3]) -> f64 {
+    let c = [1.0, q[0], q[1], q[2]];
+    let mean = [s[a], s[3 + 3 * a], s[4 + 3 * a], s[5 + 3 * a]];
+    let m: f64 = (0..4).map(|i| c[i] * mean[i]).sum();
+    let mut second = 0.0;
+    let mut n = 12 + 10 * a;
+    for i in 0..4 {
+        for j in i..4 {
+            second += if i == j { 1.0 } else { 2.0 } * c[i] * c[j] * s[n];
+            n += 1;
+        }
+    }
+    (second - m * m).max(0.0)
+}
+
 /// A density on voxels × orientation cells, sparse.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SpatialHistogram {
@@ -26,6 +70,12 @@ pub struct SpatialHistogram {
     pub log_factor: f64,
     /// True when `mass` holds exact integer frame counts (enumeration).
     pub exact: bool,
+    /// Per occupied bin, the mass-weighted means of [`frame_stats`] over its frames: the mean
+    /// frame (the mean rotation matrix is not projected back onto SO(3)) and the second
+    /// moments that give the bin's spread. Present for
+    /// [`crate::spatial::enumerate::enumerate_with_means`] and the products of
+    /// [`crate::spatial::convolution`] under the bin-mean model.
+    pub means: Option<Vec<[f64; STATS]>>,
 }
 
 impl SpatialHistogram {
@@ -43,7 +93,7 @@ impl SpatialHistogram {
                 mass.push(c as f64);
             }
         }
-        SpatialHistogram { voxels, orientation, keys, mass, log_factor: 0.0, exact }
+        SpatialHistogram { voxels, orientation, keys, mass, log_factor: 0.0, exact, means: None }
     }
 
     /// From unsorted `(key, mass)` pairs (equal keys summed).
@@ -59,7 +109,7 @@ impl SpatialHistogram {
                 mass.push(m);
             }
         }
-        SpatialHistogram { voxels, orientation, keys, mass, log_factor: 0.0, exact: false }
+        SpatialHistogram { voxels, orientation, keys, mass, log_factor: 0.0, exact: false, means: None }
     }
 
     /// Number of occupied bins.
@@ -91,6 +141,28 @@ impl SpatialHistogram {
             flat[self.split_key(k).0] += m;
         }
         out
+    }
+
+    /// The position marginal as a [`PositionMarginal`] (mass per voxel, same log factor).
+    /// With bin means, the voxels carry the mass-weighted mean position of their frames.
+    pub fn position(&self) -> PositionMarginal {
+        let mass = self.voxel_mass();
+        let centroids = self.means.as_ref().map(|means| {
+            let mut c = vec![[0.0f64; 4]; self.voxels.len()];
+            for ((&k, &m), mean) in self.keys.iter().zip(&self.mass).zip(means) {
+                let v = self.split_key(k).0;
+                (0..3).for_each(|a| c[v][a] += m * mean[a]);
+                c[v][3] += m * (0..3).map(|a| mean[12 + 10 * a]).sum::<f64>();
+            }
+            let flat = mass.as_slice().expect("standard layout");
+            for (v, c) in c.iter_mut().enumerate() {
+                if flat[v] != 0.0 {
+                    c.iter_mut().for_each(|x| *x /= flat[v]);
+                }
+            }
+            c
+        });
+        PositionMarginal { voxels: self.voxels, mass, log_factor: self.log_factor, centroids }
     }
 
     /// The position marginal `P(p) = ∫ ρ dR` in frames per length³, shape `(nx, ny, nz)`.
@@ -160,7 +232,8 @@ impl SpatialHistogram {
         let g = self.voxels;
         let mut keys = Vec::with_capacity(self.keys.len());
         let mut mass = Vec::with_capacity(self.keys.len());
-        for (&k, &m) in self.keys.iter().zip(&self.mass) {
+        let mut means = self.means.as_ref().map(|_| Vec::with_capacity(self.keys.len()));
+        for (b, (&k, &m)) in self.keys.iter().zip(&self.mass).enumerate() {
             let (i, j, l) = g.unravel((k / n) as usize);
             let (ti, tj, tl) = (g.i0 + i as i64 - target.i0, g.j0 + j as i64 - target.j0, g.k0 + l as i64 - target.k0);
             if ti < 0 || tj < 0 || tl < 0 || ti >= target.nx as i64 || tj >= target.ny as i64 || tl >= target.nz as i64
@@ -170,9 +243,20 @@ impl SpatialHistogram {
             let v = (ti as u64 * target.ny as u64 + tj as u64) * target.nz as u64 + tl as u64;
             keys.push(v * n + k % n);
             mass.push(m);
+            if let (Some(out), Some(src)) = (means.as_mut(), self.means.as_ref()) {
+                out.push(src[b]);
+            }
         }
         // Voxel-major order is preserved by a translation of the index ranges.
-        SpatialHistogram { voxels: *target, keys, mass, ..self.clone() }
+        SpatialHistogram {
+            voxels: *target,
+            orientation: self.orientation,
+            keys,
+            mass,
+            log_factor: self.log_factor,
+            exact: self.exact,
+            means,
+        }
     }
 
     /// `Σ |mass_a − mass_b|` over the bins of two histograms on the same grids (no log factor).
@@ -210,6 +294,103 @@ impl SpatialHistogram {
         let a = self.moved_to(&g).position_density();
         let b = reference.moved_to(&g).position_density();
         crate::histogram::relative_l1(a.view().into_dyn(), b.view().into_dyn())
+    }
+}
+
+/// A position marginal on voxels: frames per voxel (times `e^log_factor`). What the spatial
+/// convolution's final product computes (it needs no orientation cells), and what every
+/// spatial result writes as `position.npy`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PositionMarginal {
+    /// The voxels.
+    pub voxels: VoxelGrid,
+    /// Frames per voxel (times `e^log_factor`), shape `(nx, ny, nz)`.
+    pub mass: Array3<f64>,
+    /// Natural log of the factor multiplying `mass`.
+    pub log_factor: f64,
+    /// Mass-weighted mean position of each voxel's frames and their mean `|p|²` (flat C
+    /// order), where known.
+    pub centroids: Option<Vec<[f64; 4]>>,
+}
+
+impl PositionMarginal {
+    /// Frames per length³ (without the log factor), shape `(nx, ny, nz)`.
+    pub fn density_values(&self) -> Array3<f64> {
+        let inv = 1.0 / self.voxels.spacing.volume();
+        self.mass.mapv(|m| m * inv)
+    }
+
+    /// `Σ mass` (without the log factor).
+    pub fn mass_sum(&self) -> f64 {
+        self.mass.sum()
+    }
+
+    /// Natural log of the total mass `Σ mass · e^log_factor` (finite past `f64`).
+    pub fn log_total(&self) -> f64 {
+        self.mass_sum().ln() + self.log_factor
+    }
+
+    /// The same masses on another grid of the same spacing (voxels outside it dropped).
+    ///
+    /// # Panics
+    /// When the spacings differ.
+    pub fn moved_to(&self, target: &VoxelGrid) -> PositionMarginal {
+        assert_eq!(self.voxels.spacing, target.spacing, "expected equal voxel spacings");
+        let g = self.voxels;
+        let mut out = Array3::zeros(target.shape());
+        let mut centroids = self.centroids.as_ref().map(|_| vec![[0.0; 4]; target.len()]);
+        for (v, ((i, j, k), &m)) in self.mass.indexed_iter().enumerate() {
+            let (ti, tj, tk) = (g.i0 + i as i64 - target.i0, g.j0 + j as i64 - target.j0, g.k0 + k as i64 - target.k0);
+            if ti >= 0 && tj >= 0 && tk >= 0 && ti < target.nx as i64 && tj < target.ny as i64 && tk < target.nz as i64
+            {
+                let (ti, tj, tk) = (ti as usize, tj as usize, tk as usize);
+                out[[ti, tj, tk]] += m;
+                if let (Some(c), Some(src)) = (centroids.as_mut(), self.centroids.as_ref()) {
+                    c[(ti * target.ny + tj) * target.nz + tk] = src[v];
+                }
+            }
+        }
+        PositionMarginal { voxels: *target, mass: out, log_factor: self.log_factor, centroids }
+    }
+
+    /// Relative L1 distance `Σ|P_est − P_ref| / Σ|P_ref|` over the union of both grids, in the
+    /// reference's scale (log factors reconciled); `self` is the estimate.
+    ///
+    /// # Panics
+    /// When the voxel spacings differ.
+    pub fn relative_l1(&self, reference: &PositionMarginal) -> f64 {
+        let g = self.voxels.union(&reference.voxels);
+        let f = (self.log_factor - reference.log_factor).exp();
+        let a = self.moved_to(&g).mass.mapv(|m| m * f);
+        let b = reference.moved_to(&g).mass;
+        crate::histogram::relative_l1(a.view().into_dyn(), b.view().into_dyn())
+    }
+
+    /// The same marginal on the smallest grid holding its non-zero voxels.
+    pub fn cropped(&self) -> PositionMarginal {
+        let (mut lo, mut hi) = ([usize::MAX; 3], [0usize; 3]);
+        for ((i, j, k), &m) in self.mass.indexed_iter() {
+            if m != 0.0 {
+                for (a, v) in [i, j, k].into_iter().enumerate() {
+                    lo[a] = lo[a].min(v);
+                    hi[a] = hi[a].max(v);
+                }
+            }
+        }
+        if lo[0] == usize::MAX {
+            return self.clone();
+        }
+        let g = self.voxels;
+        let voxels = VoxelGrid {
+            spacing: g.spacing,
+            i0: g.i0 + lo[0] as i64,
+            nx: hi[0] - lo[0] + 1,
+            j0: g.j0 + lo[1] as i64,
+            ny: hi[1] - lo[1] + 1,
+            k0: g.k0 + lo[2] as i64,
+            nz: hi[2] - lo[2] + 1,
+        };
+        self.moved_to(&voxels)
     }
 }
 

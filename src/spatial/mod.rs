@@ -3,14 +3,17 @@
 //! The planar pipeline, one dimension up: [`se3`] is the group, [`voxel`] and [`orientation`]
 //! the grids (centred voxels, the equal-volume Hopf/HEALPix cells of SO(3)), [`module`] the
 //! modules and chains (planar modules enter with a twist), [`enumerate`] and [`sample`] the exact
-//! and Monte Carlo histograms, kept sparse in [`histogram`]. Generic plumbing (configuration
+//! and Monte Carlo histograms, kept sparse in [`histogram`], [`convolution`] the discrete
+//! convolution for long chains, [`output`] the result directories. Generic plumbing (configuration
 //! counts, parallel exact counters, progress, the noise estimate) is shared with the planar code.
 
 pub mod cell_binner;
+pub mod convolution;
 pub mod enumerate;
 pub mod histogram;
 pub mod module;
 pub mod orientation;
+pub mod output;
 pub mod sample;
 pub mod se3;
 pub mod spec;
