@@ -142,9 +142,7 @@ fn bad_spatial_input_is_named() {
         (format!("{head}[grid]\nangles = 50\n{truss}"), vec!["info"], vec!["`angles`", "planar key"]),
         (format!("name = \"x\"\n[grid]\ndz = 0.1\n{truss}"), vec!["info"], vec!["`dz`", "spatial specs only"]),
         (
-            format!(
-                "name = \"x\"\n[[module]]\nname = \"v\"\nkind = \"truss\"\ntwist = 1.0\nwidth = 0.2\nlegs = {{ states = 2, min = 0.15, max = 0.25 }}\n"
-            ),
+            "name = \"x\"\n[[module]]\nname = \"v\"\nkind = \"truss\"\ntwist = 1.0\nwidth = 0.2\nlegs = { states = 2, min = 0.15, max = 0.25 }\n".to_string(),
             vec!["info"],
             vec!["module \"v\"", "`twist`", "spatial specs only"],
         ),
