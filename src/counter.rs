@@ -31,12 +31,17 @@ pub fn parallel_counts<C: Counter, F>(tasks: u64, bins: usize, work: F) -> Vec<u
 where
     F: Fn(u64, &mut [C]) + Sync,
 {
-    (0..tasks)
+    // At most one histogram per worker: rayon does not split the task range below an even
+    // share, so large histograms are allocated, zeroed and summed `threads` times, not once per
+    // split (tasks cost the same, so the static shares balance).
+    let share = tasks.div_ceil(rayon::current_num_threads().max(1) as u64).max(1) as usize;
+    (0..tasks as usize)
         .into_par_iter()
+        .with_min_len(share)
         .fold(
             || vec![C::default(); bins],
             |mut hist, t| {
-                work(t, &mut hist);
+                work(t as u64, &mut hist);
                 hist
             },
         )

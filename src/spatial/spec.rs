@@ -509,6 +509,8 @@ mod tests {
         let j = SpatialSpec::from_file(Path::new("examples/spatial-joints.toml")).unwrap();
         assert!(j.modules.iter().any(|m| m.kind.name() == "revolute3"));
         assert!(j.modules.iter().any(|m| m.kind.name() == "prismatic3"));
+        let l = SpatialSpec::from_file(Path::new("examples/spatial-twisted-16.toml")).unwrap();
+        assert_eq!(l.chain.configurations().exact, Some(1u128 << 96));
     }
 
     #[test]
