@@ -72,6 +72,29 @@ pub fn check_counting_memory(
     voxels.check_memory(per_voxel, 1, limit, &format!("{what} with {} orientation cells", orientation.len()))
 }
 
+/// The grid an enumeration of `chain` counts on, after the configuration limit and the memory
+/// check (counting arrays plus `extra` bytes).
+fn checked_voxels(
+    chain: &SpatialChain,
+    spacing: VoxelSpacing,
+    orientation: &OrientationGrid,
+    opts: &SpatialEnumerateOptions,
+    extra: u64,
+    what: &str,
+) -> Result<VoxelGrid> {
+    let count = chain.configurations();
+    if count.as_f64() > opts.max_configurations {
+        return Err(crate::Error::TooManyConfigurations {
+            configurations: count.to_string(),
+            limit: opts.max_configurations,
+        });
+    }
+    let voxels = chain_voxels(chain, spacing);
+    let wide = count.as_f64() >= u32::MAX as f64;
+    check_counting_memory(&voxels, orientation, wide, opts.memory_limit.saturating_sub(extra), what)?;
+    Ok(voxels)
+}
+
 /// Exact histogram of every end frame of `chain`, cropped to the occupied voxels.
 ///
 /// # Errors
@@ -83,17 +106,7 @@ pub fn enumerate(
     orientation: OrientationGrid,
     opts: &SpatialEnumerateOptions,
 ) -> Result<SpatialHistogram> {
-    let count = chain.configurations();
-    if count.as_f64() > opts.max_configurations {
-        return Err(crate::Error::TooManyConfigurations {
-            configurations: count.to_string(),
-            limit: opts.max_configurations,
-        });
-    }
-    let voxels = chain_voxels(chain, spacing);
-    let total = count.as_f64();
-    let wide = total >= u32::MAX as f64;
-    check_counting_memory(&voxels, &orientation, wide, opts.memory_limit, "exact enumeration")?;
+    let voxels = checked_voxels(chain, spacing, &orientation, opts, 0, "exact enumeration")?;
     let counts = enumerate_counts(chain, &voxels, &orientation, opts.progress);
     Ok(SpatialHistogram::from_dense(voxels, orientation, &counts, true).cropped())
 }
@@ -111,22 +124,8 @@ pub fn enumerate_with_means(
     orientation: OrientationGrid,
     opts: &SpatialEnumerateOptions,
 ) -> Result<SpatialHistogram> {
-    let count = chain.configurations();
-    if count.as_f64() > opts.max_configurations {
-        return Err(crate::Error::TooManyConfigurations {
-            configurations: count.to_string(),
-            limit: opts.max_configurations,
-        });
-    }
-    let voxels = chain_voxels(chain, spacing);
-    let wide = count.as_f64() >= u32::MAX as f64;
-    check_counting_memory(
-        &voxels,
-        &orientation,
-        wide,
-        opts.memory_limit.saturating_sub((voxels.len() * orientation.len() * 4) as u64),
-        "exact enumeration with bin means",
-    )?;
+    let extra = (chain_voxels(chain, spacing).len() * orientation.len() * 4) as u64;
+    let voxels = checked_voxels(chain, spacing, &orientation, opts, extra, "exact enumeration with bin means")?;
     let counts = enumerate_counts(chain, &voxels, &orientation, opts.progress);
     let mut slot = vec![u32::MAX; counts.len()];
     let (mut keys, mut mass) = (Vec::new(), Vec::new());

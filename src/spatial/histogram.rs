@@ -209,16 +209,7 @@ impl SpatialHistogram {
                 hi[a] = hi[a].max(v);
             }
         }
-        let g = self.voxels;
-        let voxels = VoxelGrid {
-            spacing: g.spacing,
-            i0: g.i0 + lo[0] as i64,
-            nx: hi[0] - lo[0] + 1,
-            j0: g.j0 + lo[1] as i64,
-            ny: hi[1] - lo[1] + 1,
-            k0: g.k0 + lo[2] as i64,
-            nz: hi[2] - lo[2] + 1,
-        };
+        let voxels = self.voxels.sub_grid(lo, hi);
         self.moved_to(&voxels)
     }
 
@@ -380,16 +371,7 @@ impl PositionMarginal {
         if lo[0] == usize::MAX {
             return self.clone();
         }
-        let g = self.voxels;
-        let voxels = VoxelGrid {
-            spacing: g.spacing,
-            i0: g.i0 + lo[0] as i64,
-            nx: hi[0] - lo[0] + 1,
-            j0: g.j0 + lo[1] as i64,
-            ny: hi[1] - lo[1] + 1,
-            k0: g.k0 + lo[2] as i64,
-            nz: hi[2] - lo[2] + 1,
-        };
+        let voxels = self.voxels.sub_grid(lo, hi);
         self.moved_to(&voxels)
     }
 }

@@ -158,6 +158,19 @@ impl VoxelGrid {
         ]
     }
 
+    /// The part of this grid from relative index `lo` to `hi` (inclusive, per axis).
+    pub fn sub_grid(&self, lo: [usize; 3], hi: [usize; 3]) -> VoxelGrid {
+        VoxelGrid {
+            spacing: self.spacing,
+            i0: self.i0 + lo[0] as i64,
+            nx: hi[0] - lo[0] + 1,
+            j0: self.j0 + lo[1] as i64,
+            ny: hi[1] - lo[1] + 1,
+            k0: self.k0 + lo[2] as i64,
+            nz: hi[2] - lo[2] + 1,
+        }
+    }
+
     /// The smallest grid holding both (equal spacings).
     ///
     /// # Panics
