@@ -187,6 +187,11 @@ fn bad_spatial_input_is_named() {
         let err = fails(&["workspace", s(&planar), "-o", &o, flag[0], flag[1]]);
         assert!(err.contains(&format!("{} is an option of spatial specs only", flag[0])), "{err}");
     }
+    // Commands without a spatial form say so.
+    for args in [vec!["compare", s(&spec), "-o", &o], vec!["fit", s(&spec), "-o", &o]] {
+        let err = fails(&args);
+        assert!(err.contains("spatial spec, which this command does not take"), "{err}");
+    }
     let err = fails(&["workspace", s(&planar), "-o", &o, "--paper", "--model", "bin-mean"]);
     assert!(err.contains("--model is an option of spatial specs only"), "{err}");
 }
