@@ -31,12 +31,17 @@ pub fn parallel_counts<C: Counter, F>(tasks: u64, bins: usize, work: F) -> Vec<u
 where
     F: Fn(u64, &mut [C]) + Sync,
 {
-    (0..tasks)
+    // At most one histogram per worker: rayon does not split the task range below an even
+    // share, so large histograms are allocated, zeroed and summed `threads` times, not once per
+    // split (tasks cost the same, so the static shares balance).
+    let share = tasks.div_ceil(rayon::current_num_threads().max(1) as u64).max(1) as usize;
+    (0..tasks as usize)
         .into_par_iter()
+        .with_min_len(share)
         .fold(
             || vec![C::default(); bins],
             |mut hist, t| {
-                work(t, &mut hist);
+                work(t as u64, &mut hist);
                 hist
             },
         )
@@ -48,4 +53,49 @@ where
                 a
             },
         )
+}
+
+/// Splits `0..weights.len()` into at most about `parts` contiguous ranges of near-equal weight
+/// sums.
+pub fn balanced_ranges(weights: &[usize], parts: usize) -> Vec<std::ops::Range<usize>> {
+    let total: usize = weights.iter().sum();
+    let per = total.div_ceil(parts.max(1)).max(1);
+    let mut out = Vec::new();
+    let (mut start, mut acc) = (0, 0);
+    for (i, w) in weights.iter().enumerate() {
+        acc += w;
+        if acc >= per {
+            out.push(start..i + 1);
+            start = i + 1;
+            acc = 0;
+        }
+    }
+    if start < weights.len() {
+        out.push(start..weights.len());
+    }
+    out
+}
+
+/// Runs `work(range, out)` for every range across the rayon pool, each with its own zeroed
+/// `f64` array of `len` values, and sums the arrays in range order (so the result depends only
+/// on the ranges, not on the scheduling).
+pub fn sum_parts(
+    ranges: Vec<std::ops::Range<usize>>,
+    len: usize,
+    work: impl Fn(std::ops::Range<usize>, &mut [f64]) + Sync,
+) -> Vec<f64> {
+    let parts: Vec<Vec<f64>> = ranges
+        .into_par_iter()
+        .map(|r| {
+            let mut out = vec![0.0; len];
+            work(r, &mut out);
+            out
+        })
+        .collect();
+    let mut it = parts.into_iter();
+    let mut total = it.next().unwrap_or_else(|| vec![0.0; len]);
+    for p in it {
+        total.iter_mut().zip(&p).for_each(|(a, b)| *a += b);
+    }
+    total
 }
