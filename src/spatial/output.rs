@@ -200,8 +200,9 @@ fn npy<A: ndarray_npy::WritableElement, D: ndarray::Dimension>(
     path: &Path,
     a: &ndarray::Array<A, D>,
 ) -> Result<()> {
-    let tmp = files.reserve(path);
-    ndarray_npy::write_npy(&tmp, a).map_err(|e| Error::io(path, std::io::Error::other(e.to_string())))
+    files.write_with(path, |tmp| {
+        ndarray_npy::write_npy(tmp, a).map_err(|e| Error::io(path, std::io::Error::other(e.to_string())))
+    })
 }
 
 /// The VTK XML ImageData text of `arrays` (name, values of shape `(nx, ny, nz)`) on the voxel
