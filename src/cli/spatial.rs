@@ -29,7 +29,8 @@ const ERROR_MODEL: &str = "each occupied bin of a factor enters a product as one
 /// An unreadable spec, bad TOML, a misspelt `space`, or keys of the other space.
 pub fn is_spatial(arg: &SpecArg) -> anyhow::Result<bool> {
     let Some(p) = &arg.spec else { return Ok(false) };
-    let text = std::fs::read_to_string(p).with_context(|| format!("{}: cannot read the spec", p.display()))?;
+    // The same capped read as every spec (a spec at /dev/zero is refused, not read forever).
+    let text = wsdensity::input::read_text(p, wsdensity::spec::MAX_SPEC_BYTES)?;
     Ok(space_of(&text, &p.display().to_string())? == Space::Se3)
 }
 
