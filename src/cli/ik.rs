@@ -353,9 +353,7 @@ pub fn ik(rep: &Reporter, a: &IkArgs) -> anyhow::Result<()> {
         }
         match &a.out {
             Some(p) => {
-                let tmp = p.with_extension("csv.tmp");
-                std::fs::write(&tmp, &csv).with_context(|| format!("{}: cannot write", tmp.display()))?;
-                std::fs::rename(&tmp, p).with_context(|| format!("{}: cannot write", p.display()))?;
+                wsdensity::output::write_file(p, csv.as_bytes())?;
                 rep.say(format!(
                     "{} solutions written to {} in {total:.3} s ({:.3} ms a target)",
                     solved.len(),

@@ -97,12 +97,12 @@ impl Plan {
         if pj.exists() {
             std::fs::remove_file(&pj).map_err(|e| Error::io(&pj, e))?;
         }
-        write_atomic(&dir.join("fields.f32"), &bytes)?;
+        crate::output::write_file(&dir.join("fields.f32"), &bytes)?;
         let tree_bytes = self.tree.write(&dir.join(TREE_FILE))?;
         let meta =
             PlanJson { tree: TreeJson { file: TREE_FILE.into(), frames: self.tree.len(), bytes: tree_bytes }, ..meta };
         let json = serde_json::to_string_pretty(&meta).expect("plain data");
-        write_atomic(&pj, json.as_bytes())
+        crate::output::write_file(&pj, json.as_bytes())
     }
 
     /// Reads a plan written by [`Plan::save`] for `chain`. The tail tree is memory-mapped from
@@ -213,8 +213,3 @@ impl Plan {
     }
 }
 
-fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    let tmp = path.with_extension("tmp");
-    std::fs::write(&tmp, bytes).map_err(|e| Error::io(&tmp, e))?;
-    std::fs::rename(&tmp, path).map_err(|e| Error::io(path, e))
-}
