@@ -1,11 +1,9 @@
 //! Integration tests of `wsdensity ik-plan` and `wsdensity ik` on a small chain.
 
-use assert_cmd::Command;
-use std::path::{Path, PathBuf};
+mod common;
 
-fn wsd() -> Command {
-    Command::cargo_bin("wsdensity").unwrap()
-}
+use common::cli::{fails, succeeds as run};
+use std::path::{Path, PathBuf};
 
 const SPEC: &str = r#"
 name = "small"
@@ -35,21 +33,6 @@ fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
     let p = dir.join(name);
     std::fs::write(&p, text).unwrap();
     p
-}
-
-fn run(args: &[&str]) -> String {
-    let out = wsd().args(args).output().unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success(), "{args:?} failed: {err}");
-    String::from_utf8_lossy(&out.stdout).to_string()
-}
-
-fn fails(args: &[&str]) -> String {
-    let out = wsd().args(args).output().unwrap();
-    assert!(!out.status.success(), "expected failure for {args:?}");
-    let err = String::from_utf8_lossy(&out.stderr).to_string();
-    assert!(!err.contains("panicked"), "panic for {args:?}: {err}");
-    err
 }
 
 fn field<'a>(out: &'a str, key: &str) -> &'a str {
