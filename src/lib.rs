@@ -33,6 +33,9 @@
 //! the file, the field and the value; caller bugs (mismatched shapes passed to a function that
 //! documents the requirement) panic, listed under `# Panics`.
 #![deny(missing_docs)]
+// Every public function that can fail or panic says how (`# Errors`, `# Panics`); functions
+// whose `expect`s guard internal invariants say "Never" and why.
+#![warn(clippy::missing_errors_doc, clippy::missing_panics_doc)]
 
 pub mod atomic;
 pub mod binning;

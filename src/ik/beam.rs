@@ -38,6 +38,9 @@ pub(crate) fn step_residual(f: &Frame, r: &Pose) -> Pose {
 ///
 /// # Errors
 /// When the position-only tree cannot be built.
+///
+/// # Panics
+/// Never: the first query of a step is unbounded, so it always finds a frame.
 pub fn solve(plan: &Plan, target: &Pose, position_only: bool, width: usize) -> Result<Vec<usize>> {
     let b = plan.chain.len();
     let h = b - plan.exact_tail;

@@ -79,6 +79,9 @@ pub fn tail_histograms(chain: &Chain, opts: &TailOptions) -> Result<Vec<(Histogr
 ///
 /// # Errors
 /// Memory limits of enumeration or convolution; whatever `f` returns.
+///
+/// # Panics
+/// Never: tails past the first always have a previous tail.
 pub fn for_each_tail(
     chain: &Chain,
     opts: &TailOptions,
@@ -166,6 +169,9 @@ fn line_transform(f: &[f64], s: f64, out: &mut [f64], v: &mut Vec<usize>, z: &mu
 /// centre marked `occupied`, in `(x, y, ℓθ)` with spacings `(dx, dy, ℓ·dθ)`, θ periodic (`ℓ = 0`:
 /// θ ignored). Exact, separable: one line transform per axis ([`line_transform`]); the periodic
 /// axis is transformed over three copies of each line, the middle copy kept.
+///
+/// # Panics
+/// If `occupied.len()` is not the product of `shape`.
 pub fn distance_transform(occupied: &[bool], shape: (usize, usize, usize), spacing: (f64, f64, f64)) -> Vec<f64> {
     let (nx, ny, nt) = shape;
     assert_eq!(occupied.len(), nx * ny * nt, "expected one flag per bin");
@@ -246,6 +252,9 @@ fn nearest_distances(points: &[[f64; 3]], queries: &[[f64; 3]], l: f64) -> Vec<f
 
 impl TailField {
     /// The fields of one tail histogram for angle weight `ℓ`.
+    ///
+    /// # Panics
+    /// Never: histograms are in standard (C) layout.
     pub fn new(h: &Histogram, modules: usize, method: &str, angle_weight: f64) -> TailField {
         let g = h.grid;
         let (nx, ny, nt) = g.shape();

@@ -66,6 +66,9 @@ impl Plan {
     ///
     /// # Errors
     /// [`Error::Io`] naming the file.
+    ///
+    /// # Panics
+    /// Never: the plan's metadata is plain data.
     pub fn save(&self, dir: &Path) -> Result<()> {
         std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
         let mut bytes = Vec::new();

@@ -25,6 +25,9 @@ fn direction(i: usize) -> (f64, f64) {
 impl Reach {
     /// The hulls of every suffix of `chain` (a few hundred operations a module:
     /// `hull_k = hull(∪_s t_s + R(θ_s) hull_{k+1})`).
+    ///
+    /// # Panics
+    /// Never: each hull after the first extends the one before.
     pub fn new(chain: &Chain) -> Reach {
         let mut hulls = vec![vec![[0.0, 0.0]]];
         for m in chain.modules.iter().rev() {

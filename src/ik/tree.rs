@@ -98,6 +98,9 @@ impl FrameTree {
     /// # Errors
     /// [`Error::TooMuchMemory`] when the tree would exceed `memory_limit` bytes or `2^32` frames;
     /// [`Error::InvalidValue`] for an empty chain or a negative or non-finite `ℓ`.
+    ///
+    /// # Panics
+    /// Never: the frame count is checked before it is used.
     pub fn build(chain: &Chain, angle_weight: f64, memory_limit: u64) -> Result<FrameTree> {
         if !(angle_weight.is_finite() && angle_weight >= 0.0) {
             return Err(Error::invalid("IK", "angle_weight", format!("must be finite and ≥ 0, got {angle_weight}")));
@@ -282,6 +285,9 @@ impl FrameTree {
     }
 
     /// The nearest frame to `query` under `d`.
+    ///
+    /// # Panics
+    /// Never: a tree holds at least one frame, so an unbounded query always finds one.
     pub fn nearest(&self, query: &Pose) -> Nearest {
         self.nearest_within(query, f64::INFINITY).expect("a tree holds at least one frame")
     }

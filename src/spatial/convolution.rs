@@ -206,6 +206,9 @@ fn renormalise(mass: &mut [f64], log_factor: &mut f64) {
 /// [`Error::Mismatch`] for different voxel spacings or orientation levels,
 /// [`Error::TooMuchMemory`] when the per-worker dense arrays over the product's voxels × cells
 /// would exceed `opts.memory_limit`, [`Error::GridTooLarge`] past 2^31 bins.
+///
+/// # Panics
+/// Never: every mass is added to an entry pushed just before.
 pub fn convolve(
     a: &SpatialHistogram,
     b: &SpatialHistogram,
@@ -407,6 +410,9 @@ impl GaussSplat {
 /// # Errors
 /// [`Error::Mismatch`] for different voxel spacings, [`Error::TooMuchMemory`] when the
 /// per-worker arrays over the product's voxels would exceed `opts.memory_limit`.
+///
+/// # Panics
+/// Never: the dense buffer has the voxel grid's size by construction.
 pub fn position_product(
     head: &SpatialHistogram,
     tail: &PositionMarginal,
@@ -524,6 +530,9 @@ fn exact_on(
 
 /// Cuts `chain` into segments of `length` modules (the last may be shorter), grouping runs of
 /// identical neighbours: `(segment, copies)`, base first.
+///
+/// # Panics
+/// If `length` is 0.
 pub fn segment_runs(chain: &SpatialChain, length: usize) -> Vec<(SpatialChain, usize)> {
     assert!(length > 0, "expected a positive segment length, got 0");
     let same = |a: &SpatialChain, b: &SpatialChain| {
@@ -546,6 +555,9 @@ pub fn segment_runs(chain: &SpatialChain, length: usize) -> Vec<(SpatialChain, u
 ///
 /// # Errors
 /// As [`enumerate`] for the segments, [`convolve`] and [`position_product`].
+///
+/// # Panics
+/// Never: a chain has at least one segment.
 pub fn discrete(
     chain: &SpatialChain,
     spacing: VoxelSpacing,

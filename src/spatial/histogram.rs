@@ -97,6 +97,9 @@ impl SpatialHistogram {
     }
 
     /// From unsorted `(key, mass)` pairs (equal keys summed).
+    ///
+    /// # Panics
+    /// Never: every mass is added to an entry pushed just before.
     pub fn from_pairs(voxels: VoxelGrid, orientation: OrientationGrid, mut pairs: Vec<(u64, f64)>) -> Self {
         pairs.sort_unstable_by_key(|p| p.0);
         let mut keys: Vec<u64> = Vec::with_capacity(pairs.len());
@@ -134,6 +137,9 @@ impl SpatialHistogram {
     }
 
     /// Summed mass per voxel (without the log factor), shape `(nx, ny, nz)`.
+    ///
+    /// # Panics
+    /// Never: the arrays are allocated in standard layout.
     pub fn voxel_mass(&self) -> Array3<f64> {
         let mut out = Array3::zeros(self.voxels.shape());
         let flat = out.as_slice_mut().expect("standard layout");
@@ -145,6 +151,9 @@ impl SpatialHistogram {
 
     /// The position marginal as a [`PositionMarginal`] (mass per voxel, same log factor).
     /// With bin means, the voxels carry the mass-weighted mean position of their frames.
+    ///
+    /// # Panics
+    /// Never: the arrays are allocated in standard layout.
     pub fn position(&self) -> PositionMarginal {
         let mass = self.voxel_mass();
         let centroids = self.means.as_ref().map(|means| {
@@ -172,6 +181,9 @@ impl SpatialHistogram {
     }
 
     /// Reachability index per voxel: the fraction of orientation cells holding at least one frame.
+    ///
+    /// # Panics
+    /// Never: the arrays are allocated in standard layout.
     pub fn reachability(&self) -> Array3<f64> {
         let mut out = Array3::zeros(self.voxels.shape());
         let flat = out.as_slice_mut().expect("standard layout");

@@ -110,6 +110,9 @@ impl SpatialModule {
     ///
     /// # Errors
     /// [`Error::InvalidValue`] for a zero axis or no angles.
+    ///
+    /// # Panics
+    /// Never: the axis is normalised (and a zero axis refused) before any rotation is built.
     pub fn revolute3(name: impl Into<String>, axis: [f64; 3], link: [f64; 3], angles: &[f64]) -> Result<SpatialModule> {
         let name = name.into();
         let a = unit_axis(&name, axis)?;

@@ -311,6 +311,10 @@ fn check_finite(path: &Path, meta: &SpatialMetadata) -> Result<()> {
 /// # Errors
 /// [`Error::Io`] and [`Error::Render`] naming the file, [`Error::InvalidValue`] for a
 /// non-finite number in the metadata.
+///
+/// # Panics
+/// Never: the reachability array exists whenever the full histogram does, and the metadata is
+/// plain data.
 pub fn write_spatial(files: &mut AtomicFiles, dir: &Path, r: &SpatialResult, meta: &SpatialMetadata) -> Result<()> {
     let json = dir.join("density.json");
     check_finite(&json, meta)?;
