@@ -167,7 +167,7 @@ fn line_transform(f: &[f64], s: f64, out: &mut [f64], v: &mut Vec<usize>, z: &mu
 
 /// Squared distance from every bin centre of an `(nx, ny, nt)` C-order grid to the nearest bin
 /// centre marked `occupied`, in `(x, y, ℓθ)` with spacings `(dx, dy, ℓ·dθ)`, θ periodic (`ℓ = 0`:
-/// θ ignored). Exact, separable: one line transform per axis ([`line_transform`]); the periodic
+/// θ ignored). Exact, separable: one line transform per axis (`line_transform`); the periodic
 /// axis is transformed over three copies of each line, the middle copy kept.
 ///
 /// # Panics

@@ -1,6 +1,6 @@
 //! Spatial result directories (a public interface; formats in
 //! [docs/se3.md](../../docs/se3.md), "Files"). Written through the planar
-//! [`AtomicFiles`](crate::output::AtomicFiles): every file goes to a temporary name and all are
+//! [`AtomicFiles`]: every file goes to a temporary name and all are
 //! renamed into place together, so an error never leaves a half-written result.
 //!
 //! Every result:
