@@ -104,6 +104,8 @@ fn sweep_stale(dir: &Path) {
 pub struct AtomicFiles {
     /// `(temporary, target)` in the order written.
     pending: Vec<(PathBuf, PathBuf)>,
+    /// Directories already swept of stale temporaries by this set (each is swept once).
+    swept: Vec<PathBuf>,
 }
 
 impl AtomicFiles {
@@ -123,8 +125,13 @@ impl AtomicFiles {
         if reg.abandoned {
             return Err(Error::Cancelled);
         }
-        if let Some(dir) = path.parent() {
-            sweep_stale(if dir.as_os_str().is_empty() { Path::new(".") } else { dir });
+        let dir = match path.parent() {
+            Some(d) if !d.as_os_str().is_empty() => d,
+            _ => Path::new("."),
+        };
+        if !self.swept.iter().any(|d| d == dir) {
+            sweep_stale(dir);
+            self.swept.push(dir.to_path_buf());
         }
         let tmp = sibling(path, "tmp", std::process::id());
         reg.pending.push(tmp.clone());

@@ -664,7 +664,8 @@ fn table(
     }
     writeln!(s, "| reconstruction: exact optimum (numpy) | 0.0073 | 0.016 | 0.042 | 98% | 100% | – | – |").unwrap();
     writeln!(s, "| reconstruction: 1996a greedy (numpy) | 0.076 | 0.55 | 2.9 | 24% | – | – | – |").unwrap();
-    writeln!(s, "| reconstruction: beam of 16 + exact last 5 (numpy) | 0.0094 | 0.022 | 0.50 | 92% | 27% | – | – |\n").unwrap();
+    writeln!(s, "| reconstruction: beam of 16 + exact last 5 (numpy) | 0.0094 | 0.022 | 0.50 | 92% | 27% | – | – |\n")
+        .unwrap();
     writeln!(
         s,
         "Our `greedy` is the rule as published with two differences from the numpy reconstruction: every \
