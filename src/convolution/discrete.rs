@@ -14,7 +14,7 @@
 //! splat transforms, multiply-adds, inverse transforms and spectrum memory, with the same sum
 //! (the slow twin is the direct loop followed by [`super::coarsen_axes`]).
 
-use super::splat::Rotation;
+use super::splat::{Rotation, Splatter};
 use super::{Options, RoundOff, direct::nonzero_points, output_grid, reach};
 use crate::error::{Error, Result};
 use crate::histogram::Histogram;
@@ -221,7 +221,8 @@ pub(crate) fn memory_needed(out: &crate::grid::Grid, threads: usize) -> u64 {
 pub(crate) fn memory_needed_angles(out: &crate::grid::Grid, threads: usize, angles: usize) -> u64 {
     let px = smooth_size(out.nx) as u64;
     let hy = (smooth_size(out.ny) / 2 + 1) as u64;
-    let spectra = (threads as u64 + 1) * angles as u64 * px * hy * 16;
+    // One spectrum per angle of ρ1 (at most Nθ of them), two per worker, and the output.
+    let spectra = (out.n_theta() as u64 + 2 * threads as u64) * px * hy * 16;
     spectra + 2 * out.bytes_f64() / out.n_theta().max(1) as u64 * angles as u64
 }
 
@@ -288,76 +289,80 @@ pub(crate) fn convolve_raw_grouped(
     let plan = FftPlan::new(grid.nx, grid.ny);
     let len = plan.spectrum_len();
     let kernel = opts.kernel;
-    let work = |t: usize| {
-        let mut acc = vec![C64::default(); nc * len];
-        let mut tau = vec![0.0; nc];
-        let mut sc = plan.scratch();
-        let mut spec_a = vec![C64::default(); len];
-        let mut spec_s = vec![C64::default(); len];
-        let mut splat = vec![0.0; sx * sy];
-        for (k, slice, norm_a) in a_slices.iter().skip(t).step_by(threads) {
-            plan.forward(slice, nx1, ny1, &mut spec_a, &mut sc);
-            let rot = Rotation::new(*k, n, sp.dx, sp.dy);
-            for m_c in 0..nc {
-                // ρ2's angles l whose products with angle k land in coarse angle m_c.
-                let ls = (-half..=half)
-                    .map(|d| ((m_c * group) as i64 + d - *k as i64).rem_euclid(n as i64) as usize)
-                    .filter(|l| !b_slices[*l].is_empty());
-                let mut any = false;
-                splat.fill(0.0);
-                for l in ls {
-                    any = true;
-                    for &(ux, uy, v) in &b_slices[l] {
-                        let st = kernel.stencil(&rot, ux, uy);
-                        for p in 0..st.size {
-                            let row = ((st.i + p as i64 + ox) as usize) * sy;
-                            for q in 0..st.size {
-                                splat[row + (st.j + q as i64 + oy) as usize] += v * st.w[p][q];
-                            }
-                        }
-                    }
-                }
-                if !any {
-                    continue;
-                }
-                let norm_s = splat.iter().map(|x| x * x).sum::<f64>().sqrt();
-                plan.forward(&splat, sx, sy, &mut spec_s, &mut sc);
-                for ((o, x), y) in acc[m_c * len..(m_c + 1) * len].iter_mut().zip(&spec_a).zip(&spec_s) {
-                    *o += x * y;
-                }
-                tau[m_c] += norm_a * norm_s;
-            }
-        }
-        (acc, tau)
-    };
-    let sum = |(mut a1, mut t1): (Vec<C64>, Vec<f64>), (a2, t2): (Vec<C64>, Vec<f64>)| {
-        a1.iter_mut().zip(&a2).for_each(|(x, y)| *x += y);
-        t1.iter_mut().zip(&t2).for_each(|(x, y)| *x += y);
-        (a1, t1)
-    };
-    let (mut acc, tau) = (0..threads)
-        .into_par_iter()
-        .map(work)
-        .reduce_with(sum)
-        .unwrap_or_else(|| (vec![C64::default(); nc * len], vec![0.0; nc]));
+    // `opts.threads` workers: the current pool, or a pool of that size.
+    let local = (opts.threads != 0 && opts.threads != rayon::current_num_threads())
+        .then(|| rayon::ThreadPoolBuilder::new().num_threads(opts.threads).build().ok())
+        .flatten();
     // The coarse value is the mean of its fine ones.
     let vol_out = vol / group as f64;
-    grid.spacing.angles = nc;
-
     let (nx, ny) = (grid.nx, grid.ny);
-    let slices: Vec<Vec<f64>> = acc
-        .par_chunks_mut(len)
-        .map(|spec| {
-            let mut out = vec![0.0; nx * ny];
-            if spec.iter().any(|c| *c != C64::default()) {
-                let mut sc = plan.scratch();
-                plan.inverse(spec, &mut out, nx, ny, &mut sc);
-                out.iter_mut().for_each(|v| *v *= vol_out);
-            }
-            out
-        })
-        .collect();
-    drop(acc);
+    let compute = || {
+        // The spectra of ρ1's slices, once each.
+        let a_spectra: Vec<(usize, Vec<C64>, f64, Splatter)> = a_slices
+            .par_iter()
+            .map_init(
+                || plan.scratch(),
+                |sc, (k, slice, norm_a)| {
+                    let mut spec = vec![C64::default(); len];
+                    plan.forward(slice, nx1, ny1, &mut spec, sc);
+                    (*k, spec, *norm_a, Splatter::new(kernel, &Rotation::new(*k, n, sp.dx, sp.dy)))
+                },
+            )
+            .collect();
+        // The coarse value is the mean of its fine ones.
+        let vol_out = vol / group as f64;
+        let (nx, ny) = (grid.nx, grid.ny);
+        // Output angles outermost: each worker owns one output spectrum (it stays in cache while
+        // every angle of ρ1 adds to it), then inverts it.
+        let slices: Vec<(Vec<f64>, f64)> = (0..nc)
+            .into_par_iter()
+            .map_init(
+                || (plan.scratch(), vec![C64::default(); len], vec![C64::default(); len], vec![0.0; sx * sy]),
+                |(sc, acc, spec_s, splat), m_c| {
+                    acc.fill(C64::default());
+                    let mut tau = 0.0;
+                    let mut any_out = false;
+                    for (k, spec_a, norm_a, splatter) in &a_spectra {
+                        // ρ2's angles l whose products with angle k land in coarse angle m_c.
+                        let ls = (-half..=half)
+                            .map(|d| ((m_c * group) as i64 + d - *k as i64).rem_euclid(n as i64) as usize)
+                            .filter(|l| !b_slices[*l].is_empty());
+                        let mut any = false;
+                        splat.fill(0.0);
+                        for l in ls {
+                            any = true;
+                            for &(ux, uy, v) in &b_slices[l] {
+                                splatter.add(ux, uy, v, splat, sy, ox, oy);
+                            }
+                        }
+                        if !any {
+                            continue;
+                        }
+                        any_out = true;
+                        let norm_s = splat.iter().map(|x| x * x).sum::<f64>().sqrt();
+                        plan.forward(splat, sx, sy, spec_s, sc);
+                        for ((o, x), y) in acc.iter_mut().zip(spec_a.iter()).zip(spec_s.iter()) {
+                            *o += x * y;
+                        }
+                        tau += norm_a * norm_s;
+                    }
+                    let mut out = vec![0.0; nx * ny];
+                    if any_out {
+                        plan.inverse(acc, &mut out, nx, ny, sc);
+                        out.iter_mut().for_each(|v| *v *= vol_out);
+                    }
+                    (out, tau)
+                },
+            )
+            .collect();
+        slices
+    };
+    let slices = match &local {
+        Some(pool) => pool.install(compute),
+        None => compute(),
+    };
+    grid.spacing.angles = nc;
+    let (slices, tau): (Vec<Vec<f64>>, Vec<f64>) = slices.into_iter().unzip();
     let mut values = Array3::<f64>::zeros(grid.shape());
     for (m, s) in slices.iter().enumerate() {
         for i in 0..nx {

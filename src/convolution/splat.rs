@@ -160,6 +160,109 @@ fn moment_corrected(rot: &Rotation, rx: f64, ry: f64) -> Stencil {
     Stencil { i: cx - 1, j: cy - 1, size: 3, w }
 }
 
+/// [`Kernel::stencil`] for many points under one rotation, added straight into a splat
+/// array: the per-rotation constants (reciprocal spacings, the rotated box covariance, the
+/// lever factor) are computed once, the stencil size is fixed per kernel and no [`Stencil`] is
+/// built. The splatting loop is most of a convolution's time (a profile of the paper's arm),
+/// hence this twin of [`Kernel::stencil`]; `splatter_matches_stencil` holds them equal.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Splatter {
+    kernel: Kernel,
+    c: f64,
+    s: f64,
+    inv_dx: f64,
+    inv_dy: f64,
+    /// `g/Δx`, `g/Δy` with `g` the kernel's [`Kernel::mean_scale`].
+    gx: f64,
+    gy: f64,
+    c2xx: f64,
+    c2yy: f64,
+    c2xy: f64,
+    lev: f64,
+}
+
+impl Splatter {
+    /// The splatter of `kernel` under the rotation `rot`.
+    pub fn new(kernel: Kernel, rot: &Rotation) -> Splatter {
+        let (c, s) = (rot.c, rot.s);
+        let (dx2, dy2) = (rot.dx * rot.dx, rot.dy * rot.dy);
+        let g = kernel.mean_scale(rot.dtheta);
+        Splatter {
+            kernel,
+            c,
+            s,
+            inv_dx: 1.0 / rot.dx,
+            inv_dy: 1.0 / rot.dy,
+            gx: g / rot.dx,
+            gy: g / rot.dy,
+            c2xx: (c * c * dx2 + s * s * dy2) / (12.0 * dx2),
+            c2yy: (s * s * dx2 + c * c * dy2) / (12.0 * dy2),
+            c2xy: (c * s * (dx2 - dy2)) / (12.0 * rot.dx * rot.dy),
+            lev: rot.dtheta * rot.dtheta / 12.0,
+        }
+    }
+
+    /// Adds `v` times the stencil of `R(α)·(ux, uy)` to `out`, a C-order array with rows of
+    /// `cols` values whose bin `(0, 0)` is the bin `(−ox, −oy)` of the stencil's frame.
+    ///
+    /// # Panics
+    /// When the stencil falls outside `out` (the caller sizes `out` by the factor's reach).
+    #[inline(always)]
+    pub fn add(&self, ux: f64, uy: f64, v: f64, out: &mut [f64], cols: usize, ox: i64, oy: i64) {
+        let rx = self.c * ux - self.s * uy;
+        let ry = self.s * ux + self.c * uy;
+        match self.kernel {
+            Kernel::Bilinear => {
+                let (qx, qy) = (rx * self.inv_dx, ry * self.inv_dy);
+                let (fx, fy) = (qx.floor(), qy.floor());
+                let (tx, ty) = (qx - fx, qy - fy);
+                let base = (fx as i64 + ox) as usize * cols + (fy as i64 + oy) as usize;
+                let r0 = &mut out[base..base + 2];
+                r0[0] += v * (1.0 - tx) * (1.0 - ty);
+                r0[1] += v * (1.0 - tx) * ty;
+                let r1 = &mut out[base + cols..base + cols + 2];
+                r1[0] += v * tx * (1.0 - ty);
+                r1[1] += v * tx * ty;
+            }
+            Kernel::MomentCorrected => {
+                let (qx, qy) = (rx * self.gx, ry * self.gy);
+                let (wx, wy) = (-ry * self.inv_dx, rx * self.inv_dy);
+                let sxx = -self.c2xx - self.lev * wx * wx;
+                let syy = -self.c2yy - self.lev * wy * wy;
+                let sxy = -self.c2xy - self.lev * wx * wy;
+                let (fx, fy) = (qx.floor(), qy.floor());
+                let (tx, ty) = (qx - fx, qy - fy);
+                let (cx, cy) = ((qx + 0.5).floor(), (qy + 0.5).floor());
+                let mut w = [[0.0; 3]; 3];
+                let (bx, by) = ((fx - cx + 1.0) as usize, (fy - cy + 1.0) as usize);
+                w[bx][by] = (1.0 - tx) * (1.0 - ty);
+                w[bx][by + 1] = (1.0 - tx) * ty;
+                w[bx + 1][by] = tx * (1.0 - ty);
+                w[bx + 1][by + 1] = tx * ty;
+                let dxx = 0.5 * (sxx - tx * (1.0 - tx));
+                let dyy = 0.5 * (syy - ty * (1.0 - ty));
+                let dxy = 0.25 * sxy;
+                w[0][1] += dxx;
+                w[2][1] += dxx;
+                w[1][1] -= 2.0 * dxx + 2.0 * dyy;
+                w[1][0] += dyy;
+                w[1][2] += dyy;
+                w[2][2] += dxy;
+                w[0][0] += dxy;
+                w[2][0] -= dxy;
+                w[0][2] -= dxy;
+                let base = (cx as i64 - 1 + ox) as usize * cols + (cy as i64 - 1 + oy) as usize;
+                for (p, wp) in w.iter().enumerate() {
+                    let row = &mut out[base + p * cols..base + p * cols + 3];
+                    row[0] += v * wp[0];
+                    row[1] += v * wp[1];
+                    row[2] += v * wp[2];
+                }
+            }
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -226,6 +329,36 @@ mod tests {
             assert!((m[3] - want_xx).abs() < 1e-13, "{} vs {want_xx}", m[3]);
             assert!((m[4] - want_xy).abs() < 1e-13, "{} vs {want_xy}", m[4]);
             assert!((m[5] - want_yy).abs() < 1e-13, "{} vs {want_yy}", m[5]);
+        }
+    }
+
+    #[test]
+    fn splatter_matches_stencil() {
+        // The hoisted splatter against the per-point stencil, both kernels, odd spacings, many
+        // rotations and points (including points on bin edges).
+        let (cols, ox, oy) = (64usize, 30i64, 30i64);
+        for kernel in [Kernel::Bilinear, Kernel::MomentCorrected] {
+            for k in [0usize, 1, 7, 12, 25, 49] {
+                let rot = Rotation::new(k, 50, 0.05, 0.04);
+                let sp = Splatter::new(kernel, &rot);
+                let (mut fast, mut slow) = (vec![0.0; cols * cols], vec![0.0; cols * cols]);
+                for n in 0..200 {
+                    let (ux, uy) = (((n * 37) % 101) as f64 * 0.011 - 0.55, ((n * 53) % 97) as f64 * 0.0125 - 0.6);
+                    let (ux, uy) = if n % 10 == 0 { (0.025 * (n / 10) as f64, 0.02) } else { (ux, uy) };
+                    let v = 1.0 + (n % 7) as f64;
+                    sp.add(ux, uy, v, &mut fast, cols, ox, oy);
+                    let st = kernel.stencil(&rot, ux, uy);
+                    for p in 0..st.size {
+                        for q in 0..st.size {
+                            slow[(st.i + p as i64 + ox) as usize * cols + (st.j + q as i64 + oy) as usize] +=
+                                v * st.w[p][q];
+                        }
+                    }
+                }
+                let diff = fast.iter().zip(&slow).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+                assert!(diff < 1e-11, "{kernel:?} k = {k}: {diff}");
+                assert!(slow.iter().any(|v| *v != 0.0));
+            }
         }
     }
 }
