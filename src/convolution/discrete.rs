@@ -305,7 +305,7 @@ pub(crate) fn convolve_raw_grouped(
                 |sc, (k, slice, norm_a)| {
                     let mut spec = vec![C64::default(); len];
                     plan.forward(slice, nx1, ny1, &mut spec, sc);
-                    (*k, spec, *norm_a, Splatter::new(kernel, &Rotation::new(*k, n, sp.dx, sp.dy)))
+                    (*k, spec, *norm_a, Splatter::new(kernel, &Rotation::new(*k, n, sp.dx, sp.dy), sy, ox, oy))
                 },
             )
             .collect();
@@ -332,7 +332,7 @@ pub(crate) fn convolve_raw_grouped(
                         for l in ls {
                             any = true;
                             for &(ux, uy, v) in &b_slices[l] {
-                                splatter.add(ux, uy, v, splat, sy, ox, oy);
+                                splatter.add(ux, uy, v, splat);
                             }
                         }
                         if !any {

@@ -179,11 +179,16 @@ pub(crate) struct Splatter {
     c2yy: f64,
     c2xy: f64,
     lev: f64,
+    /// The target array's row length and the offsets of the stencil frame's bin `(0, 0)`.
+    cols: usize,
+    ox: i64,
+    oy: i64,
 }
 
 impl Splatter {
-    /// The splatter of `kernel` under the rotation `rot`.
-    pub fn new(kernel: Kernel, rot: &Rotation) -> Splatter {
+    /// The splatter of `kernel` under the rotation `rot` into C-order arrays with rows of
+    /// `cols` values whose bin `(ox, oy)` is the bin `(0, 0)` of the stencil's frame.
+    pub fn new(kernel: Kernel, rot: &Rotation, cols: usize, ox: i64, oy: i64) -> Splatter {
         let (c, s) = (rot.c, rot.s);
         let (dx2, dy2) = (rot.dx * rot.dx, rot.dy * rot.dy);
         let g = kernel.mean_scale(rot.dtheta);
@@ -199,16 +204,19 @@ impl Splatter {
             c2yy: (s * s * dx2 + c * c * dy2) / (12.0 * dy2),
             c2xy: (c * s * (dx2 - dy2)) / (12.0 * rot.dx * rot.dy),
             lev: rot.dtheta * rot.dtheta / 12.0,
+            cols,
+            ox,
+            oy,
         }
     }
 
-    /// Adds `v` times the stencil of `R(α)·(ux, uy)` to `out`, a C-order array with rows of
-    /// `cols` values whose bin `(0, 0)` is the bin `(−ox, −oy)` of the stencil's frame.
+    /// Adds `v` times the stencil of `R(α)·(ux, uy)` to `out`.
     ///
     /// # Panics
     /// When the stencil falls outside `out` (the caller sizes `out` by the factor's reach).
     #[inline(always)]
-    pub fn add(&self, ux: f64, uy: f64, v: f64, out: &mut [f64], cols: usize, ox: i64, oy: i64) {
+    pub fn add(&self, ux: f64, uy: f64, v: f64, out: &mut [f64]) {
+        let (cols, ox, oy) = (self.cols, self.ox, self.oy);
         let rx = self.c * ux - self.s * uy;
         let ry = self.s * ux + self.c * uy;
         match self.kernel {
@@ -340,13 +348,13 @@ mod tests {
         for kernel in [Kernel::Bilinear, Kernel::MomentCorrected] {
             for k in [0usize, 1, 7, 12, 25, 49] {
                 let rot = Rotation::new(k, 50, 0.05, 0.04);
-                let sp = Splatter::new(kernel, &rot);
+                let sp = Splatter::new(kernel, &rot, cols, ox, oy);
                 let (mut fast, mut slow) = (vec![0.0; cols * cols], vec![0.0; cols * cols]);
                 for n in 0..200 {
                     let (ux, uy) = (((n * 37) % 101) as f64 * 0.011 - 0.55, ((n * 53) % 97) as f64 * 0.0125 - 0.6);
                     let (ux, uy) = if n % 10 == 0 { (0.025 * (n / 10) as f64, 0.02) } else { (ux, uy) };
                     let v = 1.0 + (n % 7) as f64;
-                    sp.add(ux, uy, v, &mut fast, cols, ox, oy);
+                    sp.add(ux, uy, v, &mut fast);
                     let st = kernel.stencil(&rot, ux, uy);
                     for p in 0..st.size {
                         for q in 0..st.size {
