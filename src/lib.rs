@@ -40,6 +40,7 @@
 pub mod atomic;
 pub mod binning;
 pub mod convolution;
+pub mod cost;
 pub mod counter;
 pub mod design;
 pub mod enumerate;

@@ -60,10 +60,10 @@ pub enum Command {
 /// Workspace methods on the command line.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum MethodArg {
-    /// Exact enumeration when the chain has at most 2^30 configurations, else discrete
-    /// convolution with the moment-corrected kernel, R = 2 in x, y and 3 in θ when at most two
-    /// convolutions are needed, R = 1 otherwise: the most accurate settings within about a
-    /// second in `wsdensity compare` on the paper's manipulator (prints what it chose).
+    /// The most accurate of exact enumeration and discrete convolution (moment-corrected,
+    /// refinements (R, Rθ) = (4, 5), (4, 3), (2, 3), (2, 1), (1, 1)) predicted by the cost
+    /// model to finish within --time-budget (prints the choice, its predicted and its actual
+    /// time; `wsdensity info` lists every prediction).
     Auto,
     /// Exact brute-force enumeration.
     Enumerate,
@@ -170,6 +170,14 @@ impl From<KernelArg> for wsdensity::convolution::Kernel {
 }
 
 /// A count flag that must be at least 1 (refused by the parser, before anything is printed).
+/// `--time-budget`: a positive, finite number of seconds.
+fn positive_seconds(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(t) if t.is_finite() && t > 0.0 => Ok(t),
+        _ => Err(format!("expected a positive number of seconds, got `{s}`")),
+    }
+}
+
 fn at_least_one() -> clap::builder::RangedU64ValueParser<usize> {
     clap::builder::RangedU64ValueParser::<usize>::new().range(1..)
 }
@@ -195,13 +203,19 @@ pub struct WorkspaceArgs {
     /// with at most 2^24 configurations).
     #[arg(long, value_name = "S", value_parser = at_least_one())]
     pub segment: Option<usize>,
-    /// Discrete: convolve on an R-times finer grid (Δ/R, R·Nθ) and coarsen the result.
-    #[arg(long, default_value_t = 1, value_name = "R", value_parser = at_least_one())]
-    pub refine: usize,
+    /// Discrete: convolve on an R-times finer grid (Δ/R, R·Nθ) and coarsen the result
+    /// (default: with neither --refine nor --refine-theta, the most accurate refinement
+    /// predicted to fit --time-budget, as for `auto`).
+    #[arg(long, value_name = "R", value_parser = at_least_one())]
+    pub refine: Option<usize>,
     /// Discrete: refinement in θ (default: R). Odd factors nest angle bins exactly, which
-    /// matters for spiky densities (binary manipulators); `auto` uses R = 2 with 3 here.
+    /// matters for spiky densities (binary manipulators).
     #[arg(long, value_name = "R", value_parser = at_least_one())]
     pub refine_theta: Option<usize>,
+    /// Seconds the default choices (`--method auto`, or `discrete` without --refine) may
+    /// take: the most accurate setting the cost model predicts to fit is used.
+    #[arg(long, default_value_t = 1.0, value_name = "SECONDS", value_parser = positive_seconds)]
+    pub time_budget: f64,
     /// Discrete: splatting kernel.
     #[arg(long, value_enum, default_value_t = KernelArg::MomentCorrected)]
     pub kernel: KernelArg,
@@ -421,7 +435,22 @@ impl WorkspaceArgs {
         Limits { max_configurations: self.max_configurations, ..(&self.memory).into() }
     }
 
-    /// The method these arguments ask for (`auto` resolved by [`choose`]).
+    /// The candidates the time budget chooses among, or `None` when the arguments fix the
+    /// method (`auto`: [`wsdensity::cost::candidates`]; `discrete` without --refine or
+    /// --refine-theta: its refinement ladder).
+    pub fn budget_candidates(&self, chain: &Chain) -> Option<Vec<Method>> {
+        match self.method {
+            MethodArg::Auto => Some(wsdensity::cost::candidates(chain, self.max_configurations)),
+            MethodArg::Discrete if self.refine.is_none() && self.refine_theta.is_none() => {
+                Some(wsdensity::cost::discrete_ladder(self.segment, self.kernel.into()))
+            }
+            _ => None,
+        }
+    }
+
+    /// The method these arguments fix (`auto` and an open refinement resolved by the old
+    /// configuration-count rule, [`choose`], and R = 1; the CLI resolves them by the time
+    /// budget instead, [`Self::budget_candidates`]).
     pub fn method(&self, chain: &Chain) -> Method {
         match self.method {
             MethodArg::Auto => choose(chain),
@@ -429,7 +458,7 @@ impl WorkspaceArgs {
             MethodArg::Sample => Method::Sample { samples: self.samples, seed: self.seed },
             MethodArg::Discrete => Method::Discrete {
                 segment: self.segment,
-                refine: self.refine,
+                refine: self.refine.unwrap_or(1),
                 refine_theta: self.refine_theta,
                 kernel: self.kernel.into(),
             },

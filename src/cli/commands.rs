@@ -3,15 +3,16 @@
 
 use super::report::{Reporter, mass_text};
 use super::result::{CountRecord, Outcome, ProductSettings, load_spec, settings_json, write_result};
-use super::{ConvolveArgs, DiffArgs, EnumerateArgs, InfoArgs, MethodArg, PowerArgs, SampleArgs, WorkspaceArgs};
+use super::{ConvolveArgs, DiffArgs, EnumerateArgs, InfoArgs, PowerArgs, SampleArgs, WorkspaceArgs};
 use anyhow::Context;
 use std::path::Path;
 use std::time::Instant;
+use wsdensity::cost::{Calibration, choose_within};
 use wsdensity::enumerate::check_enumerable;
 use wsdensity::manipulator::Chain;
 use wsdensity::output::read_histogram;
 use wsdensity::spec::Spec;
-use wsdensity::workspace::{Limits, Method, choose};
+use wsdensity::workspace::{Limits, Method};
 
 fn mib(bytes: u64) -> f64 {
     bytes as f64 / 1048576.0
@@ -79,7 +80,29 @@ pub fn info(rep: &Reporter, a: &InfoArgs) -> anyhow::Result<()> {
         Ok(()) => rep.say("exact enumeration: possible (`wsdensity enumerate`)"),
         Err(e) => rep.say(format!("exact enumeration: not by default: {e}")),
     }
-    rep.say(format!("`wsdensity workspace` would use: {}", choose(chain).describe()));
+    let threads = rayon::current_num_threads();
+    let cal = Calibration::MEASURED;
+    let ladder = wsdensity::cost::candidates(chain, wsdensity::enumerate::DEFAULT_MAX_CONFIGURATIONS);
+    match choose_within(chain, spec.spacing, &ladder, 1.0, threads, &cal) {
+        Ok(c) => {
+            rep.say(format!(
+                "predicted seconds ({threads} threads, cost model `wsdensity::cost`), most accurate first:"
+            ));
+            for p in &c.candidates {
+                rep.say(format!("  {:>9.3} s  {}", p.seconds, p.method.describe()));
+            }
+            let mc = Method::Sample { samples: 100_000_000, seed: 1 };
+            if let Ok(p) = wsdensity::cost::predict(chain, spec.spacing, mc, threads, &cal) {
+                rep.say(format!("  {:>9.3} s  {}", p.seconds, p.method.describe()));
+            }
+            rep.say(format!(
+                "`wsdensity workspace` would use (default --time-budget 1 s): {}{}",
+                c.chosen.method.describe(),
+                if c.fits { "" } else { " (nothing fits 1 s: the cheapest)" }
+            ));
+        }
+        Err(e) => rep.say(format!("predictions: none ({e})")),
+    }
     Ok(())
 }
 
@@ -88,7 +111,7 @@ pub fn enumerate(rep: &Reporter, a: &EnumerateArgs) -> anyhow::Result<()> {
         return super::spatial::enumerate_cmd(rep, a);
     }
     let spec = load_spec(&a.spec)?;
-    run_method(rep, &spec, Method::Enumerate, a.limits(), &a.out)
+    run_method(rep, &spec, Method::Enumerate, a.limits(), &a.out, None)
 }
 
 pub fn sample(rep: &Reporter, a: &SampleArgs) -> anyhow::Result<()> {
@@ -97,7 +120,7 @@ pub fn sample(rep: &Reporter, a: &SampleArgs) -> anyhow::Result<()> {
     }
     let spec = load_spec(&a.spec)?;
     let limits = (&a.memory).into();
-    run_method(rep, &spec, Method::Sample { samples: a.samples, seed: a.seed }, limits, &a.out)
+    run_method(rep, &spec, Method::Sample { samples: a.samples, seed: a.seed }, limits, &a.out, None)
 }
 
 pub fn workspace(rep: &Reporter, a: &WorkspaceArgs) -> anyhow::Result<()> {
@@ -115,16 +138,36 @@ pub fn workspace(rep: &Reporter, a: &WorkspaceArgs) -> anyhow::Result<()> {
             .unwrap_or_else(|| "the built-in paper manipulator".into())
     );
     let spec = load_spec(&a.spec)?;
-    let method = a.method(&spec.chain);
-    if a.method == MethodArg::Auto {
-        rep.say(format!("chose {} (the rule: `wsdensity workspace --help`)", method.describe()));
-    }
-    run_method(rep, &spec, method, a.limits(), &a.out)
+    let (method, predicted) = match a.budget_candidates(&spec.chain) {
+        Some(ladder) => {
+            let threads = rayon::current_num_threads();
+            let cal = Calibration::MEASURED;
+            let c = choose_within(&spec.chain, spec.spacing, &ladder, a.time_budget, threads, &cal)
+                .with_context(|| format!("{}: cannot choose a method within the time budget", spec.source))?;
+            rep.say(format!(
+                "chose {}: predicted {:.2} s {} the {} s budget (--time-budget; `wsdensity info` lists the predictions)",
+                c.chosen.method.describe(),
+                c.chosen.seconds,
+                if c.fits { "within" } else { "— nothing fits" },
+                a.time_budget
+            ));
+            (c.chosen.method, Some(c.chosen.seconds))
+        }
+        None => (a.method(&spec.chain), None),
+    };
+    run_method(rep, &spec, method, a.limits(), &a.out, predicted)
 }
 
 /// Computes the workspace of `spec` by `method` (with a progress bar), reports it and writes
 /// the result directory `out`.
-fn run_method(rep: &Reporter, spec: &Spec, method: Method, limits: Limits, out: &Path) -> anyhow::Result<()> {
+fn run_method(
+    rep: &Reporter,
+    spec: &Spec,
+    method: Method,
+    limits: Limits,
+    out: &Path,
+    predicted: Option<f64>,
+) -> anyhow::Result<()> {
     let count = spec.chain.configurations();
     rep.say(format!("{}: {} configurations; {}", spec.name, count, method.describe()));
     let ws = rep
@@ -138,8 +181,9 @@ fn run_method(rep: &Reporter, spec: &Spec, method: Method, limits: Limits, out: 
         _ => format!(", {} convolution(s){}", ws.convolutions, if ws.exact_angles { ", exact angles" } else { "" }),
     };
     rep.say(format!(
-        "{:.3} s{rate}; grid {} × {} × {}; mass {} (configurations {count})",
+        "{:.3} s{}{rate}; grid {} × {} × {}; mass {} (configurations {count})",
         ws.seconds,
+        predicted.map(|p| format!(" (predicted {p:.3} s)")).unwrap_or_default(),
         ws.histogram.grid.nx,
         ws.histogram.grid.ny,
         ws.histogram.grid.n_theta(),

@@ -188,7 +188,7 @@ fn run_discrete(rep: &Reporter, spec: &SpatialSpec, out: &Path, a: &WorkspaceArg
                 &SpatialConvolutionOptions {
                     model: a.model.map(Into::into).unwrap_or_default(),
                     segment: a.segment,
-                    refine: a.refine,
+                    refine: a.refine.unwrap_or(1),
                     factor_level: a.factor_level,
                     memory_limit: a.memory.bytes(),
                     max_configurations: a.max_configurations,
@@ -210,7 +210,7 @@ fn run_discrete(rep: &Reporter, spec: &SpatialSpec, out: &Path, a: &WorkspaceArg
             "full_products": d.full_products,
             "position_products": d.position_products,
             "largest_factor_bins": d.largest_factor_bins,
-            "refine": a.refine,
+            "refine": a.refine.unwrap_or(1),
             "factor_spacing": [d.factor_spacing.dx, d.factor_spacing.dy, d.factor_spacing.dz],
             "factor_orientation_level": d.factor_orientation.level,
             "factor_orientation_cells": d.factor_orientation.len(),

@@ -422,25 +422,21 @@ pub fn angle_cap(fine_angles: usize) -> usize {
     4 * fine_angles.max(2)
 }
 
-/// The workspace of runs of identical segments (`(segment, count)`, base first) by exact-angle
-/// convolution on the xy spacing `fine`, the last product binned into `angles` angle bins:
-/// a histogram on `fine`'s xy bins and `angles` angles, normalised. `None` when a segment or
-/// an intermediate product has more than `cap` distinct angles ([`angle_cap`]), or when the
-/// transform pairs would exceed twice the histogram path's (`total · (cap/4)²`): the histogram
-/// path is then cheaper. Also returns the number of convolutions.
+/// What [`exact_angle_plan`] finds: the number of convolutions, each segment's distinct angles
+/// and the number of splat transforms.
+pub(crate) type ExactAnglePlan = (usize, Vec<Vec<f64>>, usize);
+
+/// The dry run of [`runs_exact_angles`] on angle sets only: `None` when the path does not
+/// apply, else the number of convolutions, each segment's distinct angles and the number of
+/// splat transforms the convolutions will do (the work the cost model counts, [`crate::cost`]).
 ///
 /// # Errors
-/// [`Error::TooMuchMemory`]; [`Error::InvalidValue`] for no runs or a zero count.
-///
-/// # Panics
-/// Never: the empty case is refused first.
-pub fn runs_exact_angles(
+/// [`Error::InvalidValue`] for no runs or a zero count.
+pub(crate) fn exact_angle_plan(
     runs: &[(Chain, usize)],
-    fine: Spacing,
     angles: usize,
     cap: usize,
-    opts: &Options,
-) -> Result<Option<(Histogram, usize)>> {
+) -> Result<Option<ExactAnglePlan>> {
     if runs.is_empty() {
         return Err(Error::invalid("chain", "segments", "must hold at least one segment, got none"));
     }
@@ -460,13 +456,21 @@ pub fn runs_exact_angles(
     total += runs.len() - 1;
     let fine_angles = cap / 4;
     let mut sets = Vec::new();
-    let (mut step, mut pairs, mut over) = (0usize, 0usize, false);
+    let (mut step, mut pairs, mut over, mut transforms) = (0usize, 0usize, false, 0usize);
     let mut product = |x: &Vec<f64>, y: &Vec<f64>| -> Result<Vec<f64>> {
         step += 1;
         pairs += x.len() * y.len().min(if step == total { angles } else { usize::MAX });
         if step == total {
+            // The transforms the binned last product really does: one per distinct bin.
+            for a in x {
+                let mut bins: Vec<usize> = y.iter().map(|b| angle_index(wrap_angle(a + b), angles)).collect();
+                bins.sort_unstable();
+                bins.dedup();
+                transforms += bins.len();
+            }
             return Ok(Vec::new());
         }
+        transforms += x.len() * y.len();
         let r = angle_sums(x, y, cap);
         over |= r.is_none();
         Ok(r.unwrap_or_default())
@@ -485,6 +489,29 @@ pub fn runs_exact_angles(
     if over || pairs > 2 * binned_pairs.max(1) {
         return Ok(None);
     }
+    Ok(Some((total, sets, transforms)))
+}
+
+/// The workspace of runs of identical segments (`(segment, count)`, base first) by exact-angle
+/// convolution on the xy spacing `fine`, the last product binned into `angles` angle bins:
+/// a histogram on `fine`'s xy bins and `angles` angles, normalised. `None` when a segment or
+/// an intermediate product has more than `cap` distinct angles ([`angle_cap`]), or when the
+/// transform pairs would exceed twice the histogram path's (`total · (cap/4)²`): the histogram
+/// path is then cheaper. Also returns the number of convolutions.
+///
+/// # Errors
+/// [`Error::TooMuchMemory`]; [`Error::InvalidValue`] for no runs or a zero count.
+///
+/// # Panics
+/// Never: the empty case is refused first.
+pub fn runs_exact_angles(
+    runs: &[(Chain, usize)],
+    fine: Spacing,
+    angles: usize,
+    cap: usize,
+    opts: &Options,
+) -> Result<Option<(Histogram, usize)>> {
+    let Some((total, sets, _)) = exact_angle_plan(runs, angles, cap)? else { return Ok(None) };
     let mut done = 0usize;
     let mut mul = |x: &AngleMeasure, y: &AngleMeasure| -> Result<AngleMeasure> {
         done += 1;

@@ -64,9 +64,9 @@
 mod chains;
 mod coarsening;
 mod direct;
-mod discrete;
+pub(crate) mod discrete;
 pub mod exact_angles;
-mod splat;
+pub(crate) mod splat;
 
 pub use chains::{chain, normalised, power, runs_coarsened};
 pub use coarsening::{coarsen, coarsen_axes};

@@ -1,0 +1,639 @@
+//! The cost model: predicted seconds of a method on a chain, before any work, and the most
+//! accurate setting predicted to fit a time budget ([`choose_within`]).
+//!
+//! ## How a prediction is made
+//! Each method's work is counted in the units its kernels spend time on ([`Work`]):
+//! enumerated frames, Monte Carlo samples, FFT butterflies (`n·log2 n` per 1-D transform),
+//! complex multiply-adds of spectra, splatted points, touched bins and Hermite `N^4` blocks.
+//! The counts come from the chain and the grid alone:
+//! * grid and FFT sizes exactly as the convolution computes them
+//!   ([`crate::convolution::output_grid`], 5-smooth FFT sizes);
+//! * the occupied angle bins and non-empty bins of every factor of the pipeline (a segment
+//!   or a product of segments) estimated from a few thousand random configurations of that
+//!   factor binned on the fine grid, with the Chao1 estimate `D + f1(f1−1)/(2(f2+1))` for the
+//!   bins no sample hit (`D` distinct bins seen, `f1` seen once, `f2` twice) — capped by the
+//!   factor's configurations and its grid;
+//! * the transform pairs of the exact-angle path from its own dry run on angle sets.
+//!
+//! Seconds are `Σ count × seconds-per-unit` ([`Calibration`]); parallel parts are divided by
+//! the thread count times a measured efficiency. The seconds-per-unit are measured, not
+//! guessed: [`Calibration::measure`] times each kernel of this crate on a small problem, and
+//! [`Calibration::MEASURED`] holds the values it printed on the development machine
+//! (`docs/BENCHMARKS-cost.md`, which also compares predictions with measured times on the
+//! committed examples; rerun with
+//! `cargo test --release --test cost_model -- --ignored --nocapture`).
+//!
+//! ## The budgeted choice
+//! [`choose_within`] walks a ladder of settings from the most accurate down — exact
+//! enumeration, then discrete convolution with the moment-corrected kernel at refinements
+//! `(R, Rθ)` = (4, 5), (4, 3), (2, 3), (2, 1), (1, 1) (even `R` only: an odd `R` puts fine bin
+//! centres on the lattice of chains whose lengths are multiples of the spacing, which measured
+//! worse than the even neighbour on `examples/mixed-chain.toml`) — and takes the first whose
+//! predicted time fits. When none fits it takes the cheapest and says so.
+
+mod calibrate;
+
+use crate::convolution::{self, Kernel};
+use crate::error::Result;
+use crate::grid::{Grid, Spacing, angle_index, bin_index};
+use crate::manipulator::Chain;
+use crate::powers::binary_power;
+use crate::se2::Frame;
+use crate::segment::{default_segment_length, segment_runs};
+use crate::workspace::{Method, theta_factor};
+use rand::{RngExt, SeedableRng};
+use rand_xoshiro::Xoshiro256PlusPlus;
+use std::collections::HashMap;
+use std::sync::Arc;
+
+/// Seconds per unit of work on one core (see the module docs for how they are measured).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct Calibration {
+    /// Exact enumeration, per end frame binned.
+    pub frame: f64,
+    /// Monte Carlo, per sample.
+    pub sample: f64,
+    /// One butterfly unit: a 1-D complex transform of length `n` costs `n·log2 n` units (a
+    /// real one half that).
+    pub fft: f64,
+    /// One complex multiply-add of two spectra.
+    pub mac: f64,
+    /// One point splatted with the bilinear kernel.
+    pub splat_bilinear: f64,
+    /// One point splatted with the moment-corrected kernel.
+    pub splat_moment: f64,
+    /// One bin touched (filled, summed, coarsened).
+    pub bin: f64,
+    /// One `N^4` unit of a Hermite–Fourier convolution with `N` terms per axis.
+    pub hermite: f64,
+    /// Measured over counted seconds of a real binned-angle convolution pipeline (what the
+    /// unit costs miss: cache misses, allocation, scheduling).
+    pub scale_binned: f64,
+    /// The same for the exact-angle path.
+    pub scale_exact: f64,
+    /// The same for a Hermite pipeline.
+    pub scale_hermite: f64,
+    /// Parallel efficiency of the convolution pipelines: each thread past the first adds
+    /// this fraction of one.
+    pub efficiency: f64,
+    /// The same for enumeration and sampling.
+    pub efficiency_direct: f64,
+}
+
+impl Calibration {
+    /// The values [`Calibration::measure`] printed on the development machine (2-core Xeon,
+    /// idle), `docs/BENCHMARKS-cost.md`.
+    pub const MEASURED: Calibration = Calibration {
+        frame: 2.78e-9,
+        sample: 1.30e-8,
+        fft: 3.46e-10,
+        mac: 9.39e-10,
+        splat_bilinear: 1.09e-8,
+        splat_moment: 2.18e-8,
+        bin: 1.07e-9,
+        hermite: 2.06e-8,
+        scale_binned: 2.02,
+        scale_exact: 0.31,
+        scale_hermite: 1.01,
+        efficiency: 0.85,
+        efficiency_direct: 0.95,
+    };
+
+    /// Times each kernel on a small problem (about a second in all) and returns seconds per
+    /// unit on one core. The FFT, multiply-add and splat units are timed through the discrete
+    /// convolution itself, whose work [`Work`] counts exactly for the chosen inputs.
+    pub fn measure() -> Calibration {
+        calibrate::measure()
+    }
+}
+
+/// Which pipeline a [`Work`] belongs to (which measured scale applies).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
+pub enum Path {
+    /// Enumeration or sampling: the unit costs alone.
+    #[default]
+    Direct,
+    /// Discrete convolution with angle bins.
+    Binned,
+    /// Discrete convolution with exact angles.
+    ExactAngles,
+    /// Hermite–Fourier series.
+    Hermite,
+}
+
+/// Work counted in the units of [`Calibration`].
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
+pub struct Work {
+    /// The pipeline.
+    pub path: Path,
+    /// Frames enumerated.
+    pub frames: f64,
+    /// Samples drawn.
+    pub samples: f64,
+    /// FFT butterfly units.
+    pub fft: f64,
+    /// Spectrum multiply-adds.
+    pub macs: f64,
+    /// Points splatted with the bilinear kernel.
+    pub splats_bilinear: f64,
+    /// Points splatted with the moment-corrected kernel.
+    pub splats_moment: f64,
+    /// Bins touched.
+    pub bins: f64,
+    /// Hermite `N^4` units.
+    pub hermite: f64,
+}
+
+impl Work {
+    /// Predicted seconds on `threads` cores.
+    pub fn seconds(&self, cal: &Calibration, threads: usize) -> f64 {
+        let scale = match self.path {
+            Path::Direct => 1.0,
+            Path::Binned => cal.scale_binned,
+            Path::ExactAngles => cal.scale_exact,
+            Path::Hermite => cal.scale_hermite,
+        };
+        let t = threads.max(1) as f64;
+        let e = if self.path == Path::Direct { cal.efficiency_direct } else { cal.efficiency };
+        self.cpu_seconds(cal) * scale / (1.0 + (t - 1.0) * e)
+    }
+
+    /// Counted seconds on one core: `Σ count × unit cost`, without the path's scale.
+    pub fn cpu_seconds(&self, cal: &Calibration) -> f64 {
+        self.frames * cal.frame
+            + self.samples * cal.sample
+            + self.fft * cal.fft
+            + self.macs * cal.mac
+            + self.splats_bilinear * cal.splat_bilinear
+            + self.splats_moment * cal.splat_moment
+            + self.bins * cal.bin
+            + self.hermite * cal.hermite
+    }
+
+    fn add(&mut self, o: &Work) {
+        if o.path != Path::Direct {
+            self.path = o.path;
+        }
+        self.frames += o.frames;
+        self.samples += o.samples;
+        self.fft += o.fft;
+        self.macs += o.macs;
+        self.splats_bilinear += o.splats_bilinear;
+        self.splats_moment += o.splats_moment;
+        self.bins += o.bins;
+        self.hermite += o.hermite;
+    }
+
+    fn splats(&mut self, kernel: Kernel, n: f64) {
+        match kernel {
+            Kernel::Bilinear => self.splats_bilinear += n,
+            Kernel::MomentCorrected => self.splats_moment += n,
+        }
+    }
+}
+
+/// A method with its predicted work and seconds.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Prediction {
+    /// The method (defaults resolved: the segment length).
+    pub method: Method,
+    /// Counted work.
+    pub work: Work,
+    /// Predicted seconds.
+    pub seconds: f64,
+}
+
+/// The outcome of [`choose_within`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct Choice {
+    /// The chosen method and its prediction.
+    pub chosen: Prediction,
+    /// Every candidate considered, most accurate first (those that could not run at all —
+    /// e.g. enumeration past the configuration limit — are left out).
+    pub candidates: Vec<Prediction>,
+    /// Whether the chosen prediction fits the budget (false: nothing did; the cheapest was
+    /// taken).
+    pub fits: bool,
+}
+
+/// Random configurations drawn per factor to estimate its occupancy.
+const PROBE_SAMPLES: usize = 20_000;
+
+/// The discrete-convolution settings [`choose_within`] tries, most accurate first.
+pub const LADDER: [(usize, usize); 5] = [(4, 5), (4, 3), (2, 3), (2, 1), (1, 1)];
+
+/// Predicts `method` on `chain` at `spacing` with `threads` threads.
+///
+/// # Errors
+/// [`crate::Error::GridTooLarge`] when a grid of the pipeline would be too large (the method
+/// would fail the same way); [`crate::Error::InvalidValue`] for a zero segment length or
+/// refinement.
+pub fn predict(
+    chain: &Chain,
+    spacing: Spacing,
+    method: Method,
+    threads: usize,
+    cal: &Calibration,
+) -> Result<Prediction> {
+    let mut probes = Probes::default();
+    predict_with(chain, spacing, method, threads, cal, &mut probes)
+}
+
+fn predict_with(
+    chain: &Chain,
+    spacing: Spacing,
+    method: Method,
+    threads: usize,
+    cal: &Calibration,
+    probes: &mut Probes,
+) -> Result<Prediction> {
+    let grid = chain.grid(spacing)?;
+    let mut work = Work { bins: 3.0 * grid.len() as f64, ..Work::default() };
+    let method = match method {
+        Method::Enumerate => {
+            work.frames = chain.configurations().as_f64();
+            method
+        }
+        Method::Sample { samples, .. } => {
+            work.samples = samples as f64;
+            method
+        }
+        Method::Discrete { segment, refine, refine_theta, kernel } => {
+            let segment = resolve(chain, segment)?;
+            if refine == 0 {
+                return Err(crate::Error::invalid("discrete convolution", "refine", "must be at least 1, got 0"));
+            }
+            let rt = theta_factor(refine, refine_theta);
+            work.add(&discrete_work(chain, spacing, segment, refine, rt, kernel, probes)?);
+            Method::Discrete { segment: Some(segment), refine, refine_theta: Some(rt), kernel }
+        }
+        Method::Hermite { segment, order, .. } => {
+            let segment = resolve(chain, segment)?;
+            let runs = segment_runs(chain, segment);
+            let convolutions: usize =
+                runs.iter().map(|r| crate::powers::power_steps(r.count)).sum::<usize>() + runs.len() - 1;
+            let n = order as f64;
+            // Fit (from the fine histogram: its frames), plan, convolutions, bin averages.
+            work.frames = runs.iter().map(|r| r.segment.configurations().as_f64()).sum();
+            work.hermite = n.powi(4) * (convolutions as f64 + 2.0);
+            work.path = Path::Hermite;
+            work.bins += grid.len() as f64 * n;
+            match method {
+                Method::Hermite { scale, truncate, truncation, exact_frames, .. } => {
+                    Method::Hermite { segment: Some(segment), order, scale, truncate, truncation, exact_frames }
+                }
+                _ => unreachable!("matched above"),
+            }
+        }
+    };
+    Ok(Prediction { method, seconds: work.seconds(cal, threads), work })
+}
+
+fn resolve(chain: &Chain, segment: Option<usize>) -> Result<usize> {
+    let s = segment.unwrap_or_else(|| default_segment_length(chain));
+    if s == 0 {
+        return Err(crate::Error::invalid("workspace", "segment", "must be at least 1 module, got 0"));
+    }
+    Ok(s)
+}
+
+/// The ladder for `chain` when the user names no method: enumeration (when the chain has at
+/// most `max_configurations`), then [`discrete_ladder`] with the moment-corrected kernel.
+pub fn candidates(chain: &Chain, max_configurations: f64) -> Vec<Method> {
+    let mut out = Vec::new();
+    if chain.configurations().as_f64() <= max_configurations {
+        out.push(Method::Enumerate);
+    }
+    out.extend(discrete_ladder(None, Kernel::MomentCorrected));
+    out
+}
+
+/// Discrete convolution at the refinements of [`LADDER`], most accurate first.
+pub fn discrete_ladder(segment: Option<usize>, kernel: Kernel) -> Vec<Method> {
+    LADDER.iter().map(|&(refine, rt)| Method::Discrete { segment, refine, refine_theta: Some(rt), kernel }).collect()
+}
+
+/// The first of `candidates` (most accurate first) predicted to finish within `budget`
+/// seconds on `threads` threads; the cheapest when none does. Candidates whose pipeline
+/// cannot be built (a grid too large) are skipped.
+///
+/// # Errors
+/// [`crate::Error::InvalidValue`] for a budget that is not a positive number or no
+/// candidates; the last candidate's error when none can be built at all.
+///
+/// # Panics
+/// Never: the list of predictions is checked non-empty before the cheapest is taken.
+///
+/// ```
+/// use wsdensity::cost::{Calibration, candidates, choose_within};
+/// use wsdensity::spec::Spec;
+/// let paper = Spec::paper();
+/// let ladder = candidates(&paper.chain, 1e10);
+/// let c = choose_within(&paper.chain, paper.spacing, &ladder, 1e6, 2, &Calibration::MEASURED).unwrap();
+/// assert!(c.fits && c.chosen.method == c.candidates[0].method); // ample time: the most accurate
+/// let c = choose_within(&paper.chain, paper.spacing, &ladder, 1e-6, 2, &Calibration::MEASURED).unwrap();
+/// assert!(!c.fits); // nothing fits a microsecond: the cheapest, flagged
+/// ```
+pub fn choose_within(
+    chain: &Chain,
+    spacing: Spacing,
+    candidates: &[Method],
+    budget: f64,
+    threads: usize,
+    cal: &Calibration,
+) -> Result<Choice> {
+    if !(budget.is_finite() && budget > 0.0) {
+        return Err(crate::Error::invalid(
+            "workspace",
+            "time budget",
+            format!("must be a positive number of seconds, got {budget}"),
+        ));
+    }
+    let mut probes = Probes::default();
+    let mut preds = Vec::new();
+    let mut last_err = None;
+    for m in candidates {
+        match predict_with(chain, spacing, *m, threads, cal, &mut probes) {
+            Ok(p) => preds.push(p),
+            Err(e) => last_err = Some(e),
+        }
+    }
+    if preds.is_empty() {
+        return Err(
+            last_err.unwrap_or_else(|| crate::Error::invalid("workspace", "methods", "no candidate to choose from"))
+        );
+    }
+    let fit = preds.iter().find(|p| p.seconds <= budget).cloned();
+    let fits = fit.is_some();
+    let chosen =
+        fit.unwrap_or_else(|| preds.iter().min_by(|a, b| a.seconds.total_cmp(&b.seconds)).cloned().expect("non-empty"));
+    Ok(Choice { chosen, candidates: preds, fits })
+}
+
+/// A factor of the pipeline: a chain of modules (a segment power or a product of runs).
+type Factor = Vec<Arc<crate::manipulator::Module>>;
+
+/// Occupancy estimates already made, by factor and fine spacing.
+#[derive(Default)]
+struct Probes {
+    frames: HashMap<usize, Vec<Frame>>,
+    occupancy: HashMap<(usize, u64, u64, usize), Occupancy>,
+}
+
+/// Estimated non-empty bins and occupied angle bins of a factor on a fine grid.
+#[derive(Debug, Clone, Copy)]
+struct Occupancy {
+    bins: f64,
+    angles: f64,
+}
+
+impl Probes {
+    /// `spread`: the factor is a convolution product, whose splats spread every frame's mass
+    /// over the 3 × 3 bins around it (the estimate counts that neighbourhood).
+    fn occupancy(&mut self, factor: &Factor, spacing: Spacing, grid: &Grid, spread: bool) -> Occupancy {
+        let key_f = factor_key(factor);
+        let key = (key_f, spacing.dx.to_bits(), spacing.dy.to_bits(), spacing.angles * 2 + spread as usize);
+        if let Some(o) = self.occupancy.get(&key) {
+            return *o;
+        }
+        let frames = self.frames.entry(key_f).or_insert_with(|| probe_frames(factor));
+        let configurations: f64 = factor.iter().map(|m| m.len() as f64).product();
+        let mut bins: HashMap<(i64, i64, usize), u32> = HashMap::new();
+        let mut angles: HashMap<usize, u32> = HashMap::new();
+        for f in frames.iter() {
+            let k = angle_index(f.theta, spacing.angles);
+            *bins.entry((bin_index(f.x, spacing.dx), bin_index(f.y, spacing.dy), k)).or_default() += 1;
+            *angles.entry(k).or_default() += 1;
+        }
+        let exhaustive = frames.len() as f64 >= configurations;
+        let mut est_bins = chao1(bins.values(), exhaustive, configurations.min(grid.len() as f64));
+        if spread {
+            let seen = bins.len() as f64;
+            let mut wide = std::collections::HashSet::new();
+            for (i, j, k) in bins.keys() {
+                for (di, dj) in [(-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 0), (0, 1), (1, -1), (1, 0), (1, 1)] {
+                    wide.insert((i + di, j + dj, *k));
+                }
+            }
+            est_bins = (est_bins / seen.max(1.0) * wide.len() as f64).min(grid.len() as f64 * 2.0);
+        }
+        let o = Occupancy { bins: est_bins, angles: chao1(angles.values(), exhaustive, spacing.angles as f64) };
+        self.occupancy.insert(key, o);
+        o
+    }
+}
+
+/// The Chao1 estimate of the number of classes from the sample counts of those seen
+/// (`D + f1(f1−1)/(2(f2+1))`), capped by `cap`; `D` itself when the sample was exhaustive.
+fn chao1<'a>(counts: impl Iterator<Item = &'a u32>, exhaustive: bool, cap: f64) -> f64 {
+    let (mut d, mut f1, mut f2) = (0.0, 0.0, 0.0);
+    for c in counts {
+        d += 1.0;
+        match c {
+            1 => f1 += 1.0,
+            2 => f2 += 1.0,
+            _ => {}
+        }
+    }
+    if exhaustive {
+        return d;
+    }
+    (d + f1 * (f1 - 1.0f64).max(0.0) / (2.0 * (f2 + 1.0))).min(cap).max(d)
+}
+
+/// Identity of a factor (its modules by address, in order).
+fn factor_key(f: &Factor) -> usize {
+    use std::hash::{Hash, Hasher};
+    let mut h = std::collections::hash_map::DefaultHasher::new();
+    for m in f {
+        (Arc::as_ptr(m) as usize).hash(&mut h);
+    }
+    h.finish() as usize
+}
+
+/// End frames of a factor: all of them when there are at most [`PROBE_SAMPLES`], else that
+/// many random configurations (seeded: predictions are reproducible).
+fn probe_frames(factor: &Factor) -> Vec<Frame> {
+    let configurations: f64 = factor.iter().map(|m| m.len() as f64).product();
+    if configurations <= PROBE_SAMPLES as f64 {
+        return Chain::new(factor.clone()).frames();
+    }
+    let states: Vec<Vec<Frame>> = factor.iter().map(|m| m.states.iter().map(Frame::from_pose).collect()).collect();
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(0x5eed_c057);
+    (0..PROBE_SAMPLES)
+        .map(|_| states.iter().fold(Frame::IDENTITY, |acc, s| acc.compose(&s[rng.random_range(0..s.len())])))
+        .collect()
+}
+
+/// 1-D transform units of a real 2-D transform of `rows` non-zero rows onto `(px, py)`.
+fn transform_units(rows: usize, px: usize, py: usize) -> f64 {
+    let lg = |n: usize| (n.max(2) as f64).log2();
+    let hy = (py / 2 + 1) as f64;
+    rows as f64 * 0.5 * py as f64 * lg(py) + hy * px as f64 * lg(px)
+}
+
+/// The work of the discrete pipeline (both the exact-angle and the binned path).
+fn discrete_work(
+    chain: &Chain,
+    spacing: Spacing,
+    segment: usize,
+    refine: usize,
+    rt: usize,
+    kernel: Kernel,
+    probes: &mut Probes,
+) -> Result<Work> {
+    let runs = segment_runs(chain, segment);
+    let mut work = Work::default();
+    // Every run's segment is enumerated once on the fine grid.
+    for r in &runs {
+        work.frames += r.segment.configurations().as_f64();
+    }
+    let seg_runs: Vec<(Chain, usize)> = runs.iter().map(|r| (r.segment.clone(), r.count)).collect();
+    let fine_xy = Spacing { angles: 1, ..spacing.refined(refine) };
+    let cap = convolution::exact_angles::angle_cap(spacing.angles * rt);
+    let exact = convolution::exact_angles::exact_angle_plan(&seg_runs, spacing.angles, cap)?;
+    // The steps of the pipeline as (base-side factor, distal factor), in order.
+    let mut steps: Vec<(Factor, Factor)> = Vec::new();
+    let mut acc: Option<Factor> = None;
+    for r in &runs {
+        let seg: Factor = r.segment.modules.clone();
+        let p = binary_power(&seg, r.count as u64, |x, y| -> Result<Factor> {
+            steps.push((x.clone(), y.clone()));
+            Ok([x.clone(), y.clone()].concat())
+        })?;
+        acc = Some(match acc {
+            None => p,
+            Some(a) => {
+                steps.push((a.clone(), p.clone()));
+                [a, p].concat()
+            }
+        });
+    }
+    let total = steps.len();
+    let segments: Vec<Factor> = runs.iter().map(|r| r.segment.modules.clone()).collect();
+    if let Some((_, _, pairs)) = exact {
+        work.path = Path::ExactAngles;
+        // Exact angles: transform pairs from the dry run, each of the base factor's angles
+        // splatting all of the distal factor's points once.
+        for (i, (a, b)) in steps.iter().enumerate() {
+            let (ga, gb) = (Chain::new(a.clone()).grid(fine_xy)?, Chain::new(b.clone()).grid(fine_xy)?);
+            let out = convolution::output_grid(&ga, &gb, kernel)?;
+            let (px, py) = (convolution::discrete::smooth(out.nx), convolution::discrete::smooth(out.ny));
+            let fine_t = Spacing { angles: spacing.angles * rt, ..fine_xy };
+            let oa = probes.occupancy(a, fine_t, &ga, !segments.contains(a));
+            let ob = probes.occupancy(b, fine_t, &gb, !segments.contains(b));
+            let sx = 2 * convolution::reach(&gb, kernel).0 as usize + 1;
+            let share = pairs as f64 / total as f64;
+            work.fft += share * transform_units(sx, px, py) + oa.angles * transform_units(ga.nx, px, py);
+            work.macs += share * ((py / 2 + 1) * px) as f64;
+            work.bins += share * (sx * sx) as f64;
+            work.splats(kernel, oa.angles * ob.bins);
+            if i + 1 == total {
+                work.fft += spacing.angles as f64 * transform_units(out.nx, px, py);
+            }
+        }
+        work.bins += (chain.grid(fine_xy)?.len() * spacing.angles) as f64;
+        return Ok(work);
+    }
+    work.path = Path::Binned;
+    let fine = Spacing { angles: spacing.angles * rt, ..spacing.refined(refine) };
+    let n = fine.angles;
+    for (i, (a, b)) in steps.iter().enumerate() {
+        let (ga, gb) = (Chain::new(a.clone()).grid(fine)?, Chain::new(b.clone()).grid(fine)?);
+        let out = convolution::output_grid(&ga, &gb, kernel)?;
+        let (ox, oy) = convolution::reach(&gb, kernel);
+        let (sx, sy) = (2 * ox as usize + 1, 2 * oy as usize + 1);
+        let (px, py) = (convolution::discrete::smooth(out.nx), convolution::discrete::smooth(out.ny));
+        let len = ((py / 2 + 1) * px) as f64;
+        // The last convolution of an odd θ factor coarsens on the fly.
+        let group = if i + 1 == total && rt % 2 == 1 { rt } else { 1 };
+        let nc = (n / group) as f64;
+        let oa = probes.occupancy(a, fine, &ga, !segments.contains(a));
+        let ob = probes.occupancy(b, fine, &gb, !segments.contains(b));
+        let reached = (ob.angles / group as f64 + 1.0).min(nc);
+        let pairs = oa.angles * reached;
+        work.fft += pairs * transform_units(sx, px, py)
+            + oa.angles * transform_units(ga.nx, px, py)
+            + nc * transform_units(out.nx, px, py);
+        work.macs += pairs * len;
+        work.bins += pairs * (sx * sy) as f64 * 2.0 + out.len() as f64 / group as f64;
+        work.splats(kernel, oa.angles * ob.bins);
+    }
+    if total == 0 {
+        work.bins += chain.grid(fine)?.len() as f64;
+    }
+    Ok(work)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::manipulator::{Module, linspace};
+
+    fn paper(n: usize) -> Chain {
+        let l = linspace(4, 0.15, 0.25);
+        Chain::repeat(Module::truss("vgt", 0.2, &l, &l, &l, false).unwrap(), n)
+    }
+
+    #[test]
+    fn occupancy_of_a_small_factor_is_exact() {
+        // 64 frames: the probe enumerates them, so the estimate is the true count.
+        let chain = paper(1);
+        let spacing = Spacing { dx: 0.01, dy: 0.01, angles: 360 };
+        let grid = chain.grid(spacing).unwrap();
+        let o = Probes::default().occupancy(&chain.modules, spacing, &grid, false);
+        let h = crate::enumerate::enumerate(&chain, spacing, &Default::default()).unwrap();
+        let nonzero = h.values.iter().filter(|v| **v != 0.0).count();
+        assert_eq!(o.bins, nonzero as f64);
+        let angles = (0..360).filter(|k| h.values.slice(ndarray::s![.., .., *k]).iter().any(|v| *v != 0.0)).count();
+        assert_eq!(o.angles, angles as f64);
+    }
+
+    #[test]
+    fn occupancy_estimate_is_close_for_a_large_factor() {
+        // 4 paper modules (16.7 million frames) on the default grid refined twice: the Chao1
+        // estimate from 20 000 samples against the exact count of non-empty bins.
+        let chain = paper(4);
+        let spacing = Spacing { dx: 0.025, dy: 0.025, angles: 100 };
+        let grid = chain.grid(spacing).unwrap();
+        let o = Probes::default().occupancy(&chain.modules, spacing, &grid, false);
+        let h = crate::enumerate::enumerate(&chain, spacing, &Default::default()).unwrap();
+        let nonzero = h.values.iter().filter(|v| **v != 0.0).count() as f64;
+        assert!((o.bins / nonzero - 1.0).abs() < 0.5, "estimate {} against {nonzero}", o.bins);
+    }
+
+    #[test]
+    fn ladder_is_most_accurate_first_and_budget_picks_what_fits() {
+        let chain = paper(8);
+        let spacing = Spacing::default();
+        let cal = Calibration::MEASURED;
+        let ladder = candidates(&chain, 1e10);
+        let choice = choose_within(&chain, spacing, &ladder, 1e9, 2, &cal).unwrap();
+        assert!(choice.fits);
+        assert_eq!(choice.chosen.method, choice.candidates[0].method);
+        // Predictions fall down the ladder (more refinement costs more).
+        for w in choice.candidates.windows(2) {
+            assert!(w[0].seconds > w[1].seconds, "{:?} then {:?}", w[0], w[1]);
+        }
+        // A budget between two rungs takes the lower one.
+        let mid = 0.5 * (choice.candidates[1].seconds + choice.candidates[2].seconds);
+        let c = choose_within(&chain, spacing, &ladder, mid, 2, &cal).unwrap();
+        assert_eq!(c.chosen.method, choice.candidates[2].method);
+        // Nothing fits: the cheapest, flagged.
+        let c = choose_within(&chain, spacing, &ladder, 1e-9, 2, &cal).unwrap();
+        assert!(!c.fits);
+        assert_eq!(c.chosen.method, choice.candidates.last().unwrap().method);
+        assert!(choose_within(&chain, spacing, &ladder, -1.0, 2, &cal).is_err());
+        assert!(choose_within(&chain, spacing, &ladder, f64::NAN, 2, &cal).is_err());
+        assert!(choose_within(&chain, spacing, &[], 1.0, 2, &cal).is_err());
+    }
+
+    #[test]
+    fn enumeration_is_a_candidate_only_within_the_limit() {
+        let chain = paper(3);
+        assert_eq!(candidates(&chain, 1e10)[0], Method::Enumerate);
+        assert_ne!(candidates(&chain, 1e3)[0], Method::Enumerate);
+        let p = predict(&chain, Spacing::default(), Method::Enumerate, 1, &Calibration::MEASURED).unwrap();
+        assert_eq!(p.work.frames, 262144.0);
+    }
+}

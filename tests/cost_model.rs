@@ -1,0 +1,107 @@
+//! The cost model against measured times (a benchmark, not a timed test): writes
+//! `docs/BENCHMARKS-cost.md`.
+//!
+//! `cargo test --release --test cost_model -- --ignored --nocapture` measures the calibration
+//! on this machine ([`Calibration::measure`]), then for each committed case predicts the
+//! seconds with the committed [`Calibration::MEASURED`] and with the fresh calibration, runs
+//! the workspace (best of two) and records the ratio.
+
+use std::fmt::Write as _;
+use std::path::Path;
+use wsdensity::convolution::Kernel;
+use wsdensity::cost::{Calibration, candidates, choose_within, predict};
+use wsdensity::spec::Spec;
+use wsdensity::workspace::{Limits, Method, workspace};
+
+fn discrete(refine: usize, rt: usize) -> Method {
+    Method::Discrete { segment: None, refine, refine_theta: Some(rt), kernel: Kernel::MomentCorrected }
+}
+
+#[test]
+#[ignore = "benchmark: minutes; writes docs/BENCHMARKS-cost.md"]
+fn cost_model_against_measured_times() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let threads = rayon::current_num_threads();
+    let fresh = Calibration::measure();
+    let committed = Calibration::MEASURED;
+    eprintln!("measured calibration: {fresh:?}");
+    let hermite40 = Method::Hermite {
+        segment: None,
+        order: 40,
+        scale: wsdensity::hermite::Scale::Auto,
+        truncate: None,
+        truncation: wsdensity::hermite::Truncation::Project,
+        exact_frames: false,
+    };
+    let cases: Vec<(&str, Method)> = vec![
+        ("paper-section-4", discrete(1, 1)),
+        ("paper-section-4", discrete(2, 1)),
+        ("paper-section-4", discrete(2, 3)),
+        ("paper-section-4", discrete(4, 3)),
+        ("paper-section-4", Method::Sample { samples: 100_000_000, seed: 1 }),
+        ("paper-section-4", hermite40),
+        ("paper-12-modules", discrete(1, 1)),
+        ("paper-12-modules", discrete(2, 1)),
+        ("fig1-binary", Method::Enumerate),
+        ("fig1-binary", discrete(1, 1)),
+        ("fig1-binary", discrete(2, 3)),
+        ("fig1-binary", discrete(4, 3)),
+        ("binary-arm-20", discrete(1, 1)),
+        ("binary-arm-20", discrete(2, 3)),
+        ("mixed-chain", Method::Enumerate),
+        ("mixed-chain", discrete(1, 1)),
+        ("mixed-chain", discrete(2, 3)),
+        ("mixed-chain", discrete(4, 3)),
+    ];
+    let mut md = String::new();
+    writeln!(md, "# The cost model against measured times\n").unwrap();
+    writeln!(
+        md,
+        "Written by `cargo test --release --test cost_model -- --ignored --nocapture` \
+         (tests/cost_model.rs). {threads} threads.{}\n",
+        std::env::var("WSD_BENCH_NOTE").map(|n| format!(" {n}")).unwrap_or_default()
+    )
+    .unwrap();
+    writeln!(md, "Calibration measured in this run (`Calibration::measure`, seconds per unit on one core):\n").unwrap();
+    writeln!(md, "```\n{fresh:#?}\n```\n").unwrap();
+    writeln!(md, "Committed `Calibration::MEASURED` (used by `wsdensity workspace --time-budget`):\n").unwrap();
+    writeln!(md, "```\n{committed:#?}\n```\n").unwrap();
+    writeln!(
+        md,
+        "| spec | method | predicted s (committed) | predicted s (this run) | measured s | measured / predicted (committed) |"
+    )
+    .unwrap();
+    writeln!(md, "|---|---|---|---|---|---|").unwrap();
+    let mut ratios = Vec::new();
+    for (name, method) in &cases {
+        let spec = Spec::from_file(&root.join("examples").join(format!("{name}.toml"))).unwrap();
+        let p = predict(&spec.chain, spec.spacing, *method, threads, &committed).unwrap();
+        let pf = predict(&spec.chain, spec.spacing, *method, threads, &fresh).unwrap();
+        let limits = Limits { max_configurations: 1e19, ..Limits::default() };
+        let t = (0..2)
+            .map(|_| workspace(&spec.chain, spec.spacing, *method, &limits).unwrap().seconds)
+            .fold(f64::INFINITY, f64::min);
+        let ratio = t / p.seconds;
+        ratios.push(ratio);
+        eprintln!("{name} {}: predicted {:.3} s, measured {t:.3} s", p.method.describe(), p.seconds);
+        writeln!(
+            md,
+            "| {name} | {} | {:.3} | {:.3} | {t:.3} | {ratio:.2} |",
+            p.method.describe(),
+            p.seconds,
+            pf.seconds
+        )
+        .unwrap();
+    }
+    writeln!(md, "\nThe budgeted choice (`wsdensity workspace` default budget 1 s) on each spec:\n").unwrap();
+    writeln!(md, "| spec | chosen | predicted s |\n|---|---|---|").unwrap();
+    for name in ["paper-section-4", "paper-12-modules", "fig1-binary", "binary-arm-20", "mixed-chain"] {
+        let spec = Spec::from_file(&root.join("examples").join(format!("{name}.toml"))).unwrap();
+        let ladder = candidates(&spec.chain, Limits::default().max_configurations);
+        let c = choose_within(&spec.chain, spec.spacing, &ladder, 1.0, threads, &committed).unwrap();
+        writeln!(md, "| {name} | {} | {:.3} |", c.chosen.method.describe(), c.chosen.seconds).unwrap();
+    }
+    let worst = ratios.iter().map(|r| r.max(1.0 / r)).fold(0.0, f64::max);
+    writeln!(md, "\nWorst ratio either way: {worst:.2}.").unwrap();
+    std::fs::write(root.join("docs/BENCHMARKS-cost.md"), md).unwrap();
+}
