@@ -167,7 +167,7 @@ fn defect_08_written_files_never_hold_null() {
     let out = d.path().join("o");
     let o = out.display().to_string();
     let said = succeeds(&["workspace", &p, "-o", &o, "--method", "discrete", "--kernel", "bilinear"]);
-    assert!(said.contains("mass 10^361.") && !said.contains("inf"), "{said}");
+    assert!(said.contains("mass 10^361.") && !said.replace("wsdensity info", "").contains("inf"), "{said}");
     let doc: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("density.json")).unwrap()).unwrap();
     for field in ["mass", "log_factor", "log10_configurations", "seconds"] {

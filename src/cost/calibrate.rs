@@ -85,10 +85,10 @@ fn one_thread<T: Send>(f: impl FnOnce() -> T + Send) -> T {
 pub fn measure() -> Calibration {
     one_thread(|| {
         let spacing = Spacing::default();
-        // Enumeration: 3 paper modules, 262 144 frames.
-        let c3 = paper(3);
+        // Enumeration: 4 paper modules, 16.8 million frames.
+        let c3 = paper(4);
         let opts = crate::enumerate::EnumerateOptions::default();
-        let t = best(5, || {
+        let t = best(3, || {
             black_box(crate::enumerate::enumerate(&c3, spacing, &opts).expect("small chain"));
         });
         let frame = t / c3.configurations().as_f64();
