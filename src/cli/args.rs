@@ -442,7 +442,7 @@ impl WorkspaceArgs {
         match self.method {
             MethodArg::Auto => Some(wsdensity::cost::candidates(chain, self.max_configurations)),
             MethodArg::Discrete if self.refine.is_none() && self.refine_theta.is_none() => {
-                Some(wsdensity::cost::discrete_ladder(self.segment, self.kernel.into()))
+                Some(wsdensity::cost::discrete_ladder(chain, self.segment, self.kernel.into()))
             }
             _ => None,
         }

@@ -432,11 +432,7 @@ pub(crate) type ExactAnglePlan = (usize, Vec<Vec<f64>>, usize);
 ///
 /// # Errors
 /// [`Error::InvalidValue`] for no runs or a zero count.
-pub(crate) fn exact_angle_plan(
-    runs: &[(Chain, usize)],
-    angles: usize,
-    cap: usize,
-) -> Result<Option<ExactAnglePlan>> {
+pub(crate) fn exact_angle_plan(runs: &[(Chain, usize)], angles: usize, cap: usize) -> Result<Option<ExactAnglePlan>> {
     if runs.is_empty() {
         return Err(Error::invalid("chain", "segments", "must hold at least one segment, got none"));
     }

@@ -307,13 +307,56 @@ pub fn candidates(chain: &Chain, max_configurations: f64) -> Vec<Method> {
     if chain.configurations().as_f64() <= max_configurations {
         out.push(Method::Enumerate);
     }
-    out.extend(discrete_ladder(None, Kernel::MomentCorrected));
+    out.extend(discrete_ladder(chain, None, Kernel::MomentCorrected));
     out
 }
 
-/// Discrete convolution at the refinements of [`LADDER`], most accurate first.
-pub fn discrete_ladder(segment: Option<usize>, kernel: Kernel) -> Vec<Method> {
-    LADDER.iter().map(|&(refine, rt)| Method::Discrete { segment, refine, refine_theta: Some(rt), kernel }).collect()
+/// Discrete convolution at the refinements of [`LADDER`], most accurate first; at each
+/// refinement, segment lengths that need fewer convolutions come first (every convolution adds
+/// discretisation error: on `examples/mixed-chain.toml` at R = 2, θ 3, two convolutions of
+/// 3-module segments measured 1.03% xy, one of 5 modules 0.76%). `segment: Some(s)` fixes the
+/// length.
+pub fn discrete_ladder(chain: &Chain, segment: Option<usize>, kernel: Kernel) -> Vec<Method> {
+    let lengths = match segment {
+        Some(s) => vec![s],
+        None => segment_lengths(chain),
+    };
+    LADDER
+        .iter()
+        .flat_map(|&(refine, rt)| {
+            lengths.iter().map(move |&s| Method::Discrete { segment: Some(s), refine, refine_theta: Some(rt), kernel })
+        })
+        .collect()
+}
+
+/// Segment lengths worth trying, fewest convolutions first: for each number of convolutions
+/// below the default length's, the shortest length reaching it whose segments each have at
+/// most [`crate::segment::DEFAULT_SEGMENT_CONFIGURATIONS`] configurations; then the default.
+pub fn segment_lengths(chain: &Chain) -> Vec<usize> {
+    let default = default_segment_length(chain);
+    let convolutions = |s: usize| {
+        let runs = segment_runs(chain, s);
+        runs.iter().map(|r| crate::powers::power_steps(r.count)).sum::<usize>() + runs.len() - 1
+    };
+    let fits = |s: usize| {
+        segment_runs(chain, s)
+            .iter()
+            .all(|r| r.segment.configurations().as_f64() <= crate::segment::DEFAULT_SEGMENT_CONFIGURATIONS)
+    };
+    let base = convolutions(default);
+    let mut best: std::collections::BTreeMap<usize, usize> = std::collections::BTreeMap::new();
+    for s in default + 1..chain.len() {
+        if !fits(s) {
+            break;
+        }
+        let c = convolutions(s);
+        if c < base {
+            best.entry(c).or_insert(s);
+        }
+    }
+    let mut out: Vec<usize> = best.into_values().collect();
+    out.push(default);
+    out
 }
 
 /// The first of `candidates` (most accurate first) predicted to finish within `budget`
