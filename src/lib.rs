@@ -44,6 +44,7 @@ pub mod counter;
 pub mod design;
 pub mod enumerate;
 pub mod error;
+pub mod error_estimate;
 pub mod grid;
 pub mod hermite;
 pub mod histogram;

@@ -6,10 +6,12 @@
 //! * `density.json` — `grid` (`i0, nx, j0, ny, angles, dx, dy`: x bin `i` of the array is
 //!   centred at `(i0 + i)·dx`, angle bin `k` at `k·2π/angles` wrapped to `[−π, π)`),
 //!   `configurations` (exact, as a decimal string, when it fits 128 bits), `log10_configurations`,
-//!   `method`, `settings`, `samples`, `noise_l1` / `noise_l1_xy` (Monte Carlo), `mass` (of the
+//!   `method`, `settings`, `samples`, `noise_l1` / `noise_l1_xy` (Monte Carlo), `error_estimate`
+//!   (`{xy, 3d, how, seconds}`, [`crate::error_estimate`]), `mass` (of the
 //!   stored values: the total is `mass · e^log_factor`), `log_factor`, `seconds`, `spec`,
 //!   `tool_version`. Every number is finite; only fields that do not apply are `null`
-//!   (`configurations` past 128 bits; `samples` and `noise_l1*` of methods that do not sample).
+//!   (`configurations` past 128 bits; `samples` and `noise_l1*` of methods that do not sample;
+//!   `error_estimate` of results that carry none).
 //!
 //! Files are written to temporary names in the target directory and renamed into place only
 //! when all of them are complete, so an error or an interruption never leaves a half-written
@@ -18,6 +20,7 @@
 //! [`crate::render`]) and series files ([`crate::hermite::write_series`]).
 
 use crate::error::{Error, Result};
+use crate::error_estimate::ErrorEstimate;
 use crate::grid::{Grid, Spacing};
 use crate::histogram::Histogram;
 use serde::{Deserialize, Serialize};
@@ -102,6 +105,11 @@ pub struct Metadata {
     pub noise_l1: Option<f64>,
     /// Expected relative L1 sampling error of the xy-marginal, if sampled.
     pub noise_l1_xy: Option<f64>,
+    /// The result's estimated error ([`crate::error_estimate`]): `xy`, `3d` (relative L1
+    /// fractions), `how`, `seconds`; zeros with `how = "exact"` for enumeration, `null` for
+    /// results that carry none (products and series evaluated by other commands).
+    #[serde(default)]
+    pub error_estimate: Option<ErrorEstimate>,
     /// `∫ ρ dμ` of the values stored in `density.npy`; the total mass is
     /// `mass · e^log_factor` (the same number when `log_factor` is 0, as for every result
     /// whose density fits `f64`), so it stays finite past 1.8e308 configurations.
@@ -159,6 +167,9 @@ pub fn write_metadata(files: &mut AtomicFiles, dir: &Path, meta: &Metadata) -> R
         ("seconds", Some(meta.seconds)),
         ("noise_l1", meta.noise_l1),
         ("noise_l1_xy", meta.noise_l1_xy),
+        ("error_estimate.xy", meta.error_estimate.as_ref().map(|e| e.xy)),
+        ("error_estimate.3d", meta.error_estimate.as_ref().map(|e| e.three_d)),
+        ("error_estimate.seconds", meta.error_estimate.as_ref().map(|e| e.seconds)),
         ("grid.dx", Some(g.dx)),
         ("grid.dy", Some(g.dy)),
     ] {
@@ -265,6 +276,7 @@ mod tests {
             samples: None,
             noise_l1: None,
             noise_l1_xy: None,
+            error_estimate: Some(ErrorEstimate::exact()),
             mass: h.mass(),
             log_factor: 0.0,
             seconds: 0.1,

@@ -10,6 +10,7 @@
 use crate::convolution::{self, Kernel};
 use crate::enumerate::{EnumerateOptions, enumerate};
 use crate::error::Result;
+use crate::error_estimate::ErrorEstimate;
 use crate::grid::Spacing;
 use crate::hermite::{Moments, Scale, Series, Sizes, Truncation, fit_segment, power_reduced};
 use crate::histogram::Histogram;
@@ -245,6 +246,9 @@ pub struct Limits<'a> {
     pub memory_limit: u64,
     /// Progress of the current phase.
     pub progress: Option<&'a Progress>,
+    /// Estimate the result's error ([`Workspace::error_estimate`]; costs a cheap companion run
+    /// for the convolution methods). Searches that only compare results switch it off.
+    pub estimate_error: bool,
 }
 
 impl<'a> From<&Limits<'a>> for EnumerateOptions<'a> {
@@ -263,6 +267,7 @@ impl Default for Limits<'_> {
             max_configurations: crate::enumerate::DEFAULT_MAX_CONFIGURATIONS,
             memory_limit: crate::grid::DEFAULT_MEMORY_LIMIT,
             progress: None,
+            estimate_error: true,
         }
     }
 }
@@ -283,6 +288,9 @@ pub struct Workspace {
     /// Discrete convolution ran with exact angles ([`convolution::exact_angles`]: every
     /// segment and product had few distinct angles) rather than angle bins.
     pub exact_angles: bool,
+    /// How wrong the density is estimated to be ([`crate::error_estimate`]); its seconds are
+    /// included in `seconds`. `None` when [`Limits::estimate_error`] is off.
+    pub error_estimate: Option<ErrorEstimate>,
 }
 
 impl Workspace {
@@ -299,12 +307,15 @@ impl Workspace {
 
 /// What one method computed: the density, the method with its defaults resolved, the
 /// number of convolutions and (Monte Carlo) the expected noise.
-struct Computed {
-    histogram: Histogram,
-    method: Method,
-    convolutions: usize,
-    noise: Option<(f64, f64)>,
-    exact_angles: bool,
+pub(crate) struct Computed {
+    pub(crate) histogram: Histogram,
+    pub(crate) method: Method,
+    pub(crate) convolutions: usize,
+    pub(crate) noise: Option<(f64, f64)>,
+    pub(crate) exact_angles: bool,
+    /// The angle-binned discrete path's segment histograms and run counts (on its fine grid),
+    /// kept for the error estimate's companion; empty otherwise.
+    pub(crate) segments: Vec<(Histogram, usize)>,
 }
 
 /// Computes the workspace of `chain` on grids of `spacing` by `method`.
@@ -321,6 +332,7 @@ pub fn workspace(chain: &Chain, spacing: Spacing, method: Method, limits: &Limit
             convolutions: 0,
             noise: None,
             exact_angles: false,
+            segments: Vec::new(),
         },
         Method::Sample { samples, seed } => by_sampling(chain, spacing, samples, seed, limits)?,
         Method::Discrete { segment, refine, refine_theta, kernel } => {
@@ -331,6 +343,14 @@ pub fn workspace(chain: &Chain, spacing: Spacing, method: Method, limits: &Limit
             by_hermite_series(chain, spacing, segment, settings, limits)?
         }
     };
+    let error_estimate = if limits.estimate_error {
+        let estimate_start = Instant::now();
+        let mut e = crate::error_estimate::estimate(chain, spacing, &c, limits)?;
+        e.seconds = estimate_start.elapsed().as_secs_f64();
+        Some(e)
+    } else {
+        None
+    };
     let histogram = on_chain_grid(c.histogram, chain, spacing)?;
     Ok(Workspace {
         histogram,
@@ -339,6 +359,7 @@ pub fn workspace(chain: &Chain, spacing: Spacing, method: Method, limits: &Limit
         convolutions: c.convolutions,
         noise: c.noise,
         exact_angles: c.exact_angles,
+        error_estimate,
     })
 }
 
@@ -368,6 +389,7 @@ fn by_sampling(chain: &Chain, spacing: Spacing, samples: u64, seed: u64, limits:
         convolutions: 0,
         noise: Some((s.noise_l1, s.noise_l1_xy)),
         exact_angles: false,
+        segments: Vec::new(),
     })
 }
 
@@ -385,7 +407,7 @@ fn runs_of(chain: &Chain, segment: Option<usize>) -> Result<(usize, Vec<Run>)> {
 
 /// [`Method::Discrete`]: segments enumerated on the refined grid, powers and a chain of
 /// histogram convolutions there, the result coarsened to `spacing`.
-fn by_discrete_convolution(
+pub(crate) fn by_discrete_convolution(
     chain: &Chain,
     spacing: Spacing,
     segment: Option<usize>,
@@ -417,7 +439,14 @@ fn by_discrete_convolution(
         let mut h = if refine == 1 { fine_result } else { convolution::coarsen_axes(&fine_result, refine, refine, 1)? };
         h.grid.spacing = spacing;
         h.counts = None;
-        return Ok(Computed { histogram: h, method, convolutions, noise: None, exact_angles: true });
+        return Ok(Computed {
+            histogram: h,
+            method,
+            convolutions,
+            noise: None,
+            exact_angles: true,
+            segments: Vec::new(),
+        });
     }
     let mut parts = Vec::new();
     let mut convolutions = 0;
@@ -443,12 +472,12 @@ fn by_discrete_convolution(
     // Coarsening multiplies the fine spacing back; make it bit-identical to the request.
     h.grid.spacing = spacing;
     h.counts = None;
-    Ok(Computed { histogram: h, method, convolutions, noise: None, exact_angles: false })
+    Ok(Computed { histogram: h, method, convolutions, noise: None, exact_angles: false, segments: parts })
 }
 
 /// The series settings of [`Method::Hermite`].
 #[derive(Debug, Clone, Copy)]
-struct HermiteSettings {
+pub(crate) struct HermiteSettings {
     order: usize,
     scale: Scale,
     truncate: Option<usize>,
@@ -458,7 +487,7 @@ struct HermiteSettings {
 
 /// [`Method::Hermite`]: every segment run fitted and powered ([`power_reduced`]), the runs
 /// chained base first, bin averages on the chain's grid.
-fn by_hermite_series(
+pub(crate) fn by_hermite_series(
     chain: &Chain,
     spacing: Spacing,
     segment: Option<usize>,
@@ -496,7 +525,14 @@ fn by_hermite_series(
         truncation: h.truncation,
         exact_frames: h.exact_frames,
     };
-    Ok(Computed { histogram: acc.0.bin_averages(&grid), method, convolutions, noise: None, exact_angles: false })
+    Ok(Computed {
+        histogram: acc.0.bin_averages(&grid),
+        method,
+        convolutions,
+        noise: None,
+        exact_angles: false,
+        segments: Vec::new(),
+    })
 }
 
 #[cfg(test)]

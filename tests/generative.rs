@@ -277,6 +277,7 @@ fn random_and_mutated_inputs_never_panic_or_hang() {
         samples: None,
         noise_l1: None,
         noise_l1_xy: None,
+        error_estimate: None,
         mass: h.value_mass(),
         log_factor: 0.0,
         seconds: 0.0,

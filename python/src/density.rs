@@ -47,6 +47,8 @@ pub struct Outcome {
     pub samples: Option<u64>,
     /// Expected relative L1 noise (3-D, xy).
     pub noise: Option<(f64, f64)>,
+    /// The result's error estimate, if it carries one.
+    pub error_estimate: Option<wsdensity::error_estimate::ErrorEstimate>,
     /// Wall-clock seconds.
     pub seconds: f64,
 }
@@ -64,6 +66,7 @@ impl Density {
             samples: o.samples,
             noise_l1: o.noise.map(|n| n.0),
             noise_l1_xy: o.noise.map(|n| n.1),
+            error_estimate: o.error_estimate,
             mass: hist.mass(),
             log_factor: hist.log_factor,
             seconds: o.seconds,
@@ -248,6 +251,7 @@ fn limits(max_configurations: f64, memory_limit: i128) -> PyResult<Limits<'stati
         max_configurations: settings::max_configurations(max_configurations)?,
         memory_limit: settings::memory_limit(memory_limit)?,
         progress: None,
+        estimate_error: true,
     })
 }
 
@@ -267,6 +271,7 @@ fn run_method(py: Python<'_>, m: &Manipulator, method: Method, limits: Limits<'s
             _ => None,
         },
         noise: ws.noise,
+        error_estimate: ws.error_estimate,
         seconds: ws.seconds,
     };
     Ok(Density::new(ws.histogram, o))
@@ -385,6 +390,7 @@ pub fn convolve(py: Python<'_>, a: &Density, b: &Density, kernel: &str, memory_l
         settings: serde_json::json!({ "kernel": kernel_name(opts.kernel) }),
         samples: None,
         noise: None,
+        error_estimate: None,
         seconds: start.elapsed().as_secs_f64(),
     };
     Ok(Density::new(h, o))
@@ -405,6 +411,7 @@ pub fn power(py: Python<'_>, a: &Density, times: i128, kernel: &str, memory_limi
         settings: serde_json::json!({ "kernel": kernel_name(opts.kernel), "times": times }),
         samples: None,
         noise: None,
+        error_estimate: None,
         seconds: start.elapsed().as_secs_f64(),
     };
     Ok(Density::new(h, o))

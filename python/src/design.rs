@@ -238,7 +238,7 @@ pub fn design(
             time_limit,
             seed,
             sigma,
-            limits: Limits { max_configurations, memory_limit, progress: Some(p) },
+            limits: Limits { max_configurations, memory_limit, progress: Some(p), estimate_error: true },
             ..Options::default()
         };
         let d = lib::design(&problem, obj, &opts)?;
@@ -260,6 +260,7 @@ impl Design {
             settings: ws.settings(),
             samples: None,
             noise: ws.noise,
+            error_estimate: ws.error_estimate.clone(),
             seconds: ws.seconds,
         };
         Density::new(ws.histogram.clone(), o)

@@ -184,6 +184,7 @@ impl Series {
             settings: json!({ "provenance": self.provenance }),
             samples: None,
             noise: None,
+            error_estimate: None,
             seconds: start.elapsed().as_secs_f64(),
         };
         Ok(Density::new(hist, o))

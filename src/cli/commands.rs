@@ -148,6 +148,15 @@ fn run_method(rep: &Reporter, spec: &Spec, method: Method, limits: Limits, out: 
     if let Some((n3, nxy)) = ws.noise {
         rep.say(format!("expected relative L1 noise: {:.3}% (3-D), {:.3}% (xy-marginal)", 100.0 * n3, 100.0 * nxy));
     }
+    if let Some(e) = &ws.error_estimate {
+        rep.say(format!(
+            "estimated error (relative L1): {:.3}% xy, {:.3}% 3-D — {} ({:.3} s of the total)",
+            100.0 * e.xy,
+            100.0 * e.three_d,
+            e.how,
+            e.seconds
+        ));
+    }
     let o = Outcome {
         name: spec.name.clone(),
         count,
@@ -159,6 +168,7 @@ fn run_method(rep: &Reporter, spec: &Spec, method: Method, limits: Limits, out: 
             _ => None,
         },
         noise: ws.noise,
+        error_estimate: ws.error_estimate.clone(),
         seconds: ws.seconds,
     };
     write_result(out, &o)?;
@@ -193,6 +203,7 @@ pub fn convolve(rep: &Reporter, a: &ConvolveArgs) -> anyhow::Result<()> {
         }),
         samples: None,
         noise: None,
+        error_estimate: None,
         seconds,
     };
     write_result(&a.opts.out, &o)?;
@@ -226,6 +237,7 @@ pub fn power(rep: &Reporter, a: &PowerArgs) -> anyhow::Result<()> {
         }),
         samples: None,
         noise: None,
+        error_estimate: None,
         seconds,
     };
     write_result(&a.opts.out, &o)?;

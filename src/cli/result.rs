@@ -166,6 +166,8 @@ pub struct Outcome<'a> {
     pub samples: Option<u64>,
     /// Expected relative L1 noise (3-D, xy), if sampled.
     pub noise: Option<(f64, f64)>,
+    /// The result's error estimate, if it carries one.
+    pub error_estimate: Option<wsdensity::error_estimate::ErrorEstimate>,
     /// Wall-clock seconds.
     pub seconds: f64,
 }
@@ -223,6 +225,7 @@ pub fn write_result(dir: &Path, o: &Outcome) -> anyhow::Result<()> {
         samples: o.samples,
         noise_l1: o.noise.map(|n| n.0),
         noise_l1_xy: o.noise.map(|n| n.1),
+        error_estimate: o.error_estimate.clone(),
         mass: hist.value_mass(),
         log_factor: hist.log_factor,
         seconds: o.seconds,

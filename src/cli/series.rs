@@ -88,6 +88,7 @@ pub fn evaluate(rep: &Reporter, a: &EvaluateArgs) -> anyhow::Result<()> {
         settings: settings_json(&EvaluateSettings { series: &a.series, provenance: &file.provenance }),
         samples: None,
         noise: None,
+        error_estimate: None,
         seconds,
     };
     write_result(&a.out, &o)?;

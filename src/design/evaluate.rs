@@ -55,7 +55,8 @@ pub(crate) fn evaluate(
     limits: &Limits,
 ) -> Outcome {
     let method = method.unwrap_or_else(|| evaluation_method(&spec.chain));
-    match workspace(&spec.chain, spec.spacing, method, limits) {
+    // The search compares candidates only: no error estimate (the final result has one).
+    match workspace(&spec.chain, spec.spacing, method, &Limits { estimate_error: false, ..*limits }) {
         Err(e) => Outcome::Infeasible(e.to_string()),
         Ok(ws) => {
             let score = objective.score(prepared, &ws.histogram);

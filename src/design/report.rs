@@ -104,6 +104,7 @@ pub fn write(dir: &Path, d: &Design, objective: &Objective, spec_source: &str) -
         samples: None,
         noise_l1: ws.noise.map(|n| n.0),
         noise_l1_xy: ws.noise.map(|n| n.1),
+        error_estimate: ws.error_estimate.clone(),
         mass: hist.mass(),
         log_factor: hist.log_factor,
         seconds: ws.seconds,

@@ -1,0 +1,262 @@
+//! An estimate of how wrong an approximate workspace density is, carried by every
+//! [`crate::workspace::Workspace`] and written as `error_estimate` into `density.json`.
+//!
+//! The figures are fractions in the measures of
+//! [conventions, "Accuracy measures"](../docs/conventions.md#accuracy-measures): the relative L1
+//! distance of the xy-marginal (`xy`) and of the 3-D density (`3d`) from the truth. How each
+//! method's estimate is obtained, why, and how honest it is on the committed cases:
+//! [docs/error-estimate.md](../docs/error-estimate.md).
+//!
+//! * exact enumeration: zero, `how = "exact"`;
+//! * Monte Carlo: the expected sampling noise ([`crate::sample::Sampled::noise_l1`]);
+//! * discrete convolution: the distance to a cheap *companion* run at a coarser setting, times a
+//!   factor for the assumed convergence ([`discrete_factor`]);
+//! * Hermite series: the distance to a cheap discrete convolution ([`HERMITE_COMPANION`]).
+
+use crate::convolution::Kernel;
+use crate::error::Result;
+use crate::grid::Spacing;
+use crate::histogram::Histogram;
+use crate::manipulator::Chain;
+use crate::workspace::{Computed, Limits, Method, by_discrete_convolution};
+use serde::{Deserialize, Serialize};
+
+/// An error estimate: relative L1 fractions of the xy-marginal and of the 3-D density, how
+/// they were obtained, and the seconds the estimate added to the computation.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ErrorEstimate {
+    /// Estimated relative L1 distance of the xy-marginal from the truth.
+    pub xy: f64,
+    /// Estimated relative L1 distance of the 3-D density from the truth.
+    #[serde(rename = "3d")]
+    pub three_d: f64,
+    /// How the estimate was obtained, in words.
+    pub how: String,
+    /// Wall-clock seconds spent on the estimate (companion runs), included in the result's
+    /// `seconds`.
+    #[serde(default)]
+    pub seconds: f64,
+}
+
+impl ErrorEstimate {
+    /// The estimate of an exact result: zero.
+    pub fn exact() -> ErrorEstimate {
+        ErrorEstimate { xy: 0.0, three_d: 0.0, how: "exact".into(), seconds: 0.0 }
+    }
+
+    /// The estimate of a Monte Carlo result: its expected sampling noise (3-D, xy).
+    pub fn sampling(noise: (f64, f64)) -> ErrorEstimate {
+        ErrorEstimate {
+            xy: noise.1,
+            three_d: noise.0,
+            how: "expected sampling noise (noise_l1_xy, noise_l1)".into(),
+            seconds: 0.0,
+        }
+    }
+
+    /// `factor` times the distance between a result and its companion, both on one spacing
+    /// (xy-marginal and 3-D). `how` describes the companion and the factor.
+    ///
+    /// # Panics
+    /// When the two histograms' spacings differ.
+    pub fn from_companion(result: &Histogram, companion: &Histogram, factor: Factor, how: String) -> ErrorEstimate {
+        ErrorEstimate {
+            xy: factor.xy * result.relative_l1_xy(companion),
+            three_d: factor.three_d * result.relative_l1(companion),
+            how,
+            seconds: 0.0,
+        }
+    }
+}
+
+/// What a companion distance is multiplied by, for the xy-marginal and the 3-D density.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Factor {
+    /// Factor of the xy distance.
+    pub xy: f64,
+    /// Factor of the 3-D distance.
+    pub three_d: f64,
+}
+
+impl Factor {
+    /// The same factor for both measures.
+    pub fn both(f: f64) -> Factor {
+        Factor { xy: f, three_d: f }
+    }
+}
+
+/// Which cheaper run a discrete-convolution result is compared with.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum DiscreteCompanion {
+    /// The main run refines (R > 1 or Rθ > 1): the same kernel and segments at R = Rθ = 1 on the
+    /// same grid.
+    Unrefined,
+    /// The main run is already at R = Rθ = 1: the same kernel on a grid [`COARSE_RATIO`] times
+    /// coarser in x and y (its segment histograms are the main run's, merged exactly), compared
+    /// with the main result merged the same way.
+    Coarser,
+}
+
+/// The ratio of the [`DiscreteCompanion::Coarser`] grid's x and y bins to the result's: odd, so
+/// fine bins nest in coarse ones exactly.
+pub const COARSE_RATIO: usize = 3;
+
+/// The companion of a discrete convolution at refinement `refine` in x and y and `refine_theta`
+/// in θ.
+pub fn discrete_companion(refine: usize, refine_theta: usize) -> DiscreteCompanion {
+    if refine > 1 || refine_theta > 1 { DiscreteCompanion::Unrefined } else { DiscreteCompanion::Coarser }
+}
+
+/// The convolution order assumed for the [`DiscreteCompanion::Coarser`] companion
+/// (measured on the paper's arm: [docs](../docs/error-estimate.md#discrete-convolution)).
+pub const COARSER_ORDER: f64 = 2.5;
+
+/// The convolution order assumed for angle-binned discrete convolution: the error falls as
+/// `h^ORDER` with the fine bin size `h` (the bin-centre blur is second order; the
+/// [docs](../docs/error-estimate.md#discrete-convolution) give the measured orders).
+pub const BINNED_ORDER: f64 = 2.0;
+
+/// The factor of a discrete companion distance.
+///
+/// * Angle bins ([`crate::workspace::Workspace::exact_angles`] false): the error is smooth and
+///   converges as `h^p`, so the companion's error is `r^p` times the result's and their
+///   distance `(r^p − 1)` times it (Richardson): the factor is `1 / (r^p − 1)`. Against the
+///   unrefined run `r = sqrt(R·Rθ)` (the geometric mean of the refinements) and
+///   `p` = [`BINNED_ORDER`]; against the coarser grid `r` = [`COARSE_RATIO`] and
+///   `p` = [`COARSER_ORDER`].
+/// * Exact angles (spiky densities): the error is the placement of isolated peaks at the bin
+///   scale, which refinement reduces slowly and does not keep in shape; the companion's and
+///   the result's errors are alike in size and uncorrelated, so the distance is about the
+///   error itself: factor 1.
+pub fn discrete_factor(companion: DiscreteCompanion, refine: usize, refine_theta: usize, exact_angles: bool) -> Factor {
+    if exact_angles {
+        return Factor::both(1.0);
+    }
+    let (r, p) = match companion {
+        DiscreteCompanion::Unrefined => (((refine * refine_theta) as f64).sqrt(), BINNED_ORDER),
+        DiscreteCompanion::Coarser => (COARSE_RATIO as f64, COARSER_ORDER),
+    };
+    Factor::both(1.0 / (r.powf(p) - 1.0))
+}
+
+/// The description written as `how` for a discrete estimate.
+pub fn discrete_how(companion: DiscreteCompanion, kernel: Kernel, factor: Factor) -> String {
+    let k = crate::workspace::kernel_name(kernel);
+    match companion {
+        DiscreteCompanion::Unrefined => {
+            format!("{:.3} × distance to the {k} run at R = 1, θ 1 on the same grid", factor.xy)
+        }
+        DiscreteCompanion::Coarser => format!(
+            "{:.3} × distance to the {k} run on a grid {COARSE_RATIO}× coarser in x and y (and θ if it divides; both merged to it)",
+            factor.xy
+        ),
+    }
+}
+
+/// The companion of a Hermite series result: discrete convolution of the same segments at
+/// R = 1 with the moment-corrected kernel (cheap, and on the paper's arm several times more
+/// accurate than any series short of N ≈ 40). The estimate is the distance to it, factor 1.
+pub const HERMITE_COMPANION: (usize, Kernel) = (1, Kernel::MomentCorrected);
+
+/// The estimate for what [`crate::workspace::workspace`] computed by one method, running the
+/// companion it needs (without progress reports).
+///
+/// # Errors
+/// Whatever the companion run returns (memory limits; its grid cannot be too coarse, since it
+/// reuses the result's segment histograms or refines less on the same grid).
+pub(crate) fn estimate(chain: &Chain, spacing: Spacing, c: &Computed, limits: &Limits) -> Result<ErrorEstimate> {
+    let quiet = Limits { progress: None, estimate_error: false, ..*limits };
+    match c.method {
+        Method::Enumerate => Ok(ErrorEstimate::exact()),
+        Method::Sample { .. } => Ok(ErrorEstimate::sampling(c.noise.expect("Monte Carlo reports its noise"))),
+        Method::Discrete { segment, refine, refine_theta, kernel } => {
+            let rt = crate::workspace::theta_factor(refine, refine_theta);
+            let companion = discrete_companion(refine, rt);
+            let factor = discrete_factor(companion, refine, rt, c.exact_angles);
+            let how = discrete_how(companion, kernel, factor);
+            match companion {
+                DiscreteCompanion::Unrefined => {
+                    let other = by_discrete_convolution(chain, spacing, segment, 1, Some(1), kernel, &quiet)?;
+                    Ok(ErrorEstimate::from_companion(&c.histogram, &other.histogram, factor, how))
+                }
+                DiscreteCompanion::Coarser => {
+                    let other = coarser_companion(chain, spacing, c, segment, kernel, &quiet)?;
+                    Ok(ErrorEstimate::from_companion(&merged(&c.histogram)?, &other, factor, how))
+                }
+            }
+        }
+        Method::Hermite { segment, .. } => {
+            let (refine, kernel) = HERMITE_COMPANION;
+            let other = by_discrete_convolution(chain, spacing, segment, refine, Some(refine), kernel, &quiet)?;
+            let how = format!(
+                "distance to discrete convolution at R = {refine} ({} kernel)",
+                crate::workspace::kernel_name(kernel)
+            );
+            Ok(ErrorEstimate::from_companion(&c.histogram, &other.histogram, Factor::both(1.0), how))
+        }
+    }
+}
+
+/// The [`DiscreteCompanion::Coarser`] run: the angle-binned result's own segment histograms
+/// merged [`COARSE_RATIO`]× in x and y and convolved again; for exact angles the segments
+/// enumerated again on the coarse grid (their frames are few: that is why angles are exact).
+fn coarser_companion(
+    chain: &Chain,
+    spacing: Spacing,
+    c: &Computed,
+    segment: Option<usize>,
+    kernel: Kernel,
+    limits: &Limits,
+) -> Result<Histogram> {
+    let r = COARSE_RATIO as f64;
+    let angles = if spacing.angles % COARSE_RATIO == 0 { spacing.angles / COARSE_RATIO } else { spacing.angles };
+    let coarse = Spacing { dx: spacing.dx * r, dy: spacing.dy * r, angles };
+    if c.exact_angles || c.segments.is_empty() {
+        let mut h = by_discrete_convolution(chain, coarse, segment, 1, Some(1), kernel, limits)?.histogram;
+        h.grid.spacing = merged(&c.histogram)?.grid.spacing;
+        return Ok(h);
+    }
+    let parts = c.segments.iter().map(|(h, n)| Ok((merged(h)?, *n))).collect::<Result<Vec<_>>>()?;
+    let copts = crate::convolution::Options { kernel, memory_limit: limits.memory_limit, threads: 0 };
+    let mut h = crate::convolution::runs_coarsened(&parts, 1, &copts)?;
+    h.grid.spacing = merged(&c.histogram)?.grid.spacing;
+    h.counts = None;
+    Ok(h)
+}
+
+/// `histogram` merged [`COARSE_RATIO`] times in x and y, and in θ when its angle count is a
+/// multiple of it (exactly: the bins nest).
+///
+/// # Errors
+/// As [`crate::convolution::coarsen_axes`].
+pub fn merged(histogram: &Histogram) -> Result<Histogram> {
+    let rt = if histogram.grid.n_theta() % COARSE_RATIO == 0 { COARSE_RATIO } else { 1 };
+    crate::convolution::coarsen_axes(histogram, COARSE_RATIO, COARSE_RATIO, rt)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn richardson_factors() {
+        let f = discrete_factor(DiscreteCompanion::Unrefined, 2, 2, false);
+        assert!((f.xy - 1.0 / 3.0).abs() < 1e-12);
+        let f = discrete_factor(DiscreteCompanion::Coarser, 1, 1, false);
+        assert!((f.three_d - 1.0 / (3f64.powf(2.5) - 1.0)).abs() < 1e-12);
+        let f = discrete_factor(DiscreteCompanion::Unrefined, 2, 3, false);
+        assert!((f.xy - 0.2).abs() < 1e-12);
+        assert_eq!(discrete_factor(DiscreteCompanion::Coarser, 1, 1, true), Factor::both(1.0));
+        assert_eq!(discrete_companion(1, 1), DiscreteCompanion::Coarser);
+        assert_eq!(discrete_companion(1, 3), DiscreteCompanion::Unrefined);
+    }
+
+    #[test]
+    fn json_names_the_3d_field() {
+        let e = ErrorEstimate::sampling((0.02, 0.01));
+        let v = serde_json::to_value(&e).unwrap();
+        assert_eq!(v["3d"], 0.02);
+        assert_eq!(v["xy"], 0.01);
+        assert_eq!(serde_json::from_value::<ErrorEstimate>(v).unwrap(), e);
+    }
+}
