@@ -107,10 +107,6 @@ pub fn discrete_companion(refine: usize, refine_theta: usize) -> DiscreteCompani
     if refine > 1 || refine_theta > 1 { DiscreteCompanion::Unrefined } else { DiscreteCompanion::Coarser }
 }
 
-/// The convolution order assumed for the [`DiscreteCompanion::Coarser`] companion
-/// (measured on the paper's arm: [docs](../docs/error-estimate.md#discrete-convolution)).
-pub const COARSER_ORDER: f64 = 2.5;
-
 /// The convolution order assumed for angle-binned discrete convolution: the error falls as
 /// `h^ORDER` with the fine bin size `h` (the bin-centre blur is second order; the
 /// [docs](../docs/error-estimate.md#discrete-convolution) give the measured orders).
@@ -121,9 +117,8 @@ pub const BINNED_ORDER: f64 = 2.0;
 /// * Angle bins ([`crate::workspace::Workspace::exact_angles`] false): the error is smooth and
 ///   converges as `h^p`, so the companion's error is `r^p` times the result's and their
 ///   distance `(r^p − 1)` times it (Richardson): the factor is `1 / (r^p − 1)`. Against the
-///   unrefined run `r = sqrt(R·Rθ)` (the geometric mean of the refinements) and
-///   `p` = [`BINNED_ORDER`]; against the coarser grid `r` = [`COARSE_RATIO`] and
-///   `p` = [`COARSER_ORDER`].
+///   unrefined run `r = sqrt(R·Rθ)` (the geometric mean of the refinements), against the
+///   coarser grid `r` = [`COARSE_RATIO`]; `p` = [`BINNED_ORDER`].
 /// * Exact angles (spiky densities): the error is the placement of isolated peaks at the bin
 ///   scale, which refinement reduces slowly and does not keep in shape; the companion's and
 ///   the result's errors are alike in size and uncorrelated, so the distance is about the
@@ -134,7 +129,7 @@ pub fn discrete_factor(companion: DiscreteCompanion, refine: usize, refine_theta
     }
     let (r, p) = match companion {
         DiscreteCompanion::Unrefined => (((refine * refine_theta) as f64).sqrt(), BINNED_ORDER),
-        DiscreteCompanion::Coarser => (COARSE_RATIO as f64, COARSER_ORDER),
+        DiscreteCompanion::Coarser => (COARSE_RATIO as f64, BINNED_ORDER),
     };
     Factor::both(1.0 / (r.powf(p) - 1.0))
 }
@@ -243,7 +238,7 @@ mod tests {
         let f = discrete_factor(DiscreteCompanion::Unrefined, 2, 2, false);
         assert!((f.xy - 1.0 / 3.0).abs() < 1e-12);
         let f = discrete_factor(DiscreteCompanion::Coarser, 1, 1, false);
-        assert!((f.three_d - 1.0 / (3f64.powf(2.5) - 1.0)).abs() < 1e-12);
+        assert!((f.three_d - 1.0 / 8.0).abs() < 1e-12);
         let f = discrete_factor(DiscreteCompanion::Unrefined, 2, 3, false);
         assert!((f.xy - 0.2).abs() < 1e-12);
         assert_eq!(discrete_factor(DiscreteCompanion::Coarser, 1, 1, true), Factor::both(1.0));

@@ -27,6 +27,9 @@ struct Row {
     mass: f64,
     relative_l1_xy: f64,
     relative_l1_3d: f64,
+    /// The result's own error estimate (`density.json`'s `error_estimate`), next to the
+    /// measured error.
+    error_estimate: Option<wsdensity::error_estimate::ErrorEstimate>,
     negative_mass: f64,
 }
 
@@ -162,12 +165,14 @@ fn run_methods(
                 continue;
             }
         };
-        let row = row_of(&ws.histogram, m, ws.seconds, ref_h);
+        let mut row = row_of(&ws.histogram, m, ws.seconds, ref_h);
+        row.error_estimate = ws.error_estimate.clone();
         rep.say(format!(
-            "  {label}: {:.3} s, rel. L1 xy {:.3}%, 3-D {:.3}%",
+            "  {label}: {:.3} s, rel. L1 xy {:.3}%, 3-D {:.3}% (estimated {})",
             row.seconds,
             100.0 * row.relative_l1_xy,
-            100.0 * row.relative_l1_3d
+            100.0 * row.relative_l1_3d,
+            estimate_text(&row.error_estimate)
         ));
         panels.push((short_label(m), ws.histogram.xy_marginal(), ws.histogram.grid, ws.histogram.log_factor));
         rows.push(row);
@@ -193,25 +198,30 @@ fn markdown(a: &CompareArgs, spec: &Spec, reference: &Reference, rows: &[Row]) -
             .map(|n| format!(", whose own expected relative L1 noise is {:.3}% (xy-marginal)", 100.0 * n))
             .unwrap_or_default()
     );
-    let _ = writeln!(md, "| method | settings | seconds | mass | rel. L1 xy | rel. L1 3-D | negative mass |");
-    let _ = writeln!(md, "|---|---|---|---|---|---|---|");
+    let _ = writeln!(
+        md,
+        "| method | settings | seconds | mass | rel. L1 xy | rel. L1 3-D | estimated xy / 3-D | negative mass |"
+    );
+    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|");
     for r in rows {
         let _ = writeln!(
             md,
-            "| {} | `{}` | {:.3} | {:.6e} | {:.3}% | {:.3}% | {:.2e} |",
+            "| {} | `{}` | {:.3} | {:.6e} | {:.3}% | {:.3}% | {} | {:.2e} |",
             r.method,
             r.settings,
             r.seconds,
             r.mass,
             100.0 * r.relative_l1_xy,
             100.0 * r.relative_l1_3d,
+            estimate_text(&r.error_estimate),
             r.negative_mass
         );
     }
     let _ = writeln!(
         md,
-        "\nRelative L1: `Σ|est − ref| / Σ|ref|` over the bins of the xy-marginal (∫ dθ) or of the 3-D density ({}). Negative mass: mass in negative bins over total mass. Rerun: `wsdensity compare{} --samples {} --seed {}`.",
+        "\nRelative L1: `Σ|est − ref| / Σ|ref|` over the bins of the xy-marginal (∫ dθ) or of the 3-D density ({}). Estimated: the result's own `error_estimate` (how it is obtained: {}), to set against the measured columns, which include the reference's own noise. Negative mass: mass in negative bins over total mass. Rerun: `wsdensity compare{} --samples {} --seed {}`.",
         doc_link(&a.out, "conventions, \"Accuracy measures\"", "conventions.md#accuracy-measures"),
+        doc_link(&a.out, "error estimate", "error-estimate.md"),
         a.spec.spec.as_ref().map(|p| format!(" {}", p.display())).unwrap_or_default(),
         a.samples,
         a.seed
@@ -249,6 +259,14 @@ fn short_label(m: Method) -> String {
     }
 }
 
+/// An error estimate as `xy% / 3-D%`, or `—` when the result carries none.
+fn estimate_text(e: &Option<wsdensity::error_estimate::ErrorEstimate>) -> String {
+    match e {
+        Some(e) => format!("{:.3}% / {:.3}%", 100.0 * e.xy, 100.0 * e.three_d),
+        None => "—".into(),
+    }
+}
+
 fn row_of(h: &Histogram, m: Method, seconds: f64, reference: &Histogram) -> Row {
     let mass = h.mass();
     Row {
@@ -258,6 +276,7 @@ fn row_of(h: &Histogram, m: Method, seconds: f64, reference: &Histogram) -> Row 
         mass,
         relative_l1_xy: h.relative_l1_xy(reference),
         relative_l1_3d: h.relative_l1(reference),
+        error_estimate: None,
         negative_mass: h.negative_value_mass() / h.value_mass().abs().max(f64::MIN_POSITIVE),
     }
 }
