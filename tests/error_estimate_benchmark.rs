@@ -13,7 +13,6 @@
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
-use std::time::Instant;
 use wsdensity::convolution::Kernel;
 use wsdensity::hermite::{Scale, Truncation};
 use wsdensity::histogram::Histogram;
@@ -179,6 +178,9 @@ fn error_estimate_table() {
             Method::Sample { samples: 10_000_000, seed: 1 },
         ),
     ];
+    // `ERROR_ESTIMATE_CASES=text`: only the cases whose name holds `text`, and no table written.
+    let only = std::env::var("ERROR_ESTIMATE_CASES").ok();
+    let cases: Vec<_> = cases.into_iter().filter(|c| only.as_ref().is_none_or(|o| c.0.contains(o.as_str()))).collect();
     let mut truths: Vec<(String, bool, Truth)> = Vec::new();
     let mut lines = Vec::new();
     for (case, file, exact, method) in cases {
@@ -187,9 +189,7 @@ fn error_estimate_table() {
         }
         let t = &truths.iter().find(|(f, _, _)| f == file).unwrap().2;
         let spec = Spec::from_file(&example(file)).unwrap();
-        let start = Instant::now();
         let ws = workspace(&spec.chain, spec.spacing, method, &Limits::default()).unwrap();
-        let _ = start;
         let e = ws.error_estimate.clone().unwrap();
         let line = Line {
             case: case.into(),
@@ -264,7 +264,11 @@ fn error_estimate_table() {
         );
     }
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/ACCURACY-error-estimate.md");
-    std::fs::write(&path, md).unwrap();
+    if only.is_none() {
+        std::fs::write(&path, md).unwrap();
+    } else {
+        eprintln!("{md}");
+    }
     let failed: Vec<_> = lines.iter().filter(|l| l.ok() != [true, true]).map(|l| l.case.as_str()).collect();
     assert!(failed.is_empty(), "outside the honesty band: {failed:?} (table in {})", path.display());
 }

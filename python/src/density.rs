@@ -176,6 +176,14 @@ impl Density {
         json_to_py(py, &serde_json::to_value(&self.meta).expect("metadata serialises"))
     }
 
+    /// The result's estimated error, as `density.json`'s `error_estimate`: a dict with `xy`
+    /// and `3d` (relative L1 fractions), `how` and `seconds`; zeros with `how = "exact"` for
+    /// enumeration; `None` for results that carry none (products, evaluated series).
+    #[getter]
+    fn error_estimate<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        json_to_py(py, &serde_json::to_value(&self.meta.error_estimate).expect("estimate serialises"))
+    }
+
     /// `∫ ρ dμ`: the configuration count for an exact result (may be `inf` past 1.8e308).
     #[getter]
     fn mass(&self) -> f64 {

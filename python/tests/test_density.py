@@ -143,3 +143,14 @@ def test_discrete_convolve_and_power_equal_the_cli(run_cli, tmp_path, half):
         assert d.metadata["configurations"] == meta["configurations"]
         assert d.metadata["log10_configurations"] == meta["log10_configurations"]
     assert hh.configurations == 64**8
+
+
+def test_error_estimate_of_every_method(half):
+    e = wsdensity.enumerate(half).error_estimate
+    assert e["xy"] == 0 and e["3d"] == 0 and e["how"] == "exact"
+    s = wsdensity.sample(half, 100_000, 2)
+    assert s.error_estimate["xy"] == s.metadata["noise_l1_xy"] and s.error_estimate["3d"] == s.metadata["noise_l1"]
+    d = wsdensity.workspace(half, "discrete", segment=2)
+    assert 0 < d.error_estimate["xy"] <= d.error_estimate["3d"] < 1
+    assert d.error_estimate == d.metadata["error_estimate"]
+    assert wsdensity.convolve(d, d).error_estimate is None

@@ -99,6 +99,11 @@ class Density:
     def metadata(self) -> dict[str, Any]:
         """Everything ``density.json`` holds, with the same keys."""
     @property
+    def error_estimate(self) -> dict[str, Any] | None:
+        """The estimated error (``density.json``'s ``error_estimate``): ``xy`` and ``3d``
+        (relative L1 fractions), ``how``, ``seconds``; zeros with ``how == "exact"`` for
+        enumeration; ``None`` for results that carry none (products, evaluated series)."""
+    @property
     def mass(self) -> float:
         """``∫ρ dμ``; the configuration count for exact results."""
     @property
