@@ -346,7 +346,10 @@ pub fn workspace(chain: &Chain, spacing: Spacing, method: Method, limits: &Limit
     let error_estimate = if limits.estimate_error {
         let estimate_start = Instant::now();
         let mut e = crate::error_estimate::estimate(chain, spacing, &c, limits)?;
-        e.seconds = estimate_start.elapsed().as_secs_f64();
+        // Exact and Monte Carlo estimates cost nothing: their seconds stay exactly 0.
+        if !matches!(c.method, Method::Enumerate | Method::Sample { .. }) {
+            e.seconds = estimate_start.elapsed().as_secs_f64();
+        }
         Some(e)
     } else {
         None

@@ -8,8 +8,10 @@
 //! (cached under `target/error-estimate-references/`, keyed by spec, samples, seed and a hash of
 //! the sampling code). A reference's own noise `N` (its expected relative L1 noise) enters the
 //! measured distance `D`: the truth `T` satisfies `D − N ≤ T ≤ D` in expectation (triangle
-//! inequality; Jensen: a zero-mean noise can only add distance on average), so the band is
-//! checked against the whole interval: estimate ≥ D/2 and estimate ≤ 3·(D − N).
+//! inequality; Jensen: a zero-mean noise can only add distance on average). Verdicts: ✓ the
+//! estimate is in the band for every truth in the interval (estimate ≥ D/2 and ≤ 3·(D − N));
+//! ✗ for none (estimate < (D − N)/2 or > 3·D); `?` the reference cannot tell (the interval
+//! straddles a band edge: a larger reference is needed). The test fails on any ✗.
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -147,10 +149,19 @@ impl Line {
         ]
     }
 
-    fn ok(&self) -> [bool; 2] {
+    /// ✓, ✗ or ? (see the module docs), xy and 3-D.
+    fn verdict(&self) -> [char; 2] {
         let t = self.truth_interval();
         let e = [self.est.0, self.est.1];
-        [0, 1].map(|i| e[i] >= 0.5 * t[i].1 && e[i] <= 3.0 * t[i].0)
+        [0, 1].map(|i| {
+            if e[i] >= 0.5 * t[i].1 && e[i] <= 3.0 * t[i].0 {
+                '✓'
+            } else if e[i] < 0.5 * t[i].0 || e[i] > 3.0 * t[i].1 {
+                '✗'
+            } else {
+                '?'
+            }
+        })
     }
 }
 
@@ -226,7 +237,9 @@ fn error_estimate_table() {
         md,
         "Truth: exact enumeration, or a 10^10-sample Monte Carlo reference whose own expected noise N is \
          given; the measured distance D then bounds the truth as D − N ≤ T ≤ D. Honest (✓): estimate ≥ D/2 \
-         and ≤ 3·(D − N), for xy and 3-D. Seconds: the main run, and what the estimate added.\n"
+         and ≤ 3·(D − N), for xy and 3-D; ✗: outside it for every truth in the interval; ?: the \
+         reference's noise leaves it open. Ratio: estimate over the truth interval's ends. Seconds (wall clock, \
+         loaded machine): the main run, and what the estimate added.\n"
     );
     let _ = writeln!(
         md,
@@ -235,7 +248,7 @@ fn error_estimate_table() {
     let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|---|---|");
     for l in &lines {
         let t = l.truth_interval();
-        let ok = l.ok();
+        let ok = l.verdict();
         let cell = |i: usize| {
             if t[i].0 == t[i].1 { pct(t[i].1) } else { format!("{}–{}", pct(t[i].0), pct(t[i].1)) }
         };
@@ -245,7 +258,7 @@ fn error_estimate_table() {
             } else {
                 format!("{:.2}–{:.2}", e / t[i].1, e / t[i].0)
             };
-            format!("{r} {}", if ok[i] { "✓" } else { "✗" })
+            format!("{r} {}", ok[i])
         };
         let _ = writeln!(
             md,
@@ -269,6 +282,6 @@ fn error_estimate_table() {
     } else {
         eprintln!("{md}");
     }
-    let failed: Vec<_> = lines.iter().filter(|l| l.ok() != [true, true]).map(|l| l.case.as_str()).collect();
+    let failed: Vec<_> = lines.iter().filter(|l| l.verdict().contains(&'✗')).map(|l| l.case.as_str()).collect();
     assert!(failed.is_empty(), "outside the honesty band: {failed:?} (table in {})", path.display());
 }

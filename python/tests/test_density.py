@@ -44,6 +44,9 @@ def test_workspace_equals_cli_bit_for_bit(run_cli, tmp_path, method, settings, f
     assert same_bits(d.values, npy)
     py_meta = d.metadata
     assert set(py_meta) == set(meta)
+    for m in (py_meta, meta):  # the estimate's seconds are a timing, like `seconds`
+        if m["error_estimate"] is not None:
+            m["error_estimate"].pop("seconds")
     for k in set(meta) - VOLATILE:
         assert py_meta[k] == meta[k], k
     assert d.grid == meta["grid"] and d.mass == meta["mass"] and d.log_factor == meta["log_factor"]

@@ -49,6 +49,9 @@ def same_result_dirs(a, b):
     assert strip(ja) == strip(jb)
     (na, ma), (nb, mb) = read_result(a), read_result(b)
     assert same_bits(na, nb)
+    for m in (ma, mb):  # the estimate's seconds are a timing
+        if m.get("error_estimate") is not None:
+            m["error_estimate"].pop("seconds")
     assert {k: v for k, v in ma.items() if k not in VOLATILE} == {k: v for k, v in mb.items() if k not in VOLATILE}
 
 
