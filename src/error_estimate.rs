@@ -206,13 +206,25 @@ fn coarser_companion(
     let r = COARSE_RATIO as f64;
     let angles = if spacing.angles % COARSE_RATIO == 0 { spacing.angles / COARSE_RATIO } else { spacing.angles };
     let coarse = Spacing { dx: spacing.dx * r, dy: spacing.dy * r, angles };
+    let copts = crate::convolution::Options { kernel, memory_limit: limits.memory_limit, threads: 0 };
     if c.exact_angles || c.segments.is_empty() {
-        let mut h = by_discrete_convolution(chain, coarse, segment, 1, Some(1), kernel, limits)?.histogram;
+        // The segments again on the coarse grid, exact angles as in the result; no sanity check
+        // of the coarse bins (a companion too coarse for its segments gives a large distance,
+        // which is what the estimate should then say).
+        let segment = segment.unwrap_or_else(|| crate::segment::default_segment_length(chain));
+        let runs: Vec<_> =
+            crate::segment::segment_runs(chain, segment).into_iter().map(|r| (r.segment, r.count)).collect();
+        let xy = Spacing { angles: 1, ..coarse };
+        let cap = crate::convolution::exact_angles::angle_cap(spacing.angles);
+        let mut h = match crate::convolution::exact_angles::runs_exact_angles(&runs, xy, coarse.angles, cap, &copts)? {
+            Some((h, _)) => h,
+            None => by_discrete_convolution(chain, coarse, Some(segment), 1, Some(1), kernel, limits)?.histogram,
+        };
         h.grid.spacing = merged(&c.histogram)?.grid.spacing;
+        h.counts = None;
         return Ok(h);
     }
     let parts = c.segments.iter().map(|(h, n)| Ok((merged(h)?, *n))).collect::<Result<Vec<_>>>()?;
-    let copts = crate::convolution::Options { kernel, memory_limit: limits.memory_limit, threads: 0 };
     let mut h = crate::convolution::runs_coarsened(&parts, 1, &copts)?;
     h.grid.spacing = merged(&c.histogram)?.grid.spacing;
     h.counts = None;

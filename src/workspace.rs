@@ -343,14 +343,17 @@ pub fn workspace(chain: &Chain, spacing: Spacing, method: Method, limits: &Limit
             by_hermite_series(chain, spacing, segment, settings, limits)?
         }
     };
+    // A companion that cannot run (memory) leaves the result without an estimate rather than
+    // failing it.
     let error_estimate = if limits.estimate_error {
         let estimate_start = Instant::now();
-        let mut e = crate::error_estimate::estimate(chain, spacing, &c, limits)?;
-        // Exact and Monte Carlo estimates cost nothing: their seconds stay exactly 0.
-        if !matches!(c.method, Method::Enumerate | Method::Sample { .. }) {
-            e.seconds = estimate_start.elapsed().as_secs_f64();
-        }
-        Some(e)
+        crate::error_estimate::estimate(chain, spacing, &c, limits).ok().map(|mut e| {
+            // Exact and Monte Carlo estimates cost nothing: their seconds stay exactly 0.
+            if !matches!(c.method, Method::Enumerate | Method::Sample { .. }) {
+                e.seconds = estimate_start.elapsed().as_secs_f64();
+            }
+            e
+        })
     } else {
         None
     };
