@@ -72,7 +72,11 @@ fn compare_writes_table_and_picture() {
         assert!(l1 < bound, "{r}");
         assert!((mass - 1.0).abs() < mass_tol, "{r}");
         assert!(r["seconds"].as_f64().unwrap() >= 0.0);
+        // Every row carries its own error estimate beside the measured error.
+        let e = &r["error_estimate"];
+        assert!(e["xy"].as_f64().unwrap() > 0.0 && e["3d"].as_f64().unwrap() > 0.0, "{r}");
     }
+    assert!(md.contains("estimated xy / 3-D"), "{md}");
     let xy = |method: &str, key: &str, value: serde_json::Value| {
         rows.iter()
             .find(|r| r["method"] == method && r["settings"][key] == value)
