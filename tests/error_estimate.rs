@@ -68,9 +68,9 @@ fn check_band(name: &str, chain: &wsdensity::manipulator::Chain, spacing: Spacin
 fn discrete_estimates_are_honest_on_small_chains() {
     let spacing = Spacing { dx: 0.05, dy: 0.05, angles: 36 };
     let chain = paper_chain(3, 4);
-    // Known misses, in docs/error-estimate.md: at R = 1 the 3-D estimate is low here (4.5% for
-    // 12.4%: the θ binning error dominates); at R = 2 this chain takes the exact-angle path,
-    // whose factor 1 overstates its xy error 3.8× (4.6% for 1.2%).
+    // Known misses, in docs/error-estimate.md and printed by `known_misses`: at R = 1 the 3-D
+    // estimate is low here (the θ binning error dominates); at R = 2 this chain takes the
+    // exact-angle path, whose factor 1 overstates its error about 3×.
     let m = Method::Discrete { segment: Some(2), refine: 1, refine_theta: None, kernel: Kernel::MomentCorrected };
     check_band("3-state, 4 modules, R = 1", &chain, spacing, m, false);
 }
@@ -97,4 +97,27 @@ fn no_estimate_when_switched_off() {
     let limits = Limits { estimate_error: false, ..Limits::default() };
     let m = Method::Discrete { segment: Some(1), refine: 1, refine_theta: None, kernel: Kernel::Bilinear };
     assert!(workspace(&chain, Spacing::default(), m, &limits).unwrap().error_estimate.is_none());
+}
+
+/// Prints the known misses that docs/error-estimate.md quotes (not asserted: they are the
+/// estimator's documented weaknesses): `cargo test --release --test error_estimate -- --ignored --nocapture`.
+#[test]
+#[ignore = "prints the documented misses"]
+fn known_misses() {
+    let spacing = Spacing { dx: 0.05, dy: 0.05, angles: 36 };
+    let chain = paper_chain(3, 4);
+    let exact = workspace(&chain, spacing, Method::Enumerate, &Limits::default()).unwrap().histogram;
+    for refine in [1, 2] {
+        let m = Method::Discrete { segment: Some(2), refine, refine_theta: None, kernel: Kernel::MomentCorrected };
+        let ws = workspace(&chain, spacing, m, &Limits::default()).unwrap();
+        let e = ws.error_estimate.unwrap();
+        println!(
+            "3-state, 4 modules, 36 angles, R = {refine} (exact angles: {}): estimate {:.2}% xy, {:.2}% 3-D; true {:.2}% xy, {:.2}% 3-D",
+            ws.exact_angles,
+            100.0 * e.xy,
+            100.0 * e.three_d,
+            100.0 * ws.histogram.relative_l1_xy(&exact),
+            100.0 * ws.histogram.relative_l1(&exact)
+        );
+    }
 }
