@@ -107,6 +107,15 @@ fn discrete(refine: usize, refine_theta: usize) -> Method {
     Method::Discrete { segment: None, refine, refine_theta: Some(refine_theta), kernel: Kernel::MomentCorrected }
 }
 
+fn discrete_segments(segment: usize, refine: usize, refine_theta: usize) -> Method {
+    Method::Discrete {
+        segment: Some(segment),
+        refine,
+        refine_theta: Some(refine_theta),
+        kernel: Kernel::MomentCorrected,
+    }
+}
+
 fn hermite_paper() -> Method {
     Method::Hermite {
         segment: None,
@@ -175,11 +184,14 @@ fn error_estimate_table() {
     let cases: Vec<(&str, &str, bool, Method)> = vec![
         ("paper 8 modules, discrete R = 2, θ 3", "paper-section-4.toml", false, discrete(2, 3)),
         ("paper 8 modules, discrete R = 1", "paper-section-4.toml", false, discrete(1, 1)),
-        ("paper 12 modules, discrete R = 2, θ 3", "paper-section-4-12.toml", false, discrete(2, 3)),
-        ("paper 12 modules, discrete R = 1", "paper-section-4-12.toml", false, discrete(1, 1)),
+        ("paper 12 modules, discrete R = 2, θ 3", "paper-12-modules.toml", false, discrete(2, 3)),
+        ("paper 12 modules, discrete R = 1", "paper-12-modules.toml", false, discrete(1, 1)),
         ("Fig. 1 binary arm, discrete R = 1", "fig1-binary.toml", true, discrete(1, 1)),
         ("Fig. 1 binary arm, discrete R = 2", "fig1-binary.toml", true, discrete(2, 2)),
+        ("Fig. 1 binary arm, discrete R = 2, θ 3", "fig1-binary.toml", true, discrete(2, 3)),
         ("mixed chain, discrete R = 1", "mixed-chain.toml", true, discrete(1, 1)),
+        ("mixed chain, discrete R = 2, θ 3, 4-module segments", "mixed-chain.toml", true, discrete_segments(4, 2, 3)),
+        ("mixed chain, discrete R = 4, θ 5, 4-module segments", "mixed-chain.toml", true, discrete_segments(4, 4, 5)),
         ("paper 8 modules, Hermite N = 10, L = 0.25 (paper)", "paper-section-4.toml", false, hermite_paper()),
         ("paper 8 modules, Hermite N = 40, L auto", "paper-section-4.toml", false, hermite_40()),
         (
