@@ -16,7 +16,7 @@ use wsdensity::manipulator::Count;
 use wsdensity::output::{
     AtomicFiles, Metadata, prepare_dir, read_histogram, write_density, write_metadata, write_pictures,
 };
-use wsdensity::workspace::{Limits, Method, choose, kernel_name};
+use wsdensity::workspace::{Limits, Method, kernel_name};
 
 /// The CLI's default `--memory-limit` (MiB).
 const DEFAULT_MEMORY_MIB: i128 = 4096;
@@ -287,11 +287,12 @@ fn run_method(py: Python<'_>, m: &Manipulator, method: Method, limits: Limits<'s
 
 /// The workspace density of `m` by `method` (`"auto"`, `"enumerate"`, `"sample"`,
 /// `"discrete"`, `"hermite"`); the settings are the CLI's `workspace` flags with their
-/// defaults. Releases the GIL; Ctrl-C interrupts it.
+/// defaults (`time_budget` picks the setting for `"auto"` and for `"discrete"` without
+/// `refine`/`refine_theta`, as `--time-budget` does). Releases the GIL; Ctrl-C interrupts it.
 #[pyfunction]
 #[pyo3(signature = (
-    m, method = "auto", *, samples = 100_000_000, seed = 1, segment = None, refine = 1,
-    refine_theta = None, kernel = "moment-corrected", order = 60, scale = None, truncate = None,
+    m, method = "auto", *, samples = 100_000_000, seed = 1, segment = None, refine = None,
+    refine_theta = None, time_budget = 1.0, kernel = "moment-corrected", order = 60, scale = None, truncate = None,
     truncation = "project", exact_frames = false, max_configurations = DEFAULT_MAX_CONFIGURATIONS,
     memory_limit = DEFAULT_MEMORY_MIB
 ))]
@@ -303,8 +304,9 @@ pub fn workspace(
     samples: i128,
     seed: i128,
     segment: Option<i128>,
-    refine: i128,
+    refine: Option<i128>,
     refine_theta: Option<i128>,
+    time_budget: f64,
     kernel: &str,
     order: i128,
     scale: Option<&Bound<'_, PyAny>>,
@@ -315,15 +317,26 @@ pub fn workspace(
     memory_limit: i128,
 ) -> PyResult<Density> {
     let segment = segment.map(|s| settings::count("segment", s, 1).map(|s| s as usize)).transpose()?;
+    let chain = &m.spec.chain;
+    let within = |ladder: Vec<Method>| -> PyResult<Method> {
+        let threads = wsdensity::cost::default_threads();
+        let cal = wsdensity::cost::Calibration::MEASURED;
+        wsdensity::cost::choose_within(chain, m.spec.spacing, &ladder, time_budget, threads, &cal)
+            .map(|c| c.chosen.method)
+            .py_err(py)
+    };
     let method = match method {
-        "auto" => choose(&m.spec.chain),
+        "auto" => within(wsdensity::cost::candidates(chain, max_configurations))?,
+        "discrete" if refine.is_none() && refine_theta.is_none() => {
+            within(wsdensity::cost::discrete_ladder(chain, segment, settings::kernel(kernel)?))?
+        }
         "enumerate" => Method::Enumerate,
         "sample" => {
             Method::Sample { samples: settings::count("samples", samples, 1)?, seed: settings::count("seed", seed, 0)? }
         }
         "discrete" => Method::Discrete {
             segment,
-            refine: settings::count("refine", refine, 1)? as usize,
+            refine: settings::count("refine", refine.unwrap_or(1), 1)? as usize,
             refine_theta: refine_theta
                 .map(|r| settings::count("refine_theta", r, 1).map(|r| r as usize))
                 .transpose()?,

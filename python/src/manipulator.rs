@@ -183,7 +183,8 @@ impl Manipulator {
     /// What `wsdensity info` reports, as a dict: `name`, `source`, `modules` (count),
     /// `configurations`, `log10_configurations`, `grid` (the chain's exact extent, the
     /// `density.json` keys), `bytes_per_array`, `enumerable` (within the default limit) and
-    /// `auto_method` (what `workspace(m)` would do).
+    /// `auto_method` (what `workspace(m)` would do within the default 1 s budget) and
+    /// `predicted_seconds` (the cost model's prediction for each candidate setting).
     fn info<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let chain = &self.spec.chain;
         let grid = chain.grid(self.spec.spacing).py_err(py)?;
@@ -196,7 +197,23 @@ impl Manipulator {
         d.set_item("grid", grid_dict(py, &grid)?)?;
         d.set_item("bytes_per_array", grid.bytes_f64())?;
         d.set_item("enumerable", check_enumerable(chain, DEFAULT_MAX_CONFIGURATIONS).is_ok())?;
-        d.set_item("auto_method", wsdensity::workspace::choose(chain).describe())?;
+        let ladder = wsdensity::cost::candidates(chain, DEFAULT_MAX_CONFIGURATIONS);
+        let threads = wsdensity::cost::default_threads();
+        let c = wsdensity::cost::choose_within(
+            chain,
+            self.spec.spacing,
+            &ladder,
+            1.0,
+            threads,
+            &wsdensity::cost::Calibration::MEASURED,
+        )
+        .py_err(py)?;
+        d.set_item("auto_method", c.chosen.method.describe())?;
+        let predictions = PyDict::new(py);
+        for p in &c.candidates {
+            predictions.set_item(p.method.describe(), p.seconds)?;
+        }
+        d.set_item("predicted_seconds", predictions)?;
         Ok(d)
     }
 

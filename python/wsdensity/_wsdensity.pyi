@@ -71,7 +71,8 @@ class Manipulator:
         ``(x, y, θ)``), and ``width``/``mirrored`` (trusses) or ``length`` (revolute links)."""
     def info(self) -> dict[str, Any]:
         """What ``wsdensity info`` reports: ``name``, ``source``, ``modules``, ``configurations``,
-        ``log10_configurations``, ``grid``, ``bytes_per_array``, ``enumerable``, ``auto_method``."""
+        ``log10_configurations``, ``grid``, ``bytes_per_array``, ``enumerable``, ``auto_method``,
+        ``predicted_seconds``."""
 
 class Density:
     """A workspace density on an SE(2) grid with its ``density.json`` metadata.
@@ -176,8 +177,9 @@ def workspace(
     samples: int = 100_000_000,
     seed: int = 1,
     segment: Optional[int] = None,
-    refine: int = 1,
+    refine: Optional[int] = None,
     refine_theta: Optional[int] = None,
+    time_budget: float = 1.0,
     kernel: _Kernel = "moment-corrected",
     order: int = 60,
     scale: Union[float, Literal["auto"], None] = "auto",
@@ -189,8 +191,10 @@ def workspace(
 ) -> Density:
     """The workspace density of ``m`` (``wsdensity workspace``; settings as its flags).
 
-    ``auto`` enumerates chains up to 2^30 configurations, else convolves discretely with the
-    moment-corrected kernel (``m.info()["auto_method"]`` says which). Releases the GIL."""
+    ``auto`` (and ``discrete`` without ``refine``/``refine_theta``) takes the most accurate
+    setting the cost model predicts to finish within ``time_budget`` seconds
+    (``m.info()["auto_method"]`` says which, ``m.info()["predicted_seconds"]`` lists the
+    predictions). Releases the GIL."""
 
 def enumerate(m: Manipulator, *, max_configurations: float = ..., memory_limit: int = 4096) -> Density:
     """Exact histogram of every configuration (``wsdensity enumerate``)."""

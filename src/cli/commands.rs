@@ -80,7 +80,7 @@ pub fn info(rep: &Reporter, a: &InfoArgs) -> anyhow::Result<()> {
         Ok(()) => rep.say("exact enumeration: possible (`wsdensity enumerate`)"),
         Err(e) => rep.say(format!("exact enumeration: not by default: {e}")),
     }
-    let threads = rayon::current_num_threads();
+    let threads = wsdensity::cost::default_threads();
     let cal = Calibration::MEASURED;
     let ladder = wsdensity::cost::candidates(chain, wsdensity::enumerate::DEFAULT_MAX_CONFIGURATIONS);
     match choose_within(chain, spec.spacing, &ladder, 1.0, threads, &cal) {
@@ -140,7 +140,7 @@ pub fn workspace(rep: &Reporter, a: &WorkspaceArgs) -> anyhow::Result<()> {
     let spec = load_spec(&a.spec)?;
     let (method, predicted) = match a.budget_candidates(&spec.chain) {
         Some(ladder) => {
-            let threads = rayon::current_num_threads();
+            let threads = wsdensity::cost::default_threads();
             let cal = Calibration::MEASURED;
             let c = choose_within(&spec.chain, spec.spacing, &ladder, a.time_budget, threads, &cal)
                 .with_context(|| format!("{}: cannot choose a method within the time budget", spec.source))?;

@@ -219,6 +219,12 @@ pub struct Choice {
     pub fits: bool,
 }
 
+/// The thread count the library's parallel work uses (rayon's current pool): what predictions
+/// for this process should assume.
+pub fn default_threads() -> usize {
+    rayon::current_num_threads()
+}
+
 /// Random configurations drawn per factor to estimate its occupancy.
 const PROBE_SAMPLES: usize = 20_000;
 
