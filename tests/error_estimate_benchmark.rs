@@ -14,94 +14,14 @@
 //! straddles a band edge: a larger reference is needed). The test fails on any ✗.
 
 use std::fmt::Write as _;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use wsdensity::convolution::Kernel;
 use wsdensity::hermite::{Scale, Truncation};
-use wsdensity::histogram::Histogram;
-use wsdensity::output::{AtomicFiles, Metadata, read_histogram, write_density, write_metadata};
 use wsdensity::spec::Spec;
 use wsdensity::workspace::{Limits, Method, workspace};
 
-const SAMPLES: u64 = 10_000_000_000;
-const SEED: u64 = 12345;
-
-/// The sampling code the references depend on, hashed into the cache key.
-const SAMPLING_CODE: &[&str] = &[
-    include_str!("../src/sample.rs"),
-    include_str!("../src/binning.rs"),
-    include_str!("../src/se2.rs"),
-    include_str!("../src/manipulator/mod.rs"),
-];
-
-fn fnv(parts: &[&str]) -> u64 {
-    let mut h: u64 = 0xcbf29ce484222325;
-    for p in parts {
-        for b in p.bytes() {
-            h ^= b as u64;
-            h = h.wrapping_mul(0x100000001b3);
-        }
-    }
-    h
-}
-
-fn example(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("examples").join(name)
-}
-
-/// The truth of a case: a histogram and the noise of its own (0 for exact).
-struct Truth {
-    histogram: Histogram,
-    noise: (f64, f64),
-    what: String,
-}
-
-/// Exact enumeration, or the cached 10^10-sample reference (computed under this process when
-/// missing: run the benchmark under `nice -n 19`).
-fn truth(spec_file: &str, exact: bool) -> Truth {
-    let spec = Spec::from_file(&example(spec_file)).unwrap();
-    if exact {
-        let ws = workspace(&spec.chain, spec.spacing, Method::Enumerate, &Limits::default()).unwrap();
-        return Truth { histogram: ws.histogram, noise: (0.0, 0.0), what: "exact".into() };
-    }
-    let text = std::fs::read_to_string(example(spec_file)).unwrap();
-    let mut parts = vec![text.as_str()];
-    parts.extend_from_slice(SAMPLING_CODE);
-    let key = format!("{}-{SAMPLES}-{SEED}-{:016x}", spec.name, fnv(&parts));
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("target/error-estimate-references").join(&key);
-    let what = format!("Monte Carlo 10^10 (seed {SEED})");
-    if let Ok((h, m)) = read_histogram(&dir) {
-        return Truth { histogram: h, noise: (m.noise_l1.unwrap(), m.noise_l1_xy.unwrap()), what };
-    }
-    eprintln!("computing the reference {key} (about a minute or more)");
-    let ws = workspace(&spec.chain, spec.spacing, Method::Sample { samples: SAMPLES, seed: SEED }, &Limits::default())
-        .unwrap();
-    let noise = ws.noise.unwrap();
-    std::fs::create_dir_all(&dir).unwrap();
-    let mut h = ws.histogram.clone();
-    h.absorb_factor();
-    let count = spec.chain.configurations();
-    let meta = Metadata {
-        grid: h.grid.into(),
-        configurations: count.exact.map(|n| n.to_string()),
-        log10_configurations: count.log10(),
-        method: "sample".into(),
-        settings: ws.settings(),
-        samples: Some(SAMPLES),
-        noise_l1: Some(noise.0),
-        noise_l1_xy: Some(noise.1),
-        error_estimate: ws.error_estimate.clone(),
-        mass: h.value_mass(),
-        log_factor: h.log_factor,
-        seconds: ws.seconds,
-        spec: spec.name.clone(),
-        tool_version: env!("CARGO_PKG_VERSION").into(),
-    };
-    let mut files = AtomicFiles::new();
-    write_density(&mut files, &dir, &h).unwrap();
-    write_metadata(&mut files, &dir, &meta).unwrap();
-    files.commit().unwrap();
-    Truth { histogram: ws.histogram, noise, what }
-}
+mod common;
+use common::truth::{Truth, example, truth};
 
 fn discrete(refine: usize, refine_theta: usize) -> Method {
     Method::Discrete { segment: None, refine, refine_theta: Some(refine_theta), kernel: Kernel::MomentCorrected }
