@@ -21,10 +21,10 @@
 //! Seconds are `Σ count × seconds-per-unit` ([`Calibration`]); parallel parts are divided by
 //! the thread count times a measured efficiency. The seconds-per-unit are measured, not
 //! guessed: [`Calibration::measure`] times each kernel of this crate on a small problem, and
-//! [`Calibration::MEASURED`] holds the values it printed on the development machine
-//! (`docs/BENCHMARKS-cost.md`, which also compares predictions with measured times on the
-//! committed examples; rerun with
-//! `cargo test --release --test cost_model -- --ignored --nocapture`).
+//! [`Calibration::MEASURED`] holds the values it printed on the development machine. How and
+//! why, in words: [the cost model](../../docs/cost-model.md); predictions against measured times
+//! on the committed examples: `docs/BENCHMARKS-cost.md`, from
+//! `cargo test --release --test cost_model -- --ignored --nocapture`.
 //!
 //! ## The budgeted choice
 //! [`choose_within`] walks a ladder of settings from the most accurate down — exact
