@@ -166,7 +166,7 @@ fn default_choices_speed_and_accuracy() {
         let chose = said.lines().find(|l| l.starts_with("chose ")).unwrap_or("").to_string();
         let (h, meta) = wsdensity::output::read_histogram(&out).unwrap();
         let predicted = chose.split("predicted ").nth(1).and_then(|s| s.split(' ').next()).unwrap_or("—").to_string();
-        let chosen = chose.trim_start_matches("chose ").split(':').next().unwrap_or("").to_string();
+        let chosen = chose.trim_start_matches("chose ").split(": predicted").next().unwrap_or("").to_string();
         let (errs, reference) = if file == "binary-arm-20.toml" {
             // 2^60 configurations: no exact histogram; a 10^10-sample reference of a 243 × 242 ×
             // 50 grid is not computed here (time only).

@@ -185,6 +185,15 @@ pub(crate) struct Splatter {
     oy: i64,
 }
 
+/// `⌊x⌋` for the bounded bin coordinates of a splat (|x| < 2^52), without the libm call that
+/// `f64::floor` compiles to on baseline x86-64 (no SSE4.1 `roundsd`): a profile of the paper's
+/// arm spent 4% of its time in that call.
+#[inline(always)]
+fn floor_bounded(x: f64) -> f64 {
+    let t = x as i64 as f64; // truncates toward zero
+    if t > x { t - 1.0 } else { t }
+}
+
 impl Splatter {
     /// The splatter of `kernel` under the rotation `rot` into C-order arrays with rows of
     /// `cols` values whose bin `(ox, oy)` is the bin `(0, 0)` of the stencil's frame.
@@ -222,7 +231,7 @@ impl Splatter {
         match self.kernel {
             Kernel::Bilinear => {
                 let (qx, qy) = (rx * self.inv_dx, ry * self.inv_dy);
-                let (fx, fy) = (qx.floor(), qy.floor());
+                let (fx, fy) = (floor_bounded(qx), floor_bounded(qy));
                 let (tx, ty) = (qx - fx, qy - fy);
                 let base = (fx as i64 + ox) as usize * cols + (fy as i64 + oy) as usize;
                 let r0 = &mut out[base..base + 2];
@@ -238,9 +247,9 @@ impl Splatter {
                 let sxx = -self.c2xx - self.lev * wx * wx;
                 let syy = -self.c2yy - self.lev * wy * wy;
                 let sxy = -self.c2xy - self.lev * wx * wy;
-                let (fx, fy) = (qx.floor(), qy.floor());
+                let (fx, fy) = (floor_bounded(qx), floor_bounded(qy));
                 let (tx, ty) = (qx - fx, qy - fy);
-                let (cx, cy) = ((qx + 0.5).floor(), (qy + 0.5).floor());
+                let (cx, cy) = (floor_bounded(qx + 0.5), floor_bounded(qy + 0.5));
                 let mut w = [[0.0; 3]; 3];
                 let (bx, by) = ((fx - cx + 1.0) as usize, (fy - cy + 1.0) as usize);
                 w[bx][by] = (1.0 - tx) * (1.0 - ty);
@@ -337,6 +346,13 @@ mod tests {
             assert!((m[3] - want_xx).abs() < 1e-13, "{} vs {want_xx}", m[3]);
             assert!((m[4] - want_xy).abs() < 1e-13, "{} vs {want_xy}", m[4]);
             assert!((m[5] - want_yy).abs() < 1e-13, "{} vs {want_yy}", m[5]);
+        }
+    }
+
+    #[test]
+    fn floor_bounded_is_floor() {
+        for x in [0.0, -0.0, 0.5, -0.5, 1.0, -1.0, 2.999_999_999, -2.000_000_001, 1e15 + 0.5, -1e15 - 0.5, 7.0, -7.0] {
+            assert_eq!(floor_bounded(x), x.floor(), "{x}");
         }
     }
 

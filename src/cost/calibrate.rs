@@ -171,7 +171,8 @@ pub fn measure() -> Calibration {
         };
         // Each pipeline's measured CPU time over its counted seconds.
         let scale = |chain: &Chain, method: Method| {
-            let limits = crate::workspace::Limits::default();
+            // The pipeline alone: no error-estimate companion run.
+            let limits = crate::workspace::Limits { estimate_error: false, ..Default::default() };
             let t = best(2, || {
                 black_box(crate::workspace::workspace(chain, spacing, method, &limits).expect("reference problem"));
             });
@@ -203,7 +204,7 @@ pub fn measure() -> Calibration {
             };
             ((t1 / t2 - 1.0).clamp(0.05, 1.0) * 100.0).round() / 100.0
         };
-        let limits = crate::workspace::Limits::default();
+        let limits = crate::workspace::Limits { estimate_error: false, ..Default::default() };
         let efficiency = speedup(&|| {
             black_box(crate::workspace::workspace(&c8, spacing, binned, &limits).expect("reference problem"));
         });

@@ -202,8 +202,10 @@ pub struct Prediction {
     pub method: Method,
     /// Counted work.
     pub work: Work,
-    /// Predicted seconds.
+    /// Predicted seconds, the error estimate's companion run included.
     pub seconds: f64,
+    /// Of which the companion run of the error estimate ([`crate::error_estimate`]).
+    pub companion_seconds: f64,
 }
 
 /// The outcome of [`choose_within`].
@@ -295,7 +297,23 @@ fn predict_with(
             }
         }
     };
-    Ok(Prediction { method, seconds: work.seconds(cal, threads), work })
+    // The error estimate's companion run (`crate::error_estimate`): discrete at R = 1, θ 1 for
+    // a refined discrete result or a Hermite series; for R = 1 itself a run on a grid 3 times
+    // coarser in x and y (about a ninth of the transform work).
+    let main = work.seconds(cal, threads);
+    let companion = match method {
+        Method::Discrete { refine: 1, refine_theta: Some(1), .. } => main / 9.0,
+        Method::Discrete { segment, kernel, .. } => {
+            let c = Method::Discrete { segment, refine: 1, refine_theta: Some(1), kernel };
+            predict_with(chain, spacing, c, threads, cal, probes)?.seconds
+        }
+        Method::Hermite { segment, .. } => {
+            let c = Method::Discrete { segment, refine: 1, refine_theta: Some(1), kernel: Kernel::MomentCorrected };
+            predict_with(chain, spacing, c, threads, cal, probes)?.seconds
+        }
+        _ => 0.0,
+    };
+    Ok(Prediction { method, seconds: main + companion, companion_seconds: companion, work })
 }
 
 fn resolve(chain: &Chain, segment: Option<usize>) -> Result<usize> {
