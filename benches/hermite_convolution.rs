@@ -4,7 +4,14 @@
 //!
 //! `cargo bench --bench hermite_convolution` (seeded; plain harness, no criterion).
 //! `-- --quick` skips N = 60 and the frame fit.
+//!
+//! When `python3` (or `$PYTHON`) has numpy, the same convolutions run side by side in
+//! `benches/numpy/hermite_convolution.py` (direct polar-grid quadrature, O(N^5), one thread): its
+//! median time goes into the table and its coefficients are compared with ours (largest
+//! difference relative to the largest coefficient), so the two algorithms check each other.
 
+use ndarray::Array3;
+use std::collections::HashMap;
 use std::time::Instant;
 use wsdensity::hermite::{ConvolutionPlan, Scale, Series, Sizes};
 use wsdensity::manipulator::{Chain, Module, linspace};
@@ -32,24 +39,79 @@ fn median(mut v: Vec<f64>) -> f64 {
     v[v.len() / 2]
 }
 
+/// Median seconds and relative coefficient difference per N from the numpy script, or `None`
+/// (with a note on stderr) when it cannot run.
+fn numpy_runs(inputs: &[(usize, Series, Series, Series)]) -> Option<HashMap<usize, (f64, f64)>> {
+    let python = std::env::var("PYTHON").unwrap_or_else(|_| "python3".into());
+    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/benches/numpy/hermite_convolution.py");
+    let tmp = tempfile::tempdir().expect("temporary directory");
+    // HERMITE_NUMPY_DIR keeps the exchanged files (inputs, both results) for a look afterwards.
+    let keep = std::env::var_os("HERMITE_NUMPY_DIR").map(std::path::PathBuf::from);
+    let dir = keep.as_deref().unwrap_or(tmp.path());
+    let scale = |s: &Series| s.scale();
+    let (l1, l2) = (scale(&inputs[0].1), scale(&inputs[0].2));
+    std::fs::write(dir.join("scales.json"), format!("{{\"l1\": {l1:?}, \"l2\": {l2:?}}}")).expect("write");
+    for (n, f, g, r) in inputs {
+        let d = dir.join(n.to_string());
+        std::fs::create_dir_all(&d).expect("mkdir");
+        let ra = r.a() * r.log_factor().exp();
+        let rb = r.b() * r.log_factor().exp();
+        for (name, arr) in
+            [("a1", f.a()), ("b1", f.b()), ("a2", g.a()), ("b2", g.b()), ("ours_a", &ra), ("ours_b", &rb)]
+        {
+            ndarray_npy::write_npy(d.join(format!("{name}.npy")), arr).expect("write npy");
+        }
+    }
+    let mut cmd = std::process::Command::new(&python);
+    cmd.arg(script).arg(dir);
+    cmd.args(inputs.iter().map(|i| i.0.to_string()));
+    let out = cmd.output().ok().filter(|o| o.status.success());
+    let Some(out) = out else {
+        eprintln!("numpy baseline skipped: `{python} {script}` failed (is numpy installed?)");
+        return None;
+    };
+    let mut res = HashMap::new();
+    for line in String::from_utf8_lossy(&out.stdout).lines() {
+        let v: serde_json::Value = serde_json::from_str(line).ok()?;
+        let n = v["n"].as_u64()? as usize;
+        let seconds = v["seconds"].as_f64()?;
+        let ours = &inputs.iter().find(|i| i.0 == n)?.3;
+        let d = dir.join(n.to_string());
+        let a: Array3<f64> = ndarray_npy::read_npy(d.join("a.npy")).ok()?;
+        let b: Array3<f64> = ndarray_npy::read_npy(d.join("b.npy")).ok()?;
+        let f = ours.log_factor().exp();
+        let scale = a.iter().chain(b.iter()).fold(0.0f64, |m, v| m.max(v.abs()));
+        let diff = a
+            .iter()
+            .zip(ours.a().iter())
+            .chain(b.iter().zip(ours.b().iter()))
+            .fold(0.0f64, |m, (x, y)| m.max((x - y * f).abs()));
+        res.insert(n, (seconds, diff / scale));
+    }
+    Some(res)
+}
+
 fn main() {
     let quick = std::env::args().any(|a| a == "--quick");
     let ns: &[usize] = if quick { &[6, 8, 10, 14, 20, 30, 40] } else { &[6, 8, 10, 14, 20, 30, 40, 60] };
     let threads = rayon::current_num_threads();
     let mut rows = Vec::new();
+    let mut inputs = Vec::new();
     println!("{:>4} {:>12} {:>12} {:>8} {:>6}", "N", "plan (s)", "conv (s)", "nodes", "reps");
     for &n in ns {
+        // Two different factors (f on the base side), so the numpy twin also checks the order.
         let f = random_series(n, 0.25, n as u64);
+        let g = random_series(n, 0.25, 1000 + n as u64);
         let t0 = Instant::now();
-        let plan = ConvolutionPlan::new(f.sizes(), f.sizes(), 1.0);
+        let plan = ConvolutionPlan::new(f.sizes(), g.sizes(), 1.0);
         let plan_t = t0.elapsed().as_secs_f64();
         // warm up, then repeat until ~1 s or 25 runs
-        let _ = plan.execute(&f, &f);
+        inputs.push((n, f.clone(), g.clone(), plan.execute(&f, &g)));
         let mut times = Vec::new();
         let start = Instant::now();
         while times.len() < 25 && (start.elapsed().as_secs_f64() < 1.0 || times.len() < 3) {
             let t = Instant::now();
-            let r = plan.execute(&f, &f);
+            let r = plan.execute(&f, &g);
             times.push(t.elapsed().as_secs_f64());
             std::hint::black_box(r);
         }
@@ -82,18 +144,25 @@ fn main() {
         );
     }
 
+    let numpy = numpy_runs(&inputs);
+    let load =
+        std::fs::read_to_string("/proc/loadavg").map(|l| l.split_whitespace().take(3).collect::<Vec<_>>().join(" "));
+    let load = load.unwrap_or_else(|_| "unknown".into());
     let mut md = String::from(
         "# Hermite–Fourier convolution benchmark\n\n\
-         `cargo bench --bench hermite_convolution` (benches/hermite_convolution.rs): one exact convolution\n\
-         `f * f` of a seeded random series with N×N×N terms (K = N), median of repeated runs with a\n\
-         prepared `ConvolutionPlan` (plan time listed separately; the Laguerre–Gauss blocks it needs are\n\
-         cached process-wide, so the first plan of a run pays for them). Algorithm: the Laguerre–Gauss\n\
-         variant, O(N^4) (see `src/hermite/convolver.rs`).\n\n",
+         `cargo bench --bench hermite_convolution` (benches/hermite_convolution.rs) writes this file: one\n\
+         exact convolution `f * g` of two seeded random series with N×N×N terms (K = N), median of\n\
+         repeated runs with a prepared `ConvolutionPlan` (plan time listed separately; the\n\
+         Laguerre–Gauss blocks it needs are cached process-wide, so the first plan of a run pays for\n\
+         them). Algorithm: the Laguerre–Gauss variant, O(N^4) (see `src/hermite/convolver.rs`).\n\n\
+         The numpy column is `benches/numpy/hermite_convolution.py` run by the bench on the same\n\
+         inputs in the same run (direct polar-grid quadrature of the convolution integral, O(N^5), one\n\
+         thread, median time); \"numpy diff\" is the largest difference of its coefficients from ours\n\
+         relative to the largest coefficient (both are exact up to rounding).\n\n",
     );
-    md += &format!("Machine: {threads} rayon threads (shared 2-core machine).\n\n");
-    md +=
-        "| N | result terms | radial nodes | plan (s) | convolution (s) | target (s) | numpy O(N^5) prototype (s) |\n";
-    md += "|---|---|---|---|---|---|---|\n";
+    md += &format!("Machine: {threads} rayon threads (shared 2-core machine), load average at the end {load}.\n\n");
+    md += "| N | result terms | radial nodes | plan (s) | convolution (s) | target (s) | numpy O(N^5) (s) | numpy / ours | numpy diff |\n";
+    md += "|---|---|---|---|---|---|---|---|---|\n";
     for (n, plan_t, t, nodes, _) in &rows {
         let target = match n {
             10 => "0.002",
@@ -101,18 +170,14 @@ fn main() {
             40 => "0.5",
             _ => "",
         };
-        let numpy = match n {
-            6 => "0.0013",
-            10 => "0.0072",
-            14 => "0.026",
-            20 => "0.135",
-            30 => "0.74",
-            40 => "3.6",
-            60 => "27",
-            _ => "",
+        let (np_t, ratio, diff) = match numpy.as_ref().and_then(|m| m.get(n)) {
+            Some((s, d)) => (format!("{s:.3e}"), format!("{:.1}", s / t), format!("{d:.1e}")),
+            None => ("not run".into(), String::new(), String::new()),
         };
         let p = 3 * (n - 1) + 1;
-        md += &format!("| {n} | {p}×{p}×{n} | {nodes} | {plan_t:.3e} | {t:.3e} | {target} | {numpy} |\n");
+        md += &format!(
+            "| {n} | {p}×{p}×{n} | {nodes} | {plan_t:.3e} | {t:.3e} | {target} | {np_t} | {ratio} | {diff} |\n"
+        );
     }
     md += &format!("\nFitted exponent over N ≥ 14: t ∝ N^{slope:.2}.\n");
     md += &fit_line;
