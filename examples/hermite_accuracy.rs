@@ -7,9 +7,14 @@
 //! averages on the paper grid (Δx = Δy = 0.05, 50 angles). References: the exact 4-module
 //! histogram (fit quality) and seeded Monte Carlo histograms from
 //! [`wsdensity::sample::sample`] (8 modules: 10^9 samples; 16 and 32 modules: 3·10^8), cached
-//! under `/tmp/wsdensity-hermite-refs/` (delete to regenerate).
+//! under `/tmp/wsdensity-hermite-refs/` by (modules, samples, seed, code version): the version key
+//! hashes the sampler's source files (`tests/common/code_version.rs`), so a changed sampler
+//! computes its references afresh (delete the directory to regenerate anyway).
 //!
 //! `cargo run --release --example hermite_accuracy [-- --quick]`
+
+#[path = "../tests/common/code_version.rs"]
+mod code_version;
 
 use std::io::{Read, Write};
 use std::path::PathBuf;
@@ -28,7 +33,8 @@ use wsdensity::spec::Spec;
 fn reference(chain: &Chain, samples: u64, seed: u64) -> (Histogram, f64, f64, f64) {
     let dir = PathBuf::from("/tmp/wsdensity-hermite-refs");
     std::fs::create_dir_all(&dir).expect("cache dir");
-    let path = dir.join(format!("ref-{}mod-{samples}-{seed}.bin", chain.len()));
+    let version = code_version::key(code_version::SAMPLER);
+    let path = dir.join(format!("ref-{}mod-{samples}-{seed}-{version}.bin", chain.len()));
     let spacing = Spacing::default();
     if let Ok(mut f) = std::fs::File::open(&path) {
         let mut buf = Vec::new();

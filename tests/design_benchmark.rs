@@ -15,7 +15,11 @@
 //! `WSD_BENCH_NOTE` (a sentence about the machine's state added to the table's header),
 //! `WSD_DESIGN_CACHE` (where the Monte Carlo targets are kept between runs, default
 //! `target/design-benchmark-cache`: a 10^9-sample target takes minutes and is the same every
-//! run, so it is generated once, timed on its own, and reused).
+//! run, so it is generated once, timed on its own, and reused; its name holds the code version of
+//! `tests/common/code_version.rs`, so a changed sampler or `sample` command makes new targets).
+
+#[path = "common/code_version.rs"]
+mod code_version;
 
 use serde_json::Value;
 use std::fmt::Write as _;
@@ -186,7 +190,9 @@ fn design_benchmark() {
         [("legs", false, false), ("legs and width", false, true), ("mirrored legs", true, false)]
     {
         let truth_spec = paper_spec(w, &format!("truth-{}", mirrored as u8), 0.2, 0.15, 0.25, mirrored);
-        let target = cache.join(format!("target-mirrored{}-n{samples}-seed7", mirrored as u8));
+        // Keyed by the code version too: a changed sampler or `sample` command makes new targets.
+        let version = code_version::key(code_version::SAMPLE_COMMAND);
+        let target = cache.join(format!("target-mirrored{}-n{samples}-seed7-{version}", mirrored as u8));
         if !target.join("density.json").exists() {
             let (_, secs) = run(bin()
                 .arg("sample")

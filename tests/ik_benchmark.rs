@@ -24,6 +24,9 @@
 //! `WSD_IK_SCALING_N` (unif targets per `B`, default 10000), `WSD_IK_SCALING_SPACING`
 //! (`dx,dtheta-angles` of the scaling plans' tail densities, default the paper grid `0.05,50`).
 
+#[path = "common/code_version.rs"]
+mod code_version;
+
 use plotters::prelude::*;
 use rand::{RngExt, SeedableRng};
 use serde_json::{Value, json};
@@ -246,10 +249,15 @@ fn plan_dir(name: &str) -> PathBuf {
 
 /// Builds and saves the plan `name`; with `WSD_IK_REUSE_PLANS=1` a plan saved by an earlier
 /// run (and its recorded build time) is loaded instead — plans do not depend on the solvers'
-/// heuristics, only on the chain and the settings, which the plan's fingerprint and `ℓ` check.
+/// heuristics, only on the chain and the settings, which the plan's fingerprint and `ℓ` check,
+/// and on the code that built them, which the recorded code version checks
+/// (`tests/common/code_version.rs`).
 fn build_and_save(name: &str, chain: &Chain, spacing: Spacing) -> (Plan, f64) {
     let recorded = plan_dir(name).join("build_seconds.txt");
+    let version_file = plan_dir(name).join("code_version.txt");
+    let version = code_version::key(code_version::IK);
     if std::env::var("WSD_IK_REUSE_PLANS").is_ok_and(|v| v == "1")
+        && std::fs::read_to_string(&version_file).is_ok_and(|v| v.trim() == version)
         && let Ok(text) = std::fs::read_to_string(&recorded)
         && let Ok(plan) = Plan::load(&plan_dir(name), chain, 4 << 30)
         && plan.angle_weight() == L
@@ -262,6 +270,7 @@ fn build_and_save(name: &str, chain: &Chain, spacing: Spacing) -> (Plan, f64) {
     let secs = t.elapsed().as_secs_f64();
     plan.save(&plan_dir(name)).unwrap();
     std::fs::write(&recorded, format!("{secs}")).unwrap();
+    std::fs::write(&version_file, &version).unwrap();
     println!("{name}: plan built in {secs:.1} s (exact tail {} modules), saved", plan.exact_tail());
     (plan, secs)
 }
@@ -351,12 +360,15 @@ fn accuracy_paper() -> Value {
     f.insert("build_seconds".into(), json!(build));
     f.insert("exact_tail".into(), json!(plan.exact_tail()));
     let ne = env_usize("WSD_IK_PAPER_EXACT", 40);
+    f.insert("code_version".into(), json!(code_version::key(code_version::IK)));
     let previous: Option<Value> = std::env::var("WSD_IK_REUSE_EXACT")
         .is_ok_and(|v| v == "1")
         .then(|| std::fs::read_to_string(cache().join("accuracy.json")).ok())
         .flatten()
         .and_then(|t| serde_json::from_str::<Value>(&t).ok())
-        .map(|v| v["paper"].clone());
+        .map(|v| v["paper"].clone())
+        // Only optima computed by this code version are reused.
+        .filter(|p| p["code_version"].as_str() == Some(code_version::key(code_version::IK).as_str()));
     for (set, t) in [("reach", &s.reach), ("unif", &s.unif), ("boundary", &s.boundary)] {
         f.insert(format!("{set}/beam"), json!(distances(&plan, t, Solver::Beam)));
         f.insert(format!("{set}/greedy"), json!(distances(&plan, t, Solver::Greedy)));

@@ -8,5 +8,6 @@
 
 pub mod build;
 pub mod cli;
+pub mod code_version;
 pub mod frames;
 pub mod rng;
