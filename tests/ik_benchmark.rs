@@ -650,8 +650,8 @@ fn table(
     writeln!(s, "\nBeam one query at a time: {} ms; the first batch after loading (tree pages mapped as queries touch them): {} ms a query. Exact optimum on unif for reference: median {:.4}, p90 {:.4}, max {:.4}, within 0.025 {:.1}%; reach solved exactly by `exact` {:.1}%.\n",
         ms(tm["fig1/beam1"]), ms(tm["fig1/beam_cold"]), quantile(&ex, 0.5), quantile(&ex, 0.9), quantile(&ex, 1.0), frac(&ex, |d| d <= 0.025), frac(&re, |d| d < 1e-9)).unwrap();
 
-    // 4. greedy next to the numpy reconstruction (docs/ik.md, "Reference figures").
-    writeln!(s, "## 4. The 1996a rule (`greedy`) on the Fig. 1 arm, next to the numpy reconstruction of [ik.md](ik.md#reference-figures-of-an-independent-reconstruction)\n").unwrap();
+    // 4. greedy next to the exact optimum and beam.
+    writeln!(s, "## 4. The 1996a rule (`greedy`) on the Fig. 1 arm, next to the exact optimum and beam\n").unwrap();
     writeln!(s, "| solver | unif median d | unif p90 | unif max | unif within 0.025 | reach solved exactly | boundary median d | ms a query (batch) |\n|---|---|---|---|---|---|---|---|").unwrap();
     for (name, key, t) in [
         ("exact (this crate)", "exact", Some(tm["fig1/exact"])),
@@ -674,18 +674,13 @@ fn table(
         )
         .unwrap();
     }
-    writeln!(s, "| reconstruction: exact optimum (numpy) | 0.0073 | 0.016 | 0.042 | 98% | 100% | – | – |").unwrap();
-    writeln!(s, "| reconstruction: 1996a greedy (numpy) | 0.076 | 0.55 | 2.9 | 24% | – | – | – |").unwrap();
-    writeln!(s, "| reconstruction: beam of 16 + exact last 5 (numpy) | 0.0094 | 0.022 | 0.50 | 92% | 27% | – | – |\n")
-        .unwrap();
     writeln!(
         s,
-        "Our `greedy` is the rule as published with two differences from the numpy reconstruction: every \
-         tail density of this arm is an exact enumeration (each tail has at most 2^30 configurations), and \
-         where every state leaves the residual in an empty bin (where the rule says nothing) it takes the \
-         state of least cost (distance to the remaining workspace) instead of an arbitrary one; the last \
-         module takes the nearest state. That is why its tail (p90, max) is far below the reconstruction's. `beam` \
-         searches this arm's 2-module head whole (W ≥ 8), so it is the optimum here.\n"
+        "\nOur `greedy` is the rule as published with two choices of ours: every tail \
+         density of this arm is an exact enumeration (each tail has at most 2^30 configurations), and \
+         where every state leaves the residual in an empty bin it takes the state of least cost \
+         (distance to the remaining workspace) instead of an arbitrary one; the last module takes the \
+         nearest state. `beam` searches this arm's 2-module head whole (W ≥ 8), so it is the optimum here.\n"
     )
     .unwrap();
     let _ = gr;
