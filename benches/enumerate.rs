@@ -61,8 +61,11 @@ fn main() {
             rows.push(row);
         }
     }
+    let load = std::fs::read_to_string("/proc/loadavg")
+        .map(|l| l.split_whitespace().take(3).collect::<Vec<_>>().join(" "))
+        .unwrap_or_else(|_| "unknown".into());
     let table = format!(
-        "# Enumeration and sampling benchmark\n\nMachine: {cores} cores. Command: `cargo bench --bench enumerate` (best of 2–5 runs).\n\n\
+        "# Enumeration and sampling benchmark\n\nMachine: {cores} cores, load average at the end of the run {load}. Written by `cargo bench --bench enumerate` (best of 2–5 runs; the numpy row runs `benches/numpy/histogram.py` in the same run when numpy is available).\n\n\
          | task | threads | size | time | rate |\n|---|---|---|---|---|\n{}\n",
         rows.join("\n")
     );
