@@ -266,3 +266,26 @@ fn coarsen_handles_theta_dependent_densities() {
         }
     }
 }
+
+/// Cached references (Monte Carlo histograms of the accuracy study and the design benchmark,
+/// IK optima) are named by `common::code_version::key`: it must change with any source file's
+/// path or contents and be stable otherwise, or a changed sampler would reuse stale references.
+#[test]
+fn code_version_keys_change_with_the_sources() {
+    use common::code_version::{IK, SAMPLE_COMMAND, SAMPLER, key};
+    let a = key(&[("src/x.rs", "fn a() {}"), ("src/y.rs", "")]);
+    assert_eq!(a, key(&[("src/x.rs", "fn a() {}"), ("src/y.rs", "")]));
+    assert_ne!(a, key(&[("src/x.rs", "fn b() {}"), ("src/y.rs", "")]));
+    assert_ne!(a, key(&[("src/z.rs", "fn a() {}"), ("src/y.rs", "")]));
+    assert_ne!(a, key(&[("src/x.rs", "fn a() {}")]));
+    // Path and contents are separated: moving a character across the boundary changes the key.
+    assert_ne!(key(&[("ab", "c")]), key(&[("a", "bc")]));
+    let prefix = concat!("v", env!("CARGO_PKG_VERSION"), "-");
+    for files in [SAMPLER, SAMPLE_COMMAND, IK] {
+        let k = key(files);
+        assert!(k.starts_with(prefix) && k.len() == prefix.len() + 16, "{k}");
+        assert!(files.iter().all(|(path, text)| path.starts_with("src/") && !text.is_empty()));
+    }
+    assert!(SAMPLER.iter().any(|(p, text)| *p == "src/sample.rs" && text.contains("pub fn sample(")));
+    assert_ne!(key(SAMPLER), key(SAMPLE_COMMAND));
+}
