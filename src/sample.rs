@@ -387,6 +387,21 @@ mod tests {
     }
 
     #[test]
+    fn pieces_group_the_longest_runs_that_fit_a_table() {
+        // The paper's arm: 64-state trusses, 64² = 4096 ≤ PIECE_MAX < 64³, so four pieces of two.
+        let paper = Chain::new(vec![truss(4); 8]);
+        assert_eq!(pieces(&paper).iter().map(Table::len).collect::<Vec<_>>(), vec![4096; 4]);
+        // Mixed sizes: 181² = 32761 ≤ 2^15 (a 1-state module still fits), the 2-state module
+        // does not fit next to them, a module larger than PIECE_MAX stands alone, and so does
+        // the last one after it.
+        let rev = |n: usize| Arc::new(Module::revolute("r", 0.1, &linspace(n, -1.0, 1.0)).unwrap());
+        let chain = Chain::new(vec![rev(181), rev(181), rev(1), rev(2), rev(40_000), rev(3)]);
+        let lens: Vec<usize> = pieces(&chain).iter().map(Table::len).collect();
+        assert_eq!(lens, vec![32_761, 2, 40_000, 3]);
+        assert_eq!(lens.iter().product::<usize>() as f64, chain.configurations().as_f64());
+    }
+
+    #[test]
     fn agrees_with_enumeration_within_reported_noise() {
         // Six pieces' worth of modules exercises the general loop; a 3-module chain the 2-piece one.
         let r = Arc::new(Module::revolute("r", 0.1, &linspace(40, -0.8, 0.8)).unwrap());
