@@ -24,6 +24,9 @@
 //! `WSD_IK_SCALING_N` (unif targets per `B`, default 10000), `WSD_IK_SCALING_SPACING`
 //! (`dx,dtheta-angles` of the scaling plans' tail densities, default the paper grid `0.05,50`).
 
+#[path = "common/code_version.rs"]
+mod code_version;
+
 use plotters::prelude::*;
 use rand::{RngExt, SeedableRng};
 use serde_json::{Value, json};
@@ -246,10 +249,15 @@ fn plan_dir(name: &str) -> PathBuf {
 
 /// Builds and saves the plan `name`; with `WSD_IK_REUSE_PLANS=1` a plan saved by an earlier
 /// run (and its recorded build time) is loaded instead — plans do not depend on the solvers'
-/// heuristics, only on the chain and the settings, which the plan's fingerprint and `ℓ` check.
+/// heuristics, only on the chain and the settings, which the plan's fingerprint and `ℓ` check,
+/// and on the code that built them, which the recorded code version checks
+/// (`tests/common/code_version.rs`).
 fn build_and_save(name: &str, chain: &Chain, spacing: Spacing) -> (Plan, f64) {
     let recorded = plan_dir(name).join("build_seconds.txt");
+    let version_file = plan_dir(name).join("code_version.txt");
+    let version = code_version::key(code_version::IK);
     if std::env::var("WSD_IK_REUSE_PLANS").is_ok_and(|v| v == "1")
+        && std::fs::read_to_string(&version_file).is_ok_and(|v| v.trim() == version)
         && let Ok(text) = std::fs::read_to_string(&recorded)
         && let Ok(plan) = Plan::load(&plan_dir(name), chain, 4 << 30)
         && plan.angle_weight() == L
@@ -262,6 +270,7 @@ fn build_and_save(name: &str, chain: &Chain, spacing: Spacing) -> (Plan, f64) {
     let secs = t.elapsed().as_secs_f64();
     plan.save(&plan_dir(name)).unwrap();
     std::fs::write(&recorded, format!("{secs}")).unwrap();
+    std::fs::write(&version_file, &version).unwrap();
     println!("{name}: plan built in {secs:.1} s (exact tail {} modules), saved", plan.exact_tail());
     (plan, secs)
 }
@@ -351,12 +360,15 @@ fn accuracy_paper() -> Value {
     f.insert("build_seconds".into(), json!(build));
     f.insert("exact_tail".into(), json!(plan.exact_tail()));
     let ne = env_usize("WSD_IK_PAPER_EXACT", 40);
+    f.insert("code_version".into(), json!(code_version::key(code_version::IK)));
     let previous: Option<Value> = std::env::var("WSD_IK_REUSE_EXACT")
         .is_ok_and(|v| v == "1")
         .then(|| std::fs::read_to_string(cache().join("accuracy.json")).ok())
         .flatten()
         .and_then(|t| serde_json::from_str::<Value>(&t).ok())
-        .map(|v| v["paper"].clone());
+        .map(|v| v["paper"].clone())
+        // Only optima computed by this code version are reused.
+        .filter(|p| p["code_version"].as_str() == Some(code_version::key(code_version::IK).as_str()));
     for (set, t) in [("reach", &s.reach), ("unif", &s.unif), ("boundary", &s.boundary)] {
         f.insert(format!("{set}/beam"), json!(distances(&plan, t, Solver::Beam)));
         f.insert(format!("{set}/greedy"), json!(distances(&plan, t, Solver::Greedy)));
@@ -638,8 +650,8 @@ fn table(
     writeln!(s, "\nBeam one query at a time: {} ms; the first batch after loading (tree pages mapped as queries touch them): {} ms a query. Exact optimum on unif for reference: median {:.4}, p90 {:.4}, max {:.4}, within 0.025 {:.1}%; reach solved exactly by `exact` {:.1}%.\n",
         ms(tm["fig1/beam1"]), ms(tm["fig1/beam_cold"]), quantile(&ex, 0.5), quantile(&ex, 0.9), quantile(&ex, 1.0), frac(&ex, |d| d <= 0.025), frac(&re, |d| d < 1e-9)).unwrap();
 
-    // 4. greedy next to the numpy reconstruction (docs/ik.md, "Reference figures").
-    writeln!(s, "## 4. The 1996a rule (`greedy`) on the Fig. 1 arm, next to the numpy reconstruction of [ik.md](ik.md#reference-figures-of-an-independent-reconstruction)\n").unwrap();
+    // 4. greedy next to the exact optimum and beam.
+    writeln!(s, "## 4. The 1996a rule (`greedy`) on the Fig. 1 arm, next to the exact optimum and beam\n").unwrap();
     writeln!(s, "| solver | unif median d | unif p90 | unif max | unif within 0.025 | reach solved exactly | boundary median d | ms a query (batch) |\n|---|---|---|---|---|---|---|---|").unwrap();
     for (name, key, t) in [
         ("exact (this crate)", "exact", Some(tm["fig1/exact"])),
@@ -662,18 +674,13 @@ fn table(
         )
         .unwrap();
     }
-    writeln!(s, "| reconstruction: exact optimum (numpy) | 0.0073 | 0.016 | 0.042 | 98% | 100% | – | – |").unwrap();
-    writeln!(s, "| reconstruction: 1996a greedy (numpy) | 0.076 | 0.55 | 2.9 | 24% | – | – | – |").unwrap();
-    writeln!(s, "| reconstruction: beam of 16 + exact last 5 (numpy) | 0.0094 | 0.022 | 0.50 | 92% | 27% | – | – |\n")
-        .unwrap();
     writeln!(
         s,
-        "Our `greedy` is the rule as published with two differences from the numpy reconstruction: every \
-         tail density of this arm is an exact enumeration (each tail has at most 2^30 configurations), and \
-         where every state leaves the residual in an empty bin (where the rule says nothing) it takes the \
-         state of least cost (distance to the remaining workspace) instead of an arbitrary one; the last \
-         module takes the nearest state. That is why its tail (p90, max) is far below the reconstruction's. `beam` \
-         searches this arm's 2-module head whole (W ≥ 8), so it is the optimum here.\n"
+        "\nOur `greedy` is the rule as published with two choices of ours: every tail \
+         density of this arm is an exact enumeration (each tail has at most 2^30 configurations), and \
+         where every state leaves the residual in an empty bin it takes the state of least cost \
+         (distance to the remaining workspace) instead of an arbitrary one; the last module takes the \
+         nearest state. `beam` searches this arm's 2-module head whole (W ≥ 8), so it is the optimum here.\n"
     )
     .unwrap();
     let _ = gr;

@@ -9,6 +9,7 @@
 
 pub mod build;
 pub mod cli;
+pub mod code_version;
 pub mod frames;
 pub mod rng;
 pub mod truth;
