@@ -16,7 +16,11 @@ use wsdensity::spec::Spec;
 use wsdensity::workspace::{Limits, Method, workspace};
 
 fn discrete(refine: usize, rt: usize) -> Method {
-    Method::Discrete { segment: None, refine, refine_theta: Some(rt), kernel: Kernel::MomentCorrected }
+    segmented(None, refine, rt)
+}
+
+fn segmented(segment: Option<usize>, refine: usize, rt: usize) -> Method {
+    Method::Discrete { segment, refine, refine_theta: Some(rt), kernel: Kernel::MomentCorrected }
 }
 
 #[test]
@@ -54,6 +58,8 @@ fn cost_model_against_measured_times() {
         ("mixed-chain", discrete(1, 1)),
         ("mixed-chain", discrete(2, 3)),
         ("mixed-chain", discrete(4, 3)),
+        ("mixed-chain", segmented(Some(4), 2, 3)),
+        ("mixed-chain", segmented(Some(4), 4, 5)),
     ];
     let mut md = String::new();
     writeln!(md, "# The cost model against measured times\n").unwrap();

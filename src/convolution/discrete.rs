@@ -116,11 +116,28 @@ impl FftPlan {
     /// # Panics
     /// When `rows > Px`, `cols > Py` or the slices have the wrong lengths.
     pub fn forward(&self, data: &[f64], rows: usize, cols: usize, spec: &mut [C64], sc: &mut Scratch) {
+        self.forward_rows(data, rows, cols, 0..rows, spec, sc);
+    }
+
+    /// [`FftPlan::forward`] of an array whose rows outside `nonzero` are known to be zero.
+    ///
+    /// # Panics
+    /// As [`FftPlan::forward`], or when `nonzero` reaches past `rows`.
+    pub fn forward_rows(
+        &self,
+        data: &[f64],
+        rows: usize,
+        cols: usize,
+        nonzero: std::ops::Range<usize>,
+        spec: &mut [C64],
+        sc: &mut Scratch,
+    ) {
         assert!(rows <= self.px && cols <= self.py, "expected at most {}×{}, got {rows}×{cols}", self.px, self.py);
         assert_eq!(data.len(), rows * cols, "expected {} values, got {}", rows * cols, data.len());
         assert_eq!(spec.len(), self.spectrum_len(), "expected a spectrum of {}", self.spectrum_len());
+        assert!(nonzero.end <= rows, "rows {nonzero:?} past {rows}");
         spec.fill(C64::default());
-        for x in 0..rows {
+        for x in nonzero {
             let src = &data[x * cols..(x + 1) * cols];
             if src.iter().all(|v| *v == 0.0) {
                 continue;
@@ -268,6 +285,15 @@ pub(crate) fn convolve_raw_grouped(
     for (x, y, l, v) in nonzero_points(b) {
         b_slices[l].push((x, y, v));
     }
+    // Their boxes: a pair's splat touches only the rotated box of its slices.
+    let b_boxes: Vec<[f64; 4]> = b_slices
+        .iter()
+        .map(|pts| {
+            pts.iter().fold([f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY], |b, p| {
+                [b[0].min(p.0), b[1].max(p.0), b[2].min(p.1), b[3].max(p.1)]
+            })
+        })
+        .collect();
 
     let pool = if opts.threads == 0 { rayon::current_num_threads() } else { opts.threads };
     let threads = pool.clamp(1, a_slices.len().max(1));
@@ -317,8 +343,16 @@ pub(crate) fn convolve_raw_grouped(
         let slices: Vec<(Vec<f64>, f64)> = (0..nc)
             .into_par_iter()
             .map_init(
-                || (plan.scratch(), vec![C64::default(); len], vec![C64::default(); len], vec![0.0; sx * sy]),
-                |(sc, acc, spec_s, splat), m_c| {
+                || {
+                    (
+                        plan.scratch(),
+                        vec![C64::default(); len],
+                        vec![C64::default(); len],
+                        vec![0.0; sx * sy],
+                        (0..sx, 0..sy),
+                    )
+                },
+                |(sc, acc, spec_s, splat, dirty), m_c| {
                     acc.fill(C64::default());
                     let mut tau = 0.0;
                     let mut any_out = false;
@@ -328,9 +362,18 @@ pub(crate) fn convolve_raw_grouped(
                             .map(|d| ((m_c * group) as i64 + d - *k as i64).rem_euclid(n as i64) as usize)
                             .filter(|l| !b_slices[*l].is_empty());
                         let mut any = false;
-                        splat.fill(0.0);
+                        // Zero what the last pair wrote, then splat; only the box is touched.
+                        for r in dirty.0.clone() {
+                            splat[r * sy + dirty.1.start..r * sy + dirty.1.end].fill(0.0);
+                        }
+                        let mut bx = (usize::MAX..0, usize::MAX..0);
                         for l in ls {
                             any = true;
+                            let (rows, cols) = splatter.touched(b_boxes[l], sx, sy);
+                            bx = (
+                                bx.0.start.min(rows.start)..bx.0.end.max(rows.end),
+                                bx.1.start.min(cols.start)..bx.1.end.max(cols.end),
+                            );
                             for &(ux, uy, v) in &b_slices[l] {
                                 splatter.add(ux, uy, v, splat);
                             }
@@ -338,9 +381,15 @@ pub(crate) fn convolve_raw_grouped(
                         if !any {
                             continue;
                         }
+                        *dirty = bx.clone();
                         any_out = true;
-                        let norm_s = splat.iter().map(|x| x * x).sum::<f64>().sqrt();
-                        plan.forward(splat, sx, sy, spec_s, sc);
+                        let norm_s = bx
+                            .0
+                            .clone()
+                            .map(|r| splat[r * sy + bx.1.start..r * sy + bx.1.end].iter().map(|x| x * x).sum::<f64>())
+                            .sum::<f64>()
+                            .sqrt();
+                        plan.forward_rows(splat, sx, sy, bx.0.clone(), spec_s, sc);
                         for ((o, x), y) in acc.iter_mut().zip(spec_a.iter()).zip(spec_s.iter()) {
                             *o += x * y;
                         }

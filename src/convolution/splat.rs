@@ -219,6 +219,29 @@ impl Splatter {
         }
     }
 
+    /// The rows and columns of a `rows × cols` target that points in the box
+    /// `[xmin, xmax, ymin, ymax]` can touch (its rotated corners' stencils, one bin of margin
+    /// more), clamped to the target.
+    pub fn touched(&self, b: [f64; 4], rows: usize, cols: usize) -> (std::ops::Range<usize>, std::ops::Range<usize>) {
+        let (mut q0, mut q1, mut p0, mut p1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
+        for x in [b[0], b[1]] {
+            for y in [b[2], b[3]] {
+                let (rx, ry) = (self.c * x - self.s * y, self.s * x + self.c * y);
+                let (qx, qy) = match self.kernel {
+                    Kernel::Bilinear => (rx * self.inv_dx, ry * self.inv_dy),
+                    Kernel::MomentCorrected => (rx * self.gx, ry * self.gy),
+                };
+                (q0, q1, p0, p1) = (q0.min(qx), q1.max(qx), p0.min(qy), p1.max(qy));
+            }
+        }
+        let span = |lo: f64, hi: f64, o: i64, n: usize| {
+            let a = (floor_bounded(lo) as i64 - 2 + o).clamp(0, n as i64) as usize;
+            let z = (floor_bounded(hi) as i64 + 3 + o).clamp(0, n as i64) as usize;
+            a..z.max(a)
+        };
+        (span(q0, q1, self.ox, rows), span(p0, p1, self.oy, cols))
+    }
+
     /// Adds `v` times the stencil of `R(α)·(ux, uy)` to `out`.
     ///
     /// # Panics

@@ -87,19 +87,19 @@ impl Calibration {
     /// The values [`Calibration::measure`] printed on the development machine (2-core Xeon,
     /// idle), `docs/BENCHMARKS-cost.md`.
     pub const MEASURED: Calibration = Calibration {
-        frame: 2.78e-9,
-        sample: 1.30e-8,
-        fft: 3.46e-10,
-        mac: 9.39e-10,
-        splat_bilinear: 1.09e-8,
-        splat_moment: 2.18e-8,
-        bin: 1.07e-9,
-        hermite: 2.06e-8,
-        scale_binned: 2.02,
-        scale_exact: 0.31,
-        scale_hermite: 1.01,
-        efficiency: 0.85,
-        efficiency_direct: 0.95,
+        frame: 1.70e-9,
+        sample: 1.29e-8,
+        fft: 3.40e-10,
+        mac: 9.36e-10,
+        splat_bilinear: 1.05e-8,
+        splat_moment: 2.11e-8,
+        bin: 9.86e-10,
+        hermite: 1.73e-8,
+        scale_binned: 0.95,
+        scale_exact: 0.88,
+        scale_hermite: 1.40,
+        efficiency: 0.67,
+        efficiency_direct: 0.90,
     };
 
     /// Times each kernel on a small problem (about a second in all) and returns seconds per
