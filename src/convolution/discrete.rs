@@ -366,14 +366,12 @@ pub(crate) fn convolve_raw_grouped(
                         for r in dirty.0.clone() {
                             splat[r * sy + dirty.1.start..r * sy + dirty.1.end].fill(0.0);
                         }
-                        let mut bx = (usize::MAX..0, usize::MAX..0);
+                        let (mut r0, mut r1, mut c0, mut c1) = (usize::MAX, 0, usize::MAX, 0);
                         for l in ls {
                             any = true;
                             let (rows, cols) = splatter.touched(b_boxes[l], sx, sy);
-                            bx = (
-                                bx.0.start.min(rows.start)..bx.0.end.max(rows.end),
-                                bx.1.start.min(cols.start)..bx.1.end.max(cols.end),
-                            );
+                            (r0, r1, c0, c1) =
+                                (r0.min(rows.start), r1.max(rows.end), c0.min(cols.start), c1.max(cols.end));
                             for &(ux, uy, v) in &b_slices[l] {
                                 splatter.add(ux, uy, v, splat);
                             }
@@ -381,6 +379,7 @@ pub(crate) fn convolve_raw_grouped(
                         if !any {
                             continue;
                         }
+                        let bx = (r0..r1.max(r0), c0..c1.max(c0));
                         *dirty = bx.clone();
                         any_out = true;
                         let norm_s = bx
