@@ -116,6 +116,26 @@ pub(crate) fn point_stencil(kernel: Kernel, qx: f64, qy: f64) -> Stencil {
     }
 }
 
+/// Adds to the bilinear weights `w` (placed on the 3 × 3 block around the nearest bin, offsets
+/// `tx`, `ty` from the lower bin) the corrections that change only the second moments, to the
+/// target covariance `[Sxx, Syy, Sxy]` (bin units): `½ΔS_xx·[1, −2, 1]` along x, the same along
+/// y, `¼ΔS_xy` times the cross stencil ([`Kernel::MomentCorrected`]).
+#[inline(always)]
+fn second_moment_corrections(w: &mut [[f64; 3]; 3], tx: f64, ty: f64, [sxx, syy, sxy]: [f64; 3]) {
+    let dxx = 0.5 * (sxx - tx * (1.0 - tx));
+    let dyy = 0.5 * (syy - ty * (1.0 - ty));
+    let dxy = 0.25 * sxy;
+    w[0][1] += dxx;
+    w[2][1] += dxx;
+    w[1][1] -= 2.0 * dxx + 2.0 * dyy;
+    w[1][0] += dyy;
+    w[1][2] += dyy;
+    w[2][2] += dxy;
+    w[0][0] += dxy;
+    w[2][0] -= dxy;
+    w[0][2] -= dxy;
+}
+
 fn moment_corrected(rot: &Rotation, rx: f64, ry: f64) -> Stencil {
     let g = Kernel::MomentCorrected.mean_scale(rot.dtheta);
     let qx = rx * g / rot.dx;
@@ -145,18 +165,7 @@ fn moment_corrected(rot: &Rotation, rx: f64, ry: f64) -> Stencil {
             w[ox + a][oy + bb] = b.w[a][bb];
         }
     }
-    let dxx = 0.5 * (sxx - tx * (1.0 - tx));
-    let dyy = 0.5 * (syy - ty * (1.0 - ty));
-    let dxy = 0.25 * sxy;
-    w[0][1] += dxx;
-    w[2][1] += dxx;
-    w[1][1] -= 2.0 * dxx + 2.0 * dyy;
-    w[1][0] += dyy;
-    w[1][2] += dyy;
-    w[2][2] += dxy;
-    w[0][0] += dxy;
-    w[2][0] -= dxy;
-    w[0][2] -= dxy;
+    second_moment_corrections(&mut w, tx, ty, [sxx, syy, sxy]);
     Stencil { i: cx - 1, j: cy - 1, size: 3, w }
 }
 
@@ -279,18 +288,7 @@ impl Splatter {
                 w[bx][by + 1] = (1.0 - tx) * ty;
                 w[bx + 1][by] = tx * (1.0 - ty);
                 w[bx + 1][by + 1] = tx * ty;
-                let dxx = 0.5 * (sxx - tx * (1.0 - tx));
-                let dyy = 0.5 * (syy - ty * (1.0 - ty));
-                let dxy = 0.25 * sxy;
-                w[0][1] += dxx;
-                w[2][1] += dxx;
-                w[1][1] -= 2.0 * dxx + 2.0 * dyy;
-                w[1][0] += dyy;
-                w[1][2] += dyy;
-                w[2][2] += dxy;
-                w[0][0] += dxy;
-                w[2][0] -= dxy;
-                w[0][2] -= dxy;
+                second_moment_corrections(&mut w, tx, ty, [sxx, syy, sxy]);
                 let base = (cx as i64 - 1 + ox) as usize * cols + (cy as i64 - 1 + oy) as usize;
                 for (p, wp) in w.iter().enumerate() {
                     let row = &mut out[base + p * cols..base + p * cols + 3];

@@ -1,7 +1,7 @@
 //! Reference densities for the accuracy benchmarks: exact enumeration, or a 10^10-sample
 //! Monte Carlo reference cached under `target/error-estimate-references/`, keyed by the spec's
-//! name, the samples, the seed and a hash of the spec text and the sampling code (a changed
-//! sampler or spec computes a new one).
+//! name, the samples, the seed and the code version of the sampler with the spec text
+//! ([`super::code_version`]: a changed sampler or spec computes a new one).
 
 use std::path::{Path, PathBuf};
 use wsdensity::histogram::Histogram;
@@ -11,25 +11,6 @@ use wsdensity::workspace::{Limits, Method, workspace};
 
 pub const SAMPLES: u64 = 10_000_000_000;
 pub const SEED: u64 = 12345;
-
-/// The sampling code the references depend on, hashed into the cache key.
-const SAMPLING_CODE: &[&str] = &[
-    include_str!("../../src/sample.rs"),
-    include_str!("../../src/binning.rs"),
-    include_str!("../../src/se2.rs"),
-    include_str!("../../src/manipulator/mod.rs"),
-];
-
-fn fnv(parts: &[&str]) -> u64 {
-    let mut h: u64 = 0xcbf29ce484222325;
-    for p in parts {
-        for b in p.bytes() {
-            h ^= b as u64;
-            h = h.wrapping_mul(0x100000001b3);
-        }
-    }
-    h
-}
 
 pub fn example(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("examples").join(name)
@@ -54,9 +35,9 @@ pub fn truth(spec_file: &str, exact: bool) -> Truth {
         return Truth { histogram: ws.histogram, noise: (0.0, 0.0), what: "exact".into() };
     }
     let text = std::fs::read_to_string(example(spec_file)).unwrap();
-    let mut parts = vec![text.as_str()];
-    parts.extend_from_slice(SAMPLING_CODE);
-    let key = format!("{}-{SAMPLES}-{SEED}-{:016x}", spec.name, fnv(&parts));
+    let mut files = super::code_version::SAMPLER.to_vec();
+    files.push((spec_file, text.as_str()));
+    let key = format!("{}-{SAMPLES}-{SEED}-{}", spec.name, super::code_version::key(&files));
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("target/error-estimate-references").join(&key);
     let what = format!("Monte Carlo 10^10 (seed {SEED})");
     if let Ok((h, m)) = read_histogram(&dir) {
