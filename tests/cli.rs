@@ -165,3 +165,14 @@ fn missing_spec_file_is_reported() {
     let err = fails(&["info", "/nonexistent/spec.toml"]);
     assert!(err.contains("/nonexistent/spec.toml"), "{err}");
 }
+
+#[test]
+fn bad_time_budgets_are_named() {
+    let d = tempfile::tempdir().unwrap();
+    let o = d.path().join("o").display().to_string();
+    for bad in ["0", "-1", "nan", "inf", "soon"] {
+        let err = fails(&["workspace", &format!("--time-budget={bad}"), "-o", &o]);
+        assert!(err.contains("--time-budget") && err.contains("positive number of seconds"), "{bad}: {err}");
+    }
+    assert!(!d.path().join("o").exists());
+}

@@ -101,6 +101,8 @@ def test_too_many_configurations_raises_value_error(paper):
         ({"method": "hermite", "truncation": "chop"}, '`truncation` must be "project" or "plain"'),
         ({"memory_limit": 0}, "`memory_limit` must be an integer of at least 1"),
         ({"max_configurations": float("nan")}, "`max_configurations` must be positive"),
+        ({"time_budget": -1.0}, "`time budget` must be a positive number of seconds, got -1"),
+        ({"method": "discrete", "time_budget": float("nan")}, "`time budget` must be a positive number of seconds, got NaN"),
     ],
 )
 def test_bad_settings_raise_value_error(half, kwargs, needle):
