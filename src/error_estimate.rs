@@ -107,29 +107,64 @@ pub fn discrete_companion(refine: usize, refine_theta: usize) -> DiscreteCompani
     if refine > 1 || refine_theta > 1 { DiscreteCompanion::Unrefined } else { DiscreteCompanion::Coarser }
 }
 
-/// The convolution order assumed for angle-binned discrete convolution: the error falls as
-/// `h^ORDER` with the fine bin size `h` (the bin-centre blur is second order; the
+/// The convolution order assumed for angle-binned discrete convolution of smooth segments: the
+/// error falls as `h^ORDER` with the fine bin size `h` (the bin-centre blur is second order; the
 /// [docs](../docs/error-estimate.md#discrete-convolution) give the measured orders).
 pub const BINNED_ORDER: f64 = 2.0;
 
+/// The order assumed when a segment is point-like ([`POINT_LIKE_FRAMES_PER_BIN`]): each of its
+/// few frames is displaced within its bin and spread by the kernel, an error of the first order
+/// in the bin size that does not cancel (measured: a smooth four-truss head convolved with a
+/// single elbow, slide or tool module converges as `1/R`, docs/error-estimate.md).
+pub const POINT_LIKE_ORDER: f64 = 1.0;
+
+/// A segment histogram with fewer frames than this per non-empty fine bin is point-like: its
+/// density is a set of isolated spikes at the bin scale rather than a smooth function (measured:
+/// the paper arm's 3- and 4-module segments hold 130–2900 frames a bin, the mixed chain's
+/// segments 1.0–2.5).
+pub const POINT_LIKE_FRAMES_PER_BIN: f64 = 8.0;
+
+/// Frames per non-empty bin of a segment histogram (its mass over its non-empty bin count).
+pub fn frames_per_bin(segment: &Histogram) -> f64 {
+    let occupied = segment.values.iter().filter(|v| **v > 0.0).count();
+    if occupied == 0 { f64::INFINITY } else { segment.mass() / occupied as f64 }
+}
+
+/// The convergence order of angle-binned discrete convolution of these segment histograms:
+/// [`POINT_LIKE_ORDER`] when any is point-like, else [`BINNED_ORDER`].
+pub fn binned_order(segments: &[(Histogram, usize)]) -> f64 {
+    if segments.iter().any(|(h, _)| frames_per_bin(h) < POINT_LIKE_FRAMES_PER_BIN) {
+        POINT_LIKE_ORDER
+    } else {
+        BINNED_ORDER
+    }
+}
+
 /// The factor of a discrete companion distance.
 ///
-/// * Angle bins ([`crate::workspace::Workspace::exact_angles`] false): the error is smooth and
-///   converges as `h^p`, so the companion's error is `r^p` times the result's and their
-///   distance `(r^p − 1)` times it (Richardson): the factor is `1 / (r^p − 1)`. Against the
-///   unrefined run `r = sqrt(R·Rθ)` (the geometric mean of the refinements), against the
-///   coarser grid `r` = [`COARSE_RATIO`]; `p` = [`BINNED_ORDER`].
+/// * Angle bins ([`crate::workspace::Workspace::exact_angles`] false): the error converges as
+///   `h^p`, so the companion's error is `r^p` times the result's and their distance
+///   `(r^p − 1)` times it (Richardson): the factor is `1 / (r^p − 1)`. Against the unrefined
+///   run `r = sqrt(R·Rθ)` (the geometric mean of the refinements), against the coarser grid
+///   `r` = [`COARSE_RATIO`]; `p = order`: [`binned_order`] of the segments against the
+///   unrefined run, [`BINNED_ORDER`] against the coarser grid.
 /// * Exact angles (spiky densities): the error is the placement of isolated peaks at the bin
 ///   scale, which refinement reduces slowly and does not keep in shape; the companion's and
 ///   the result's errors are alike in size and uncorrelated, so the distance is about the
 ///   error itself: factor 1.
-pub fn discrete_factor(companion: DiscreteCompanion, refine: usize, refine_theta: usize, exact_angles: bool) -> Factor {
+pub fn discrete_factor(
+    companion: DiscreteCompanion,
+    refine: usize,
+    refine_theta: usize,
+    exact_angles: bool,
+    order: f64,
+) -> Factor {
     if exact_angles {
         return Factor::both(1.0);
     }
     let (r, p) = match companion {
-        DiscreteCompanion::Unrefined => (((refine * refine_theta) as f64).sqrt(), BINNED_ORDER),
-        DiscreteCompanion::Coarser => (COARSE_RATIO as f64, BINNED_ORDER),
+        DiscreteCompanion::Unrefined => (((refine * refine_theta) as f64).sqrt(), order),
+        DiscreteCompanion::Coarser => (COARSE_RATIO as f64, order),
     };
     Factor::both(1.0 / (r.powf(p) - 1.0))
 }
@@ -167,8 +202,16 @@ pub(crate) fn estimate(chain: &Chain, spacing: Spacing, c: &Computed, limits: &L
         Method::Discrete { segment, refine, refine_theta, kernel } => {
             let rt = crate::workspace::theta_factor(refine, refine_theta);
             let companion = discrete_companion(refine, rt);
-            let factor = discrete_factor(companion, refine, rt, c.exact_angles);
-            let how = discrete_how(companion, kernel, factor);
+            // Only against the unrefined run: against the coarser grid the segments are merged
+            // 27-fold and the second-order factor held on the small chains measured (a 3-state
+            // 4-module chain at R = 1: first order would overstate its 4.7% xy error 3.5×).
+            let order =
+                if companion == DiscreteCompanion::Unrefined { binned_order(&c.segments) } else { BINNED_ORDER };
+            let factor = discrete_factor(companion, refine, rt, c.exact_angles, order);
+            let mut how = discrete_how(companion, kernel, factor);
+            if !c.exact_angles && order == POINT_LIKE_ORDER {
+                how.push_str(" (first order: point-like segments)");
+            }
             match companion {
                 DiscreteCompanion::Unrefined => {
                     let other = by_discrete_convolution(chain, spacing, segment, 1, Some(1), kernel, &quiet)?;
@@ -247,15 +290,38 @@ mod tests {
 
     #[test]
     fn richardson_factors() {
-        let f = discrete_factor(DiscreteCompanion::Unrefined, 2, 2, false);
+        let f = discrete_factor(DiscreteCompanion::Unrefined, 2, 2, false, BINNED_ORDER);
         assert!((f.xy - 1.0 / 3.0).abs() < 1e-12);
-        let f = discrete_factor(DiscreteCompanion::Coarser, 1, 1, false);
+        let f = discrete_factor(DiscreteCompanion::Coarser, 1, 1, false, BINNED_ORDER);
         assert!((f.three_d - 1.0 / 8.0).abs() < 1e-12);
-        let f = discrete_factor(DiscreteCompanion::Unrefined, 2, 3, false);
+        let f = discrete_factor(DiscreteCompanion::Unrefined, 2, 3, false, BINNED_ORDER);
         assert!((f.xy - 0.2).abs() < 1e-12);
-        assert_eq!(discrete_factor(DiscreteCompanion::Coarser, 1, 1, true), Factor::both(1.0));
+        // First order: 1 / (r − 1).
+        let f = discrete_factor(DiscreteCompanion::Unrefined, 4, 4, false, POINT_LIKE_ORDER);
+        assert!((f.xy - 1.0 / 3.0).abs() < 1e-12);
+        let f = discrete_factor(DiscreteCompanion::Coarser, 1, 1, false, POINT_LIKE_ORDER);
+        assert!((f.xy - 0.5).abs() < 1e-12);
+        assert_eq!(discrete_factor(DiscreteCompanion::Coarser, 1, 1, true, BINNED_ORDER), Factor::both(1.0));
         assert_eq!(discrete_companion(1, 1), DiscreteCompanion::Coarser);
         assert_eq!(discrete_companion(1, 3), DiscreteCompanion::Unrefined);
+    }
+
+    #[test]
+    fn point_like_segments_are_first_order() {
+        use crate::grid::Grid;
+        let grid = Grid::new(Spacing { dx: 0.1, dy: 0.1, angles: 4 }, 0, 4, 0, 4).unwrap();
+        // 40 frames in 4 bins (10 a bin) is smooth; the same frames in 8 bins (5 a bin) are not.
+        let counts = |bins: usize| {
+            Histogram::from_counts(
+                grid,
+                (0..grid.len() as u64).map(|n| if (n as usize) < bins { 40 / bins as u64 } else { 0 }).collect(),
+            )
+        };
+        assert!((frames_per_bin(&counts(4)) - 10.0).abs() < 1e-9);
+        assert!((frames_per_bin(&counts(8)) - 5.0).abs() < 1e-9);
+        assert_eq!(binned_order(&[(counts(4), 3)]), BINNED_ORDER);
+        assert_eq!(binned_order(&[(counts(4), 1), (counts(8), 1)]), POINT_LIKE_ORDER);
+        assert_eq!(binned_order(&[]), BINNED_ORDER);
     }
 
     #[test]

@@ -6,7 +6,7 @@
 mod common;
 
 use common::build::paper_chain;
-use common::cli::{read_json, small_spec, wsd};
+use common::cli::{example, read_json, small_spec, wsd};
 use wsdensity::convolution::Kernel;
 use wsdensity::grid::Spacing;
 use wsdensity::workspace::{Limits, Method, workspace};
@@ -73,6 +73,16 @@ fn discrete_estimates_are_honest_on_small_chains() {
     // exact-angle path, whose factor 1 overstates its error about 3×.
     let m = Method::Discrete { segment: Some(2), refine: 1, refine_theta: None, kernel: Kernel::MomentCorrected };
     check_band("3-state, 4 modules, R = 1", &chain, spacing, m, false);
+}
+
+/// The mixed chain's 4-module segments are point-like (1–2.5 frames a fine bin: the tail is
+/// 45 frames), so its convergence is first order; a second-order factor put the estimate at a
+/// fifth of the truth (docs/ACCURACY-error-estimate.md).
+#[test]
+fn point_like_segments_get_a_first_order_estimate() {
+    let spec = wsdensity::spec::Spec::from_file(&example("mixed-chain.toml")).unwrap();
+    let m = Method::Discrete { segment: Some(4), refine: 2, refine_theta: Some(3), kernel: Kernel::MomentCorrected };
+    check_band("mixed chain, 4-module segments, R = 2, θ 3", &spec.chain, spec.spacing, m, true);
 }
 
 #[test]
