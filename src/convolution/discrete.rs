@@ -13,6 +13,17 @@
 //! *before* their one forward transform, and accumulated into `Nθ/r` spectra: `r` times fewer
 //! splat transforms, multiply-adds, inverse transforms and spectrum memory, with the same sum
 //! (the slow twin is the direct loop followed by [`super::coarsen_axes`]).
+//!
+//! ## Sparse angle slices: pairs summed directly
+//! A pair's transform and spectrum multiply-add cost `O(Px·Py·log)` however few bins its
+//! slices hold. When ρ1's slice `k` has `n_k` non-empty bins and the splats it meets hold at
+//! most `s` non-zero values, adding `ρ1_k ⊛ S` in space costs `n_k·s` multiply-adds instead. A
+//! chain whose distal segment is a few frames (the mixed chain's 45-frame elbow, slide and
+//! tool) has `n_k·s` a hundred times below the spectrum length, and summing its pairs in space
+//! made `--method discrete` on it several times faster. Each slice `k` of ρ1 takes the path
+//! predicted cheaper ([`DIRECT_RATIO`], [`PairPath::Auto`]); the space sums of one output angle
+//! are added to its inverse transform. Both paths compute the same linear convolution (the
+//! test `pair_paths_agree` holds them to round-off, and each against [`super::convolve_direct`]).
 
 use super::splat::{Rotation, Splatter};
 use super::{Options, RoundOff, direct::nonzero_points, output_grid, reach};
@@ -26,6 +37,22 @@ use rustfft::{Fft, FftPlanner};
 use std::sync::Arc;
 
 type C64 = Complex<f64>;
+
+/// One angle slice of ρ1 as gathered from its array.
+enum Gathered {
+    /// Every bin, C order (FFT path).
+    Dense(Vec<f64>),
+    /// Its non-empty bins as `(output offset, value)` (space path).
+    Bins(Vec<(usize, f64)>),
+}
+
+/// One angle slice of ρ1 as the pair loop uses it.
+enum ASlice {
+    /// Its spectrum (pairs by FFT).
+    Spectrum(Vec<C64>),
+    /// Its non-empty bins as `(output offset i·ny + j, value)` (pairs summed in space).
+    Bins(Vec<(usize, f64)>),
+}
 
 /// FFT plans and sizes for linear 2-D convolutions whose result is `nx × ny`.
 ///
@@ -248,12 +275,41 @@ pub(crate) fn convolve_raw(a: &Histogram, b: &Histogram, opts: &Options) -> Resu
     convolve_raw_grouped(a, b, 1, opts)
 }
 
+/// How the pairs of one angle slice of ρ1 are summed (module docs, "Sparse angle slices").
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(not(test), allow(dead_code))] // `Fft` and `Direct` force one path in the twin tests
+pub(crate) enum PairPath {
+    /// Per slice of ρ1, the cheaper of the two.
+    Auto,
+    /// Every pair by FFT.
+    Fft,
+    /// Every pair summed in space.
+    Direct,
+}
+
+/// A slice of ρ1 is summed in space when `n_k · s` is below `DIRECT_RATIO` times the spectrum
+/// length (`n_k` its non-empty bins, `s` the most non-zero values of a splat it meets): one
+/// space multiply-add (a scattered read-modify-write) against a spectrum element's share of a
+/// forward transform and a complex multiply-add.
+pub(crate) const DIRECT_RATIO: f64 = 20.0;
+
 /// [`convolve_raw`] with the output coarsened in θ by the odd factor `group`.
 pub(crate) fn convolve_raw_grouped(
     a: &Histogram,
     b: &Histogram,
     group: usize,
     opts: &Options,
+) -> Result<(Histogram, Vec<f64>)> {
+    convolve_raw_paths(a, b, group, opts, PairPath::Auto)
+}
+
+/// [`convolve_raw_grouped`] with the pair path chosen by `path`.
+pub(crate) fn convolve_raw_paths(
+    a: &Histogram,
+    b: &Histogram,
+    group: usize,
+    opts: &Options,
+    path: PairPath,
 ) -> Result<(Histogram, Vec<f64>)> {
     let mut grid = output_grid(&a.grid, &b.grid, opts.kernel)?;
     let (ox, oy) = reach(&b.grid, opts.kernel);
@@ -272,14 +328,19 @@ pub(crate) fn convolve_raw_grouped(
     let vol = grid.bin_volume();
     let (nx1, ny1) = (a.grid.nx, a.grid.ny);
 
-    // ρ1's non-empty angle slices, contiguous, with their L2 norms.
-    let a_slices: Vec<(usize, Vec<f64>, f64)> = (0..n)
-        .filter_map(|k| {
-            let v: Vec<f64> = a.values.slice(ndarray::s![.., .., k]).iter().copied().collect();
-            let norm = v.iter().map(|x| x * x).sum::<f64>().sqrt();
-            (norm > 0.0).then_some((k, v, norm))
-        })
-        .collect();
+    // ρ1's angle slices: non-empty bins and squared L2 norm of each, in one pass in memory
+    // order (θ is the fastest axis; a pass per slice would stride through the whole array).
+    let a_std = a.values.as_standard_layout();
+    let a_flat = a_std.as_slice().expect("standard layout");
+    let mut a_stats = vec![(0usize, 0.0f64); n];
+    for row in a_flat.chunks_exact(n) {
+        for (st, v) in a_stats.iter_mut().zip(row) {
+            if *v != 0.0 {
+                st.0 += 1;
+                st.1 += v * v;
+            }
+        }
+    }
     // ρ2's non-zero bins grouped by angle.
     let mut b_slices: Vec<Vec<(f64, f64, f64)>> = vec![Vec::new(); n];
     for (x, y, l, v) in nonzero_points(b) {
@@ -294,6 +355,48 @@ pub(crate) fn convolve_raw_grouped(
             })
         })
         .collect();
+
+    // The most values a splat can hold: the kernel's points per frame times the largest number
+    // of ρ2's bins whose products share one output angle with one angle of ρ1.
+    let per_point = match opts.kernel {
+        super::Kernel::Bilinear => 4,
+        super::Kernel::MomentCorrected => 9,
+    };
+    let window_points =
+        (0..n).map(|l0| (0..group).map(|d| b_slices[(l0 + d) % n].len()).sum::<usize>()).max().unwrap_or(0);
+    let splat_max = (per_point * window_points).min(sx * sy);
+
+    // Each non-empty slice of ρ1 gathered once, in memory order: dense for the FFT path, its
+    // non-empty bins as output offsets `i·ny + j` for the space path.
+    let len = (smooth_size(grid.ny) / 2 + 1) * smooth_size(grid.nx);
+    let ny = grid.ny;
+    let mut a_slices: Vec<(usize, Gathered, f64)> = Vec::new();
+    let mut slot = vec![usize::MAX; n];
+    for (k, &(nnz, sq)) in a_stats.iter().enumerate() {
+        if nnz == 0 {
+            continue;
+        }
+        let direct = match path {
+            PairPath::Fft => false,
+            PairPath::Direct => true,
+            PairPath::Auto => (nnz as f64) * (splat_max as f64) < DIRECT_RATIO * len as f64,
+        };
+        slot[k] = a_slices.len();
+        let g = if direct { Gathered::Bins(Vec::with_capacity(nnz)) } else { Gathered::Dense(vec![0.0; nx1 * ny1]) };
+        a_slices.push((k, g, sq.sqrt()));
+    }
+    for (q, row) in a_flat.chunks_exact(n).enumerate() {
+        for (k, v) in row.iter().enumerate() {
+            if *v == 0.0 {
+                continue;
+            }
+            match &mut a_slices[slot[k]].1 {
+                Gathered::Dense(d) => d[q] = *v,
+                Gathered::Bins(b) => b.push(((q / ny1) * ny + q % ny1, *v)),
+            }
+        }
+    }
+    drop(a_std);
 
     let pool = if opts.threads == 0 { rayon::current_num_threads() } else { opts.threads };
     let threads = pool.clamp(1, a_slices.len().max(1));
@@ -313,7 +416,7 @@ pub(crate) fn convolve_raw_grouped(
     }
 
     let plan = FftPlan::new(grid.nx, grid.ny);
-    let len = plan.spectrum_len();
+    debug_assert_eq!(len, plan.spectrum_len());
     let kernel = opts.kernel;
     // `opts.threads` workers: the current pool, or a pool of that size.
     let local = (opts.threads != 0 && opts.threads != rayon::current_num_threads())
@@ -323,21 +426,25 @@ pub(crate) fn convolve_raw_grouped(
     let vol_out = vol / group as f64;
     let (nx, ny) = (grid.nx, grid.ny);
     let compute = || {
-        // The spectra of ρ1's slices, once each.
-        let a_spectra: Vec<(usize, Vec<C64>, f64, Splatter)> = a_slices
-            .par_iter()
+        // Per slice of ρ1: its spectrum (FFT path) or its non-empty bins as offsets into the
+        // output (`i·ny + j`, the space path), once each.
+        let a_spectra: Vec<(usize, ASlice, f64, Splatter)> = a_slices
+            .into_par_iter()
             .map_init(
                 || plan.scratch(),
                 |sc, (k, slice, norm_a)| {
-                    let mut spec = vec![C64::default(); len];
-                    plan.forward(slice, nx1, ny1, &mut spec, sc);
-                    (*k, spec, *norm_a, Splatter::new(kernel, &Rotation::new(*k, n, sp.dx, sp.dy), sy, ox, oy))
+                    let data = match slice {
+                        Gathered::Bins(bins) => ASlice::Bins(bins),
+                        Gathered::Dense(d) => {
+                            let mut spec = vec![C64::default(); len];
+                            plan.forward(&d, nx1, ny1, &mut spec, sc);
+                            ASlice::Spectrum(spec)
+                        }
+                    };
+                    (k, data, norm_a, Splatter::new(kernel, &Rotation::new(k, n, sp.dx, sp.dy), sy, ox, oy))
                 },
             )
             .collect();
-        // The coarse value is the mean of its fine ones.
-        let vol_out = vol / group as f64;
-        let (nx, ny) = (grid.nx, grid.ny);
         // Output angles outermost: each worker owns one output spectrum (it stays in cache while
         // every angle of ρ1 adds to it), then inverts it.
         let slices: Vec<(Vec<f64>, f64)> = (0..nc)
@@ -350,13 +457,16 @@ pub(crate) fn convolve_raw_grouped(
                         vec![C64::default(); len],
                         vec![0.0; sx * sy],
                         (0..sx, 0..sy),
+                        Vec::<(usize, f64)>::new(),
                     )
                 },
-                |(sc, acc, spec_s, splat, dirty), m_c| {
+                |(sc, acc, spec_s, splat, dirty, nz), m_c| {
                     acc.fill(C64::default());
                     let mut tau = 0.0;
-                    let mut any_out = false;
-                    for (k, spec_a, norm_a, splatter) in &a_spectra {
+                    let mut any_fft = false;
+                    let mut out = vec![0.0; nx * ny];
+                    let mut any_space = false;
+                    for (k, a_data, norm_a, splatter) in &a_spectra {
                         // ρ2's angles l whose products with angle k land in coarse angle m_c.
                         let ls = (-half..=half)
                             .map(|d| ((m_c * group) as i64 + d - *k as i64).rem_euclid(n as i64) as usize)
@@ -381,22 +491,54 @@ pub(crate) fn convolve_raw_grouped(
                         }
                         let bx = (r0..r1.max(r0), c0..c1.max(c0));
                         *dirty = bx.clone();
-                        any_out = true;
-                        let norm_s = bx
-                            .0
-                            .clone()
-                            .map(|r| splat[r * sy + bx.1.start..r * sy + bx.1.end].iter().map(|x| x * x).sum::<f64>())
-                            .sum::<f64>()
-                            .sqrt();
-                        plan.forward_rows(splat, sx, sy, bx.0.clone(), spec_s, sc);
-                        for ((o, x), y) in acc.iter_mut().zip(spec_a.iter()).zip(spec_s.iter()) {
-                            *o += x * y;
+                        match a_data {
+                            ASlice::Spectrum(spec_a) => {
+                                any_fft = true;
+                                let norm_s = bx
+                                    .0
+                                    .clone()
+                                    .map(|r| {
+                                        splat[r * sy + bx.1.start..r * sy + bx.1.end].iter().map(|x| x * x).sum::<f64>()
+                                    })
+                                    .sum::<f64>()
+                                    .sqrt();
+                                plan.forward_rows(splat, sx, sy, bx.0.clone(), spec_s, sc);
+                                for ((o, x), y) in acc.iter_mut().zip(spec_a.iter()).zip(spec_s.iter()) {
+                                    *o += x * y;
+                                }
+                                tau += norm_a * norm_s;
+                            }
+                            ASlice::Bins(bins) => {
+                                // Output bin (i + r, j + c) = offset (i·ny + j) + (r·ny + c).
+                                any_space = true;
+                                nz.clear();
+                                for r in bx.0.clone() {
+                                    for c in bx.1.clone() {
+                                        let w = splat[r * sy + c];
+                                        if w != 0.0 {
+                                            nz.push((r * ny + c, w));
+                                        }
+                                    }
+                                }
+                                for &(q, v) in bins {
+                                    let o = &mut out[q..];
+                                    for &(d, w) in nz.iter() {
+                                        o[d] += v * w;
+                                    }
+                                }
+                            }
                         }
-                        tau += norm_a * norm_s;
                     }
-                    let mut out = vec![0.0; nx * ny];
-                    if any_out {
-                        plan.inverse(acc, &mut out, nx, ny, sc);
+                    if any_fft {
+                        if any_space {
+                            let mut f = vec![0.0; nx * ny];
+                            plan.inverse(acc, &mut f, nx, ny, sc);
+                            out.iter_mut().zip(&f).for_each(|(o, v)| *o += v);
+                        } else {
+                            plan.inverse(acc, &mut out, nx, ny, sc);
+                        }
+                    }
+                    if any_fft || any_space {
                         out.iter_mut().for_each(|v| *v *= vol_out);
                     }
                     (out, tau)

@@ -1,6 +1,6 @@
 //! The FFT path against its slow twin, mass, round-off and exact delta cases.
 
-use super::discrete::{clamp_round_off, convolve_raw};
+use super::discrete::{PairPath, clamp_round_off, convolve_raw_paths};
 use super::*;
 use crate::grid::Spacing;
 use crate::histogram::{Histogram, relative_l1};
@@ -25,16 +25,31 @@ fn grid(dx: f64, dy: f64, angles: usize, i0: i64, nx: usize, j0: i64, ny: usize)
 
 /// The shared check: FFT result = direct double loop (relative L1 and bin by bin), the
 /// round-off bound holds, the clamp removes only round-off, and mass multiplies.
+/// Every pair path ([`PairPath`]) is checked; the returned worst ratio is the FFT path's.
 fn check_against_direct(a: &Histogram, b: &Histogram, kernel: Kernel) -> f64 {
+    let mut worst_fft = 0.0;
+    for path in [PairPath::Fft, PairPath::Direct, PairPath::Auto] {
+        let w = check_path_against_direct(a, b, kernel, path);
+        if path == PairPath::Fft {
+            worst_fft = w;
+        }
+    }
+    worst_fft
+}
+
+fn check_path_against_direct(a: &Histogram, b: &Histogram, kernel: Kernel, path: PairPath) -> f64 {
     let opts = Options { kernel, ..Options::default() };
     let direct = convolve_direct(a, b, kernel).unwrap();
-    let (raw, tau) = convolve_raw(a, b, &opts).unwrap();
+    let (raw, tau) = convolve_raw_paths(a, b, 1, &opts, path).unwrap();
     assert_eq!(raw.grid, direct.grid);
+    // Pairs summed in space carry only the summation order's round-off.
+    let scale = direct.values.iter().fold(0.0f64, |m, v| m.max(v.abs()));
     let mut worst = 0.0f64;
     for ((idx, r), d) in raw.values.indexed_iter().zip(direct.values.iter()) {
         let err = (r - d).abs();
-        assert!(err <= tau[idx.2], "bin {idx:?}: |fft − direct| = {err:e} exceeds the bound {:e}", tau[idx.2]);
-        worst = worst.max(err / tau[idx.2]);
+        let bound = tau[idx.2] + 1e-13 * scale;
+        assert!(err <= bound, "{path:?}, bin {idx:?}: |fast − direct| = {err:e} exceeds the bound {bound:e}");
+        worst = worst.max(err / bound);
     }
     let mut clamped = raw.clone();
     let report = clamp_round_off(&mut clamped, &tau);
@@ -214,6 +229,12 @@ fn theta_coarsened_matches_direct_then_coarsen() {
             let rel = relative_l1(got.values.view().into_dyn(), want.values.view().into_dyn());
             assert!(rel < 1e-10, "Nθ = {angles}, r = {r}, {kernel:?}: relative L1 {rel:e}");
             assert!((got.mass() / (a.mass() * b.mass()) - 1.0).abs() < 1e-12);
+            // Both pair paths, forced (the automatic choice takes one of them per slice).
+            for path in [PairPath::Fft, PairPath::Direct] {
+                let (raw, _) = convolve_raw_paths(&a, &b, *r, &opts, path).unwrap();
+                let rel = relative_l1(raw.values.view().into_dyn(), want.values.view().into_dyn());
+                assert!(rel < 1e-10, "Nθ = {angles}, r = {r}, {kernel:?}, {path:?}: relative L1 {rel:e}");
+            }
         }
     }
     let a = random_histogram(grid(0.05, 0.05, 12, 0, 3, 0, 3), 0.5, 70);

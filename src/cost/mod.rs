@@ -589,6 +589,11 @@ struct Step {
     out: Grid,
 }
 
+/// The cost of a freshly allocated array element, in [`Work::bins`]: the first touch of each
+/// page faults (measured: 2 GB of first touches cost 0.83 s of kernel time on the loaded
+/// development machine, about 3 ns an element, against about 1 ns for a pass over memory).
+const ALLOC_BINS: f64 = 3.0;
+
 /// The convolutions of the discrete pipeline in order, with their grids laid out as the
 /// pipeline lays them (segments on their chain's grid, products widened by the distal
 /// factor's reach, [`convolution::output_grid`]).
@@ -665,6 +670,13 @@ fn discrete_work(
     work.path = Path::Binned;
     let fine = Spacing { angles: spacing.angles * rt, ..spacing.refined(refine) };
     let n = fine.angles;
+    // Each segment's fine histogram: counts and values allocated and filled. On fine grids of
+    // 10^7–10^8 bins these passes, page faults included, cost more than the convolution of a
+    // few-frame segment (the mixed chain at R = 4, θ 5: 0.83 s of its 2.2 s CPU time was the
+    // kernel's page faults).
+    for r in &runs {
+        work.bins += (2.0 * ALLOC_BINS + 1.0) * r.segment.grid(fine)?.len() as f64;
+    }
     let steps = pipeline_steps(&runs, fine, kernel)?;
     let total = steps.len();
     for (i, s) in steps.iter().enumerate() {
@@ -679,12 +691,32 @@ fn discrete_work(
         let ob = probes.occupancy(&s.b, fine, &s.gb, !segments.contains(&s.b));
         let reached = (ob.angles / group as f64 + 1.0).min(nc);
         let pairs = oa.angles * reached;
-        work.fft += pairs * transform_units(sx, px, py)
-            + oa.angles * transform_units(s.ga.nx, px, py)
-            + nc * transform_units(s.out.nx, px, py);
-        work.macs += pairs * len;
-        work.bins += pairs * (sx * sy) as f64 * 2.0 + s.out.len() as f64 / group as f64;
+        // The convolution's own rule (convolution::discrete, "Sparse angle slices"), applied
+        // to the mean slice: ρ1's slices summed in space cost one multiply-add per pair of
+        // non-empty bins and splat values, priced as a touched bin.
+        let per_point = match kernel {
+            Kernel::Bilinear => 4.0,
+            Kernel::MomentCorrected => 9.0,
+        };
+        let splat_max =
+            (per_point * ob.bins / ob.angles.max(1.0) * (group as f64).min(ob.angles)).min((sx * sy) as f64);
+        let direct = oa.bins / oa.angles.max(1.0) * splat_max < convolution::discrete::DIRECT_RATIO * len;
+        if direct {
+            work.bins +=
+                per_point * oa.bins * ob.bins + pairs * (sx * sy) as f64 * 2.0 + s.out.len() as f64 / group as f64;
+        } else {
+            work.fft += pairs * transform_units(sx, px, py)
+                + oa.angles * transform_units(s.ga.nx, px, py)
+                + nc * transform_units(s.out.nx, px, py);
+            work.macs += pairs * len;
+            work.bins += pairs * (sx * sy) as f64 * 2.0 + s.out.len() as f64 / group as f64;
+        }
         work.splats(kernel, oa.angles * ob.bins);
+        // Memory passes over the full grids, whatever the pair path: ρ1's slices gathered (one
+        // allocation) and scanned, the output allocated twice (slices, then its array),
+        // written, copied, clamped and summed.
+        work.bins +=
+            (ALLOC_BINS + 1.0) * s.ga.len() as f64 + (2.0 * ALLOC_BINS + 4.0) * s.out.len() as f64 / group as f64;
     }
     let last = steps.last().map_or(chain.grid(fine)?, |s| s.out);
     work.bins += output_bins(&last, refine, spacing.angles);
