@@ -293,6 +293,57 @@ pub(crate) enum PairPath {
 /// forward transform and a complex multiply-add.
 pub(crate) const DIRECT_RATIO: f64 = 20.0;
 
+/// `acc += x · y` element by element (complex), the spectrum product of every FFT pair.
+fn multiply_add(acc: &mut [C64], x: &[C64], y: &[C64]) {
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
+        // SAFETY: AVX2 and FMA were just detected on this processor.
+        return unsafe { multiply_add_fma(acc, x, y) };
+    }
+    multiply_add_scalar(acc, x, y)
+}
+
+fn multiply_add_scalar(acc: &mut [C64], x: &[C64], y: &[C64]) {
+    for ((o, a), b) in acc.iter_mut().zip(x).zip(y) {
+        *o += a * b;
+    }
+}
+
+/// [`multiply_add_scalar`] two complex numbers at a time in 256-bit registers, the product's
+/// real and imaginary parts formed by one fused multiply-add-subtract. Written by hand because
+/// the compiler keeps `num_complex`'s scalar product (a profile of the paper's arm spent about
+/// 30% of its time in this loop, about 10 cycles a complex multiply-add). Rounding differs
+/// from the scalar loop by the fusion only (tested to 1e-15 relative).
+///
+/// # Safety
+/// AVX2 and FMA must be available.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn multiply_add_fma(acc: &mut [C64], x: &[C64], y: &[C64]) {
+    use std::arch::x86_64::*;
+    let n = acc.len().min(x.len()).min(y.len());
+    let (pa, px, py) = (acc.as_mut_ptr() as *mut f64, x.as_ptr() as *const f64, y.as_ptr() as *const f64);
+    for i in 0..n / 2 {
+        let o = 4 * i;
+        // SAFETY: `Complex<f64>` is `repr(C)` (re, im), so complex element `2i + h` is the f64
+        // pair at `4i + 2h`; `2i + 1 < n` keeps all four f64 of each load and store inside the
+        // three slices.
+        unsafe {
+            let xv = _mm256_loadu_pd(px.add(o)); // a0 b0 a1 b1 (x = a + ib)
+            let yv = _mm256_loadu_pd(py.add(o)); // c0 d0 c1 d1 (y = c + id)
+            let yr = _mm256_movedup_pd(yv); // c0 c0 c1 c1
+            let yi = _mm256_permute_pd(yv, 0b1111); // d0 d0 d1 d1
+            let xs = _mm256_permute_pd(xv, 0b0101); // b0 a0 b1 a1
+            let t = _mm256_mul_pd(xs, yi); // b0d0 a0d0 b1d1 a1d1
+            let p = _mm256_fmaddsub_pd(xv, yr, t); // a0c0 − b0d0, b0c0 + a0d0, …
+            _mm256_storeu_pd(pa.add(o), _mm256_add_pd(_mm256_loadu_pd(pa.add(o)), p));
+        }
+    }
+    if n % 2 == 1 {
+        acc[n - 1] += x[n - 1] * y[n - 1];
+    }
+}
+
 /// [`convolve_raw`] with the output coarsened in θ by the odd factor `group`.
 pub(crate) fn convolve_raw_grouped(
     a: &Histogram,
@@ -503,9 +554,7 @@ pub(crate) fn convolve_raw_paths(
                                     .sum::<f64>()
                                     .sqrt();
                                 plan.forward_rows(splat, sx, sy, bx.0.clone(), spec_s, sc);
-                                for ((o, x), y) in acc.iter_mut().zip(spec_a.iter()).zip(spec_s.iter()) {
-                                    *o += x * y;
-                                }
+                                multiply_add(acc, spec_a, spec_s);
                                 tau += norm_a * norm_s;
                             }
                             ASlice::Bins(bins) => {
@@ -583,5 +632,39 @@ pub(crate) fn clamp_round_off(h: &mut Histogram, tau: &[f64]) -> RoundOff {
         bound: tau.iter().copied().fold(0.0, f64::max),
         clamped_mass: if total != 0.0 { removed / total.abs() } else { 0.0 },
         clamped_bins: bins,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The dispatched multiply-add (AVX2 and FMA where the processor has them) equals the scalar
+    /// loop to the rounding of the fused operation, odd lengths included.
+    #[test]
+    fn multiply_add_matches_the_scalar_loop() {
+        let v = |seed: u64, n: usize| -> Vec<C64> {
+            (0..n as u64)
+                .map(|i| {
+                    let h = (i + 1).wrapping_mul(0x9e37_79b9_7f4a_7c15) ^ seed;
+                    C64::new((h % 1000) as f64 / 7.0 - 70.0, ((h >> 20) % 1000) as f64 / 3.0 - 150.0)
+                })
+                .collect()
+        };
+        for n in [0, 1, 2, 3, 17, 1024] {
+            let (x, y) = (v(1, n), v(2, n));
+            let mut want = v(3, n);
+            let mut got = want.clone();
+            multiply_add_scalar(&mut want, &x, &y);
+            multiply_add(&mut got, &x, &y);
+            for (i, (a, b)) in want.iter().zip(&got).enumerate() {
+                let scale = 1.0 + x[i].norm() * y[i].norm();
+                assert!((a - b).norm() <= 1e-15 * scale, "n = {n}, element {i}: {a} vs {b}");
+            }
+            // A wrong pairing of real and imaginary parts is far outside that.
+            if n > 0 {
+                assert!((want[0] - got[0]).norm() < 1e-9);
+            }
+        }
     }
 }
