@@ -293,6 +293,158 @@ pub(crate) enum PairPath {
 /// forward transform and a complex multiply-add.
 pub(crate) const DIRECT_RATIO: f64 = 20.0;
 
+/// One output angle's state in the pair loop: its spectrum sum, the splat of the current pair
+/// and its transform, the pairs summed in space, the round-off bound.
+struct Lane {
+    acc: Vec<C64>,
+    spec_s: Vec<C64>,
+    splat: Vec<f64>,
+    dirty: (std::ops::Range<usize>, std::ops::Range<usize>),
+    nz: Vec<(usize, f64)>,
+    out: Vec<f64>,
+    tau: f64,
+    any_fft: bool,
+    any_space: bool,
+}
+
+impl Lane {
+    fn new(len: usize, splat_len: usize) -> Lane {
+        Lane {
+            acc: vec![C64::default(); len],
+            spec_s: vec![C64::default(); len],
+            splat: vec![0.0; splat_len],
+            dirty: (0..0, 0..0),
+            nz: Vec::new(),
+            out: Vec::new(),
+            tau: 0.0,
+            any_fft: false,
+            any_space: false,
+        }
+    }
+
+    /// Ready for a new output angle of `out_len` values (the splat buffer is kept zero between
+    /// pairs by [`Lane::splat`]).
+    fn reset(&mut self, out_len: usize) {
+        self.acc.fill(C64::default());
+        self.out = vec![0.0; out_len];
+        self.tau = 0.0;
+        self.any_fft = false;
+        self.any_space = false;
+    }
+
+    /// Splats ρ2's slices `ls` rotated by `splatter` into the splat buffer (zeroing what the
+    /// last pair wrote; only the box is touched) and returns the box written, or `None` when
+    /// `ls` is empty.
+    fn splat(
+        &mut self,
+        ls: impl Iterator<Item = usize>,
+        splatter: &Splatter,
+        b_slices: &[Vec<(f64, f64, f64)>],
+        b_boxes: &[[f64; 4]],
+        sx: usize,
+        sy: usize,
+    ) -> Option<(std::ops::Range<usize>, std::ops::Range<usize>)> {
+        for r in self.dirty.0.clone() {
+            self.splat[r * sy + self.dirty.1.start..r * sy + self.dirty.1.end].fill(0.0);
+        }
+        self.dirty = (0..0, 0..0);
+        let (mut r0, mut r1, mut c0, mut c1) = (usize::MAX, 0, usize::MAX, 0);
+        let mut any = false;
+        for l in ls {
+            any = true;
+            let (rows, cols) = splatter.touched(b_boxes[l], sx, sy);
+            (r0, r1, c0, c1) = (r0.min(rows.start), r1.max(rows.end), c0.min(cols.start), c1.max(cols.end));
+            for &(ux, uy, v) in &b_slices[l] {
+                splatter.add(ux, uy, v, &mut self.splat);
+            }
+        }
+        if !any {
+            return None;
+        }
+        let bx = (r0..r1.max(r0), c0..c1.max(c0));
+        self.dirty = bx.clone();
+        Some(bx)
+    }
+
+    /// Adds `ρ1_k ⊛ S` in space: output bin (i + r, j + c) = offset (i·ny + j) + (r·ny + c).
+    fn add_in_space(
+        &mut self,
+        bins: &[(usize, f64)],
+        bx: &(std::ops::Range<usize>, std::ops::Range<usize>),
+        sy: usize,
+        ny: usize,
+    ) {
+        self.any_space = true;
+        self.nz.clear();
+        for r in bx.0.clone() {
+            for c in bx.1.clone() {
+                let w = self.splat[r * sy + c];
+                if w != 0.0 {
+                    self.nz.push((r * ny + c, w));
+                }
+            }
+        }
+        for &(q, v) in bins {
+            let o = &mut self.out[q..];
+            for &(d, w) in self.nz.iter() {
+                o[d] += v * w;
+            }
+        }
+    }
+
+    /// The output angle's values (inverse transform plus the space sums, scaled to a coarse
+    /// mean) and its round-off bound.
+    fn finish(&mut self, plan: &FftPlan, sc: &mut Scratch, nx: usize, ny: usize, vol_out: f64) -> (Vec<f64>, f64) {
+        let mut out = std::mem::take(&mut self.out);
+        if self.any_fft {
+            if self.any_space {
+                let mut f = vec![0.0; nx * ny];
+                plan.inverse(&mut self.acc, &mut f, nx, ny, sc);
+                out.iter_mut().zip(&f).for_each(|(o, v)| *o += v);
+            } else {
+                plan.inverse(&mut self.acc, &mut out, nx, ny, sc);
+            }
+        }
+        if self.any_fft || self.any_space {
+            out.iter_mut().for_each(|v| *v *= vol_out);
+        }
+        (out, self.tau)
+    }
+}
+
+/// `acc0 += x · y0` and `acc1 += x · y1`: one pass over `x` for two output angles.
+fn multiply_add2(acc0: &mut [C64], acc1: &mut [C64], x: &[C64], y0: &[C64], y1: &[C64]) {
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
+        // SAFETY: AVX2 and FMA were just detected on this processor.
+        return unsafe { multiply_add2_fma(acc0, acc1, x, y0, y1) };
+    }
+    multiply_add_scalar(acc0, x, y0);
+    multiply_add_scalar(acc1, x, y1);
+}
+
+/// [`multiply_add2`] in blocks that stay in the first-level cache: each block of `x` is read
+/// from memory once and used for both products.
+///
+/// # Safety
+/// AVX2 and FMA must be available.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn multiply_add2_fma(acc0: &mut [C64], acc1: &mut [C64], x: &[C64], y0: &[C64], y1: &[C64]) {
+    const BLOCK: usize = 512; // 8 KiB of each array
+    let n = acc0.len().min(acc1.len()).min(x.len()).min(y0.len()).min(y1.len());
+    let mut i = 0;
+    while i < n {
+        let e = (i + BLOCK).min(n);
+        // SAFETY: the caller guarantees AVX2 and FMA.
+        unsafe {
+            multiply_add_fma(&mut acc0[i..e], &x[i..e], &y0[i..e]);
+            multiply_add_fma(&mut acc1[i..e], &x[i..e], &y1[i..e]);
+        }
+        i = e;
+    }
+}
+
 /// `acc += x · y` element by element (complex), the spectrum product of every FFT pair.
 fn multiply_add(acc: &mut [C64], x: &[C64], y: &[C64]) {
     #[cfg(target_arch = "x86_64")]
@@ -496,105 +648,66 @@ pub(crate) fn convolve_raw_paths(
                 },
             )
             .collect();
-        // Output angles outermost: each worker owns one output spectrum (it stays in cache while
-        // every angle of ρ1 adds to it), then inverts it.
-        let slices: Vec<(Vec<f64>, f64)> = (0..nc)
+        // Output angles outermost, two at a time: each worker owns two output spectra (they stay
+        // in cache while every angle of ρ1 adds to them, each of ρ1's spectra read once for
+        // both), then inverts them.
+        let blocks: Vec<Vec<(Vec<f64>, f64)>> = (0..nc.div_ceil(2))
             .into_par_iter()
             .map_init(
-                || {
-                    (
-                        plan.scratch(),
-                        vec![C64::default(); len],
-                        vec![C64::default(); len],
-                        vec![0.0; sx * sy],
-                        (0..sx, 0..sy),
-                        Vec::<(usize, f64)>::new(),
-                    )
-                },
-                |(sc, acc, spec_s, splat, dirty, nz), m_c| {
-                    acc.fill(C64::default());
-                    let mut tau = 0.0;
-                    let mut any_fft = false;
-                    let mut out = vec![0.0; nx * ny];
-                    let mut any_space = false;
+                || (plan.scratch(), [Lane::new(len, sx * sy), Lane::new(len, sx * sy)]),
+                |(sc, lanes), block| {
+                    let ms: Vec<usize> = (2 * block..(2 * block + 2).min(nc)).collect();
+                    for lane in lanes.iter_mut() {
+                        lane.reset(nx * ny);
+                    }
                     for (k, a_data, norm_a, splatter) in &a_spectra {
-                        // ρ2's angles l whose products with angle k land in coarse angle m_c.
-                        let ls = (-half..=half)
-                            .map(|d| ((m_c * group) as i64 + d - *k as i64).rem_euclid(n as i64) as usize)
-                            .filter(|l| !b_slices[*l].is_empty());
-                        let mut any = false;
-                        // Zero what the last pair wrote, then splat; only the box is touched.
-                        for r in dirty.0.clone() {
-                            splat[r * sy + dirty.1.start..r * sy + dirty.1.end].fill(0.0);
-                        }
-                        let (mut r0, mut r1, mut c0, mut c1) = (usize::MAX, 0, usize::MAX, 0);
-                        for l in ls {
-                            any = true;
-                            let (rows, cols) = splatter.touched(b_boxes[l], sx, sy);
-                            (r0, r1, c0, c1) =
-                                (r0.min(rows.start), r1.max(rows.end), c0.min(cols.start), c1.max(cols.end));
-                            for &(ux, uy, v) in &b_slices[l] {
-                                splatter.add(ux, uy, v, splat);
-                            }
-                        }
-                        if !any {
-                            continue;
-                        }
-                        let bx = (r0..r1.max(r0), c0..c1.max(c0));
-                        *dirty = bx.clone();
-                        match a_data {
-                            ASlice::Spectrum(spec_a) => {
-                                any_fft = true;
-                                let norm_s = bx
-                                    .0
-                                    .clone()
-                                    .map(|r| {
-                                        splat[r * sy + bx.1.start..r * sy + bx.1.end].iter().map(|x| x * x).sum::<f64>()
-                                    })
-                                    .sum::<f64>()
-                                    .sqrt();
-                                plan.forward_rows(splat, sx, sy, bx.0.clone(), spec_s, sc);
-                                multiply_add(acc, spec_a, spec_s);
-                                tau += norm_a * norm_s;
-                            }
-                            ASlice::Bins(bins) => {
-                                // Output bin (i + r, j + c) = offset (i·ny + j) + (r·ny + c).
-                                any_space = true;
-                                nz.clear();
-                                for r in bx.0.clone() {
-                                    for c in bx.1.clone() {
-                                        let w = splat[r * sy + c];
-                                        if w != 0.0 {
-                                            nz.push((r * ny + c, w));
-                                        }
-                                    }
+                        let mut fft = [false; 2];
+                        for (li, &m_c) in ms.iter().enumerate() {
+                            // ρ2's angles l whose products with angle k land in coarse angle m_c.
+                            let ls = (-half..=half)
+                                .map(|d| ((m_c * group) as i64 + d - *k as i64).rem_euclid(n as i64) as usize)
+                                .filter(|l| !b_slices[*l].is_empty());
+                            let lane = &mut lanes[li];
+                            let Some(bx) = lane.splat(ls, splatter, &b_slices, &b_boxes, sx, sy) else {
+                                continue;
+                            };
+                            match a_data {
+                                ASlice::Spectrum(_) => {
+                                    lane.any_fft = true;
+                                    let norm_s =
+                                        bx.0.clone()
+                                            .map(|r| {
+                                                lane.splat[r * sy + bx.1.start..r * sy + bx.1.end]
+                                                    .iter()
+                                                    .map(|x| x * x)
+                                                    .sum::<f64>()
+                                            })
+                                            .sum::<f64>()
+                                            .sqrt();
+                                    plan.forward_rows(&lane.splat, sx, sy, bx.0.clone(), &mut lane.spec_s, sc);
+                                    lane.tau += norm_a * norm_s;
+                                    fft[li] = true;
                                 }
-                                for &(q, v) in bins {
-                                    let o = &mut out[q..];
-                                    for &(d, w) in nz.iter() {
-                                        o[d] += v * w;
-                                    }
+                                ASlice::Bins(bins) => lane.add_in_space(bins, &bx, sy, ny),
+                            }
+                        }
+                        if let ASlice::Spectrum(spec_a) = a_data {
+                            match fft {
+                                [true, true] => {
+                                    let [l0, l1] = lanes;
+                                    multiply_add2(&mut l0.acc, &mut l1.acc, spec_a, &l0.spec_s, &l1.spec_s);
                                 }
+                                [true, false] => multiply_add(&mut lanes[0].acc, spec_a, &lanes[0].spec_s),
+                                [false, true] => multiply_add(&mut lanes[1].acc, spec_a, &lanes[1].spec_s),
+                                [false, false] => {}
                             }
                         }
                     }
-                    if any_fft {
-                        if any_space {
-                            let mut f = vec![0.0; nx * ny];
-                            plan.inverse(acc, &mut f, nx, ny, sc);
-                            out.iter_mut().zip(&f).for_each(|(o, v)| *o += v);
-                        } else {
-                            plan.inverse(acc, &mut out, nx, ny, sc);
-                        }
-                    }
-                    if any_fft || any_space {
-                        out.iter_mut().for_each(|v| *v *= vol_out);
-                    }
-                    (out, tau)
+                    lanes[..ms.len()].iter_mut().map(|lane| lane.finish(&plan, sc, nx, ny, vol_out)).collect()
                 },
             )
             .collect();
-        slices
+        blocks.into_iter().flatten().collect::<Vec<_>>()
     };
     let slices = match &local {
         Some(pool) => pool.install(compute),
