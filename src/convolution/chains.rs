@@ -16,6 +16,17 @@ pub fn normalised(h: &Histogram) -> Histogram {
     Histogram { grid: h.grid, values: h.values.mapv(|v| v / s), log_factor: h.log_factor + s.ln(), counts: None }
 }
 
+/// [`normalised`] in place (no copy of a grid that may hold 10^7–10^8 bins).
+fn normalise_owned(mut h: Histogram) -> Histogram {
+    let s: f64 = h.values.sum();
+    if s > 0.0 && s.is_finite() {
+        h.values.mapv_inplace(|v| v / s);
+        h.log_factor += s.ln();
+        h.counts = None;
+    }
+    h
+}
+
 fn threads(opts: &Options) -> usize {
     if opts.threads == 0 { rayon::current_num_threads() } else { opts.threads }
 }
@@ -53,7 +64,7 @@ pub fn power(h: &Histogram, b: usize, opts: &Options) -> Result<Histogram> {
         check(&g, opts, "power")?;
         Ok(g)
     })?;
-    binary_power(&normalised(h), b as u64, |x, y| Ok(normalised(&convolve(x, y, opts)?)))
+    binary_power(&normalised(h), b as u64, |x, y| Ok(normalise_owned(convolve(x, y, opts)?)))
 }
 
 /// The density of the segments in order, base first: `((h1 * h2) * h3) * …`, normalised after
@@ -73,7 +84,7 @@ pub fn chain(segments: &[Histogram], opts: &Options) -> Result<Histogram> {
     }
     let mut acc = normalised(first);
     for s in rest {
-        acc = normalised(&convolve(&acc, &normalised(s), opts)?);
+        acc = normalise_owned(convolve(&acc, &normalised(s), opts)?);
     }
     Ok(acc)
 }
@@ -129,9 +140,9 @@ pub fn runs_coarsened(runs: &[(Histogram, usize)], r: usize, opts: &Options) -> 
     let mut mul = |x: &Histogram, y: &Histogram| -> Result<Histogram> {
         done += 1;
         if done == total && r != 1 {
-            Ok(normalised(&super::convolve_theta_coarsened(x, y, r, opts)?.0))
+            Ok(normalise_owned(super::convolve_theta_coarsened(x, y, r, opts)?.0))
         } else {
-            Ok(normalised(&convolve(x, y, opts)?))
+            Ok(normalise_owned(convolve(x, y, opts)?))
         }
     };
     let mut result: Option<Histogram> = None;
