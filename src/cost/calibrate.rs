@@ -147,6 +147,14 @@ pub fn measure() -> Calibration {
             black_box(big.iter().sum::<f64>());
         });
         let bin = t / (2.0 * big.len() as f64);
+        // Allocations: a fresh 32 MB array written once and summed, less the same on a warm
+        // one (the first touch of every page faults).
+        let t_fresh = best(5, || {
+            let mut v = vec![0.0f64; 4_000_000];
+            v.fill(1.0);
+            black_box(v.iter().sum::<f64>());
+        });
+        let alloc = ((t_fresh - t) / big.len() as f64).max(0.0);
         // Hermite: one exact convolution with N = 20 terms per axis.
         let s = crate::hermite::Series::zeros(crate::hermite::Sizes::cube(20), 0.25);
         let _ = crate::hermite::convolve(&s, &s); // plan and Laguerre–Gauss blocks, once
@@ -162,6 +170,7 @@ pub fn measure() -> Calibration {
             splat_bilinear,
             splat_moment,
             bin,
+            alloc,
             hermite,
             scale_binned: 1.0,
             scale_exact: 1.0,

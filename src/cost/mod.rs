@@ -67,6 +67,9 @@ pub struct Calibration {
     pub splat_moment: f64,
     /// One bin touched (filled, summed, coarsened).
     pub bin: f64,
+    /// One f64 element of a freshly allocated array, first touched (the page faults that
+    /// dominate on fine grids of 10^7–10^8 bins).
+    pub alloc: f64,
     /// One `N^4` unit of a Hermite–Fourier convolution with `N` terms per axis.
     pub hermite: f64,
     /// Measured over counted seconds of a real binned-angle convolution pipeline (what the
@@ -94,6 +97,7 @@ impl Calibration {
         splat_bilinear: 1.05e-8,
         splat_moment: 2.11e-8,
         bin: 9.86e-10,
+        alloc: 1.0e-9,
         hermite: 1.73e-8,
         scale_binned: 0.95,
         scale_exact: 0.88,
@@ -143,6 +147,8 @@ pub struct Work {
     pub splats_moment: f64,
     /// Bins touched.
     pub bins: f64,
+    /// Elements of freshly allocated arrays (f64 or u64), first touched.
+    pub allocs: f64,
     /// Hermite `N^4` units.
     pub hermite: f64,
 }
@@ -170,6 +176,7 @@ impl Work {
             + self.splats_bilinear * cal.splat_bilinear
             + self.splats_moment * cal.splat_moment
             + self.bins * cal.bin
+            + self.allocs * cal.alloc
             + self.hermite * cal.hermite
     }
 
@@ -184,6 +191,7 @@ impl Work {
         self.splats_bilinear += o.splats_bilinear;
         self.splats_moment += o.splats_moment;
         self.bins += o.bins;
+        self.allocs += o.allocs;
         self.hermite += o.hermite;
     }
 
@@ -589,10 +597,9 @@ struct Step {
     out: Grid,
 }
 
-/// The cost of a freshly allocated array element, in [`Work::bins`]: the first touch of each
-/// page faults (measured: 2 GB of first touches cost 0.83 s of kernel time on the loaded
-/// development machine, about 3 ns an element, against about 1 ns for a pass over memory).
-const ALLOC_BINS: f64 = 3.0;
+/// The per-worker count arrays enumeration allocates for a segment, as counted by the model
+/// (this machine's two cores; a share of the allocation term only).
+const ENUMERATION_WORKERS: f64 = 2.0;
 
 /// The convolutions of the discrete pipeline in order, with their grids laid out as the
 /// pipeline lays them (segments on their chain's grid, products widened by the distal
@@ -670,12 +677,15 @@ fn discrete_work(
     work.path = Path::Binned;
     let fine = Spacing { angles: spacing.angles * rt, ..spacing.refined(refine) };
     let n = fine.angles;
-    // Each segment's fine histogram: counts and values allocated and filled. On fine grids of
-    // 10^7–10^8 bins these passes, page faults included, cost more than the convolution of a
-    // few-frame segment (the mixed chain at R = 4, θ 5: 0.83 s of its 2.2 s CPU time was the
-    // kernel's page faults).
+    // Each segment's fine histogram, counted as enumeration allocates it: a u32 count array
+    // per worker, their u64 sum, the values, and the normalised copy the chain starts from. On
+    // fine grids of 10^7–10^8 bins the page faults of these cost more than the convolution of
+    // a few-frame segment (the mixed chain at R = 4, θ 5: 0.83 s of its 2.2 s CPU time were
+    // the kernel's).
     for r in &runs {
-        work.bins += (2.0 * ALLOC_BINS + 1.0) * r.segment.grid(fine)?.len() as f64;
+        let len = r.segment.grid(fine)?.len() as f64;
+        work.allocs += (3.0 + 0.5 * ENUMERATION_WORKERS) * len;
+        work.bins += 3.0 * len;
     }
     let steps = pipeline_steps(&runs, fine, kernel)?;
     let total = steps.len();
@@ -712,11 +722,15 @@ fn discrete_work(
             work.bins += pairs * (sx * sy) as f64 * 2.0 + s.out.len() as f64 / group as f64;
         }
         work.splats(kernel, oa.angles * ob.bins);
-        // Memory passes over the full grids, whatever the pair path: ρ1's slices gathered (one
-        // allocation) and scanned, the output allocated twice (slices, then its array),
-        // written, copied, clamped and summed.
-        work.bins +=
-            (ALLOC_BINS + 1.0) * s.ga.len() as f64 + (2.0 * ALLOC_BINS + 4.0) * s.out.len() as f64 / group as f64;
+        // Memory over the full grids: the output allocated twice (its angle slices, then its
+        // array) and written, copied, clamped, summed, normalised and coarsened; ρ1 scanned
+        // twice and, for the FFT path, gathered densely.
+        let out_len = s.out.len() as f64 / group as f64;
+        work.bins += 6.0 * out_len + 2.0 * s.ga.len() as f64;
+        work.allocs += 2.0 * out_len;
+        if !direct {
+            work.allocs += s.ga.len() as f64;
+        }
     }
     let last = steps.last().map_or(chain.grid(fine)?, |s| s.out);
     work.bins += output_bins(&last, refine, spacing.angles);
