@@ -298,6 +298,78 @@ mod tests {
     }
 
     #[test]
+    fn split_point_takes_the_largest_leaf_block_that_fits() {
+        // 64² = 4096 ≤ LEAF_BLOCK = 8192 < 64³: the paper's arm ends in a two-module leaf block.
+        let paper = Chain::repeat(paper_module(4), 8);
+        assert_eq!(split_point(&paper), 6);
+        // 8·27·8 = 1728 frames: the whole chain is the leaf block, the prefix empty.
+        let small = Chain::new(vec![Arc::new(paper_module(2)), Arc::new(paper_module(3)), Arc::new(paper_module(2))]);
+        assert_eq!(split_point(&small), 0);
+        // A last module larger than LEAF_BLOCK still forms the leaf block alone.
+        let big = Module::revolute("r", 0.1, &linspace(9000, -1.0, 1.0)).unwrap();
+        let chain = Chain::new(vec![Arc::new(paper_module(2)), Arc::new(big)]);
+        assert_eq!(split_point(&chain), 1);
+    }
+
+    #[test]
+    fn progress_counts_every_frame() {
+        let chain = Chain::new(vec![Arc::new(paper_module(4)), Arc::new(paper_module(4)), Arc::new(paper_module(4))]);
+        let n = chain.configurations().exact.unwrap() as u64;
+        assert!(split_point(&chain) > 0, "the test needs a prefix");
+        let p = Progress::new();
+        enumerate(&chain, Spacing::default(), &EnumerateOptions { progress: Some(&p), ..Default::default() }).unwrap();
+        assert_eq!(p.get(), (n, n));
+    }
+
+    #[test]
+    fn frame_chunks_hold_every_frame_in_chunks_of_about_the_size_asked() {
+        let chain = Chain::new(vec![Arc::new(paper_module(4)), Arc::new(paper_module(4)), Arc::new(paper_module(4))]);
+        let all = chain.frames();
+        let leaves = chain.slice(split_point(&chain)..chain.len()).configurations().exact.unwrap() as usize;
+        let chunk = 10 * leaves + 7;
+        let (p, mut got, mut sizes) = (Progress::new(), Vec::new(), Vec::new());
+        for_each_frame_chunk(&chain, chunk, Some(&p), |f| {
+            sizes.push(f.len());
+            got.extend_from_slice(f);
+        });
+        // The same frames as `Chain::frames`, in the same order (prefix-major).
+        assert_eq!(got.len(), all.len());
+        for (a, b) in got.iter().zip(&all) {
+            assert!(
+                (a.x - b.x).abs() < 1e-12
+                    && (a.y - b.y).abs() < 1e-12
+                    && crate::se2::wrap_angle(a.theta - b.theta).abs() < 1e-12
+            );
+        }
+        // Whole prefixes per chunk, at most `chunk` frames, all but the last full.
+        assert!(sizes.iter().all(|&s| s <= chunk && s % leaves == 0), "{sizes:?}");
+        assert!(sizes[..sizes.len() - 1].iter().all(|&s| s > chunk - leaves), "{sizes:?}");
+        assert_eq!(p.get(), (all.len() as u64, all.len() as u64));
+    }
+
+    #[test]
+    fn memory_limit_counts_one_array_per_thread_and_two_more() {
+        // 1 + 2 grid-sized arrays in a 1-thread pool: exactly that much is allowed, one byte
+        // less refused (in a 2-thread pool 2 + 2 = 2·2 would hide a product for the sum).
+        let chain = Chain::new(vec![Arc::new(paper_module(2)), Arc::new(paper_module(2))]);
+        let spacing = Spacing::default();
+        let need = chain.grid(spacing).unwrap().bytes_f64() * 3;
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+        let run = |memory_limit| {
+            pool.install(|| enumerate(&chain, spacing, &EnumerateOptions { memory_limit, ..Default::default() }))
+        };
+        assert!(run(need).is_ok());
+        assert!(matches!(run(need - 1), Err(Error::TooMuchMemory { .. })));
+    }
+
+    #[test]
+    fn the_configuration_limit_is_inclusive() {
+        let chain = Chain::new(vec![Arc::new(paper_module(2)), Arc::new(paper_module(3))]);
+        assert!(check_enumerable(&chain, 216.0).is_ok());
+        assert!(matches!(check_enumerable(&chain, 215.0), Err(Error::TooManyConfigurations { .. })));
+    }
+
+    #[test]
     fn paper_half_exact() {
         let chain = Chain::repeat(paper_module(4), 4);
         let h = enumerate(&chain, Spacing::default(), &EnumerateOptions::default()).unwrap();

@@ -423,6 +423,22 @@ mod tests {
     }
 
     #[test]
+    fn fast_path_agrees_with_enumeration_on_different_links() {
+        // Every table a power of two (the one-word path): 256² > PIECE_MAX, so pieces of 256
+        // and 256·4 frames, 8 + 10 bits a sample. The links differ, so reading the same bits
+        // for both pieces or composing them in the wrong order moves the density.
+        let r = |l: f64, n: usize, a: f64, b: f64| Arc::new(Module::revolute("r", l, &linspace(n, a, b)).unwrap());
+        let chain = Chain::new(vec![r(0.3, 256, -1.2, 1.0), r(0.2, 256, -0.9, 1.4), r(0.12, 4, -1.5, 1.5)]);
+        assert_eq!(pieces(&chain).iter().map(Table::len).collect::<Vec<_>>(), vec![256, 1024]);
+        let spacing = Spacing { dx: 0.04, dy: 0.04, angles: 24 };
+        let exact = enumerate(&chain, spacing, &EnumerateOptions::default()).unwrap();
+        let mc = sample(&chain, spacing, &SampleOptions { samples: 2_000_000, seed: 5, ..Default::default() }).unwrap();
+        let (l1, l1_xy) = (mc.histogram.relative_l1(&exact), mc.histogram.relative_l1_xy(&exact));
+        assert!(l1 < 1.3 * mc.noise_l1 && l1 > 0.7 * mc.noise_l1, "l1 {l1} vs noise {}", mc.noise_l1);
+        assert!(l1_xy < 1.3 * mc.noise_l1_xy && l1_xy > 0.5 * mc.noise_l1_xy, "{l1_xy} vs {}", mc.noise_l1_xy);
+    }
+
+    #[test]
     fn vector_and_scalar_compose_agree_bitwise() {
         let m = Module::revolute("r", 0.3, &linspace(37, -2.0, 2.0)).unwrap();
         let frames: Vec<Frame> = m.states.iter().map(Frame::from_pose).collect();
@@ -473,6 +489,72 @@ mod tests {
         let l1: f64 = got.iter().zip(&direct).map(|(g, d)| (g / total - *d as f64 / n as f64).abs()).sum();
         let noise = expected_noise_l1(direct.iter(), n) * 2f64.sqrt();
         assert!(l1 < 3.0 * noise, "θ-marginal differs: {l1} vs noise {noise}");
+    }
+
+    #[test]
+    fn blocks_draw_different_streams_for_every_seed() {
+        // Were two blocks seeded alike, the 2-block histogram would be exactly twice the
+        // 1-block counts, i.e. the same density (the scale halves exactly). Seed 0 (the default)
+        // and the seed whose scrambled value is all ones are the seeds where a weaker mix of
+        // seed and block number (`&` or `|` for `^`) gives every block the same stream.
+        const K: u64 = 0x9E37_79B9_7F4A_7C15;
+        let mut inv = K; // K⁻¹ mod 2^64 by Newton's iteration (each step doubles the bits)
+        for _ in 0..6 {
+            inv = inv.wrapping_mul(2u64.wrapping_sub(K.wrapping_mul(inv)));
+        }
+        let all_ones = inv.wrapping_mul(u64::MAX);
+        assert_eq!(all_ones.wrapping_mul(K), u64::MAX);
+        let chain = Chain::new(vec![truss(2), truss(2)]);
+        for seed in [0, all_ones] {
+            let run =
+                |samples| sample(&chain, Spacing::default(), &SampleOptions { samples, seed, ..Default::default() });
+            let (one, two) = (run(BLOCK).unwrap(), run(2 * BLOCK).unwrap());
+            assert_ne!(one.histogram.values, two.histogram.values, "seed {seed}: the second block repeats the first");
+        }
+    }
+
+    #[test]
+    fn memory_limit_counts_one_array_per_thread_and_two_more() {
+        // In a 1-thread pool the sampler needs 1 + 2 grid-sized arrays (per-thread counts, the
+        // sum and the result): exactly that much is allowed, one byte less is refused. (In the
+        // 2-thread pool of the tests, 2 + 2 = 2·2 would hide a product for the sum.)
+        let chain = Chain::new(vec![truss(2), truss(2)]);
+        let spacing = Spacing::default();
+        let need = chain.grid(spacing).unwrap().bytes_f64() * 3;
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+        let run = |memory_limit| {
+            pool.install(|| {
+                sample(&chain, spacing, &SampleOptions { samples: 1000, memory_limit, ..Default::default() })
+            })
+        };
+        assert!(run(need).is_ok());
+        assert!(matches!(run(need - 1), Err(Error::TooMuchMemory { .. })));
+    }
+
+    #[test]
+    fn scale_is_direct_when_it_fits_and_logarithmic_beyond() {
+        // A bin's value is count · configurations / samples / bin volume, with no log factor…
+        let chain = Chain::new(vec![truss(2), truss(2)]);
+        let samples = 10_000;
+        let h = sample(&chain, Spacing::default(), &SampleOptions { samples, ..Default::default() }).unwrap().histogram;
+        let direct = 64.0 / samples as f64 / h.grid.bin_volume();
+        assert_eq!(h.log_factor, 0.0);
+        assert!(h.values.iter().all(|v| (v / direct - (v / direct).round()).abs() < 1e-9));
+        assert!((h.mass() / 64.0 - 1.0).abs() < 1e-12);
+        // …unless that scale passes 10^300: 16^251 ≈ 10^302 configurations (a finite f64, so
+        // the scale ≈ 10^306 is finite too) keep the counts as values and the scale in the log
+        // factor, so the mass stays finite in log form. (Few states a module keep the chain's
+        // hull bounds cheap.)
+        let r = Arc::new(Module::revolute("r", 0.001, &linspace(16, -1.0, 1.0)).unwrap());
+        let chain = Chain::new(vec![r; 251]);
+        assert!(chain.configurations().as_f64().is_finite());
+        let h = sample(&chain, Spacing::default(), &SampleOptions { samples: 1000, ..Default::default() })
+            .unwrap()
+            .histogram;
+        assert_eq!(h.values.sum(), 1000.0);
+        assert!(h.values.iter().all(|v| v.fract() == 0.0));
+        let ln_configurations = 251.0 * 16f64.ln();
+        assert!((h.log_mass() / ln_configurations - 1.0).abs() < 1e-12, "{} vs {ln_configurations}", h.log_mass());
     }
 
     #[test]
