@@ -439,6 +439,38 @@ mod tests {
     }
 
     #[test]
+    fn general_draw_consumes_bits_as_documented() {
+        // Twin of the general path of `draw_indices`: a bit position in the current word; a
+        // field never straddles two words (a fresh word when fewer than w bits are left); a
+        // power-of-two table takes its log2(len) bits as the index, any other table 32 bits
+        // by multiply-shift; a 1-frame table takes no bits.
+        let table = |n: usize| Table { e: vec![Entry { x: 0.0, y: 0.0, c: 1.0, s: 0.0 }; n], t: vec![0.0; n] };
+        let tables: Vec<Table> = [3, 32, 2, 1, 40_000, 1 << 15, 2, 5].into_iter().map(table).collect();
+        let widths: Vec<u32> = tables.iter().map(|t| index_bits(t.len())).collect();
+        assert_eq!(widths, [32, 5, 1, 0, 32, 15, 1, 32]);
+        let m = 300;
+        let mut idx = vec![[0usize; BATCH]; tables.len()];
+        draw_indices(&mut Xoshiro256PlusPlus::seed_from_u64(17), &widths, &tables, &mut idx, m);
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(17);
+        let (mut word, mut pos) = (0u64, 64u32);
+        #[allow(clippy::needless_range_loop)] // sample-major, as the generator's words are consumed
+        for s in 0..m {
+            for (p, t) in tables.iter().enumerate() {
+                let w = widths[p];
+                if 64 - pos < w {
+                    (word, pos) = (rng.next_u64(), 0);
+                }
+                let bits = if w == 0 { 0 } else { (word >> pos) & (u64::MAX >> (64 - w)) };
+                pos += w;
+                let want =
+                    if t.len().is_power_of_two() { bits as usize } else { ((bits * t.len() as u64) >> 32) as usize };
+                assert_eq!(idx[p][s], want, "sample {s}, table {p}");
+                assert!(idx[p][s] < t.len());
+            }
+        }
+    }
+
+    #[test]
     fn vector_and_scalar_compose_agree_bitwise() {
         let m = Module::revolute("r", 0.3, &linspace(37, -2.0, 2.0)).unwrap();
         let frames: Vec<Frame> = m.states.iter().map(Frame::from_pose).collect();
