@@ -305,6 +305,9 @@ mod tests {
         // 8·27·8 = 1728 frames: the whole chain is the leaf block, the prefix empty.
         let small = Chain::new(vec![Arc::new(paper_module(2)), Arc::new(paper_module(3)), Arc::new(paper_module(2))]);
         assert_eq!(split_point(&small), 0);
+        // "At most": 2·4096 = LEAF_BLOCK exactly fits, 3·2·4096 does not.
+        let rev = |n: usize| Arc::new(Module::revolute("r", 0.1, &linspace(n, -1.0, 1.0)).unwrap());
+        assert_eq!(split_point(&Chain::new(vec![rev(3), rev(2), rev(4096)])), 1);
         // A last module larger than LEAF_BLOCK still forms the leaf block alone.
         let big = Module::revolute("r", 0.1, &linspace(9000, -1.0, 1.0)).unwrap();
         let chain = Chain::new(vec![Arc::new(paper_module(2)), Arc::new(big)]);
