@@ -16,10 +16,11 @@ pub fn atan2_fast(y: f64, x: f64) -> f64 {
     let (ax, ay) = (x.abs(), y.abs());
     let swap = ay > ax;
     let (num, den) = if swap { (ax, ay) } else { (ay, ax) };
-    let t = if den > 0.0 { num / den } else { 0.0 }; // in [0, 1]
-    // Cephes: for t > tan(π/8) use atan(t) = π/4 + atan((t − 1)/(t + 1)).
-    let big = t > 0.414_213_562_373_095_03;
-    let u = if big { (t - 1.0) / (t + 1.0) } else { t };
+    // t = num/den in [0, 1]. Cephes: for t > tan(π/8) use atan(t) = π/4 + atan((t − 1)/(t + 1)),
+    // and (t − 1)/(t + 1) = (num − den)/(num + den): one division either way.
+    let big = num > 0.414_213_562_373_095_03 * den;
+    let (n, d) = if big { (num - den, num + den) } else { (num, den) };
+    let u = if d > 0.0 { n / d } else { 0.0 };
     let z = u * u;
     let p = (((-8.750_608_600_031_904e-1 * z - 1.615_753_718_733_365e1) * z - 7.500_855_792_314_705e1) * z
         - 1.228_866_684_490_136_2e2)

@@ -18,6 +18,44 @@ use crate::counter::{Counter, parallel_counts};
 use crate::error::Result;
 use crate::progress::{Progress, tick};
 
+pub use super::counting::{chain_voxels, check_counting_memory, counting_bytes};
+pub use super::voxel::VoxelBinner;
+
+/// The voxel rule of [`VoxelBinner`] in the form the vector loops need: every quantity an
+/// `f64`, the clamp written as `max`/`min` (`f64::clamp` asserts its bounds inside the loop,
+/// and that panic path alone keeps LLVM from vectorising the binning kernels).
+#[derive(Debug, Clone, Copy)]
+pub struct VoxelKeys {
+    inv: [f64; 3],
+    off: [f64; 3],
+    max: [f64; 3],
+    ny: f64,
+    nz: f64,
+}
+
+impl VoxelKeys {
+    /// The key rule of a grid.
+    pub fn new(g: &VoxelGrid) -> VoxelKeys {
+        VoxelKeys {
+            inv: [1.0 / g.spacing.dx, 1.0 / g.spacing.dy, 1.0 / g.spacing.dz],
+            off: [0.5 - g.i0 as f64, 0.5 - g.j0 as f64, 0.5 - g.k0 as f64],
+            max: [g.nx as f64 - 1.0, g.ny as f64 - 1.0, g.nz as f64 - 1.0],
+            ny: g.ny as f64,
+            nz: g.nz as f64,
+        }
+    }
+
+    /// The flat voxel index of `(x, y, z)` as an exact `f64` ([`VoxelGrid::locate`]'s rule,
+    /// clamped to the grid).
+    #[inline(always)]
+    pub fn index_f64(&self, x: f64, y: f64, z: f64) -> f64 {
+        let i = (x * self.inv[0] + self.off[0]).floor().max(0.0).min(self.max[0]);
+        let j = (y * self.inv[1] + self.off[1]).floor().max(0.0).min(self.max[1]);
+        let k = (z * self.inv[2] + self.off[2]).floor().max(0.0).min(self.max[2]);
+        (i * self.ny + j) * self.nz + k
+    }
+}
+
 /// The leaf block holds the largest run of final modules whose frame count is at most this.
 pub const LEAF_BLOCK: usize = 1 << 13;
 
@@ -40,36 +78,6 @@ impl Default for SpatialEnumerateOptions<'_> {
             progress: None,
         }
     }
-}
-
-/// The voxel grid holding every end position of `chain` (from
-/// [`SpatialChain::position_bounds`], one voxel of padding a side).
-pub fn chain_voxels(chain: &SpatialChain, spacing: VoxelSpacing) -> VoxelGrid {
-    VoxelGrid::covering(spacing, &chain.position_bounds(), 1)
-}
-
-/// Bytes of the counting arrays a binning run over `voxels × cells` needs with `threads`
-/// workers (u32 or u64 counters per worker, plus the summed u64 array).
-pub fn counting_bytes(voxels: &VoxelGrid, orientation: &OrientationGrid, threads: u64, wide: bool) -> u64 {
-    let bins = voxels.len() as u64 * orientation.len() as u64;
-    bins.saturating_mul(threads.saturating_mul(if wide { 8 } else { 4 }) + 8)
-}
-
-/// Refuses with [`crate::Error::TooMuchMemory`] when counting on `voxels × cells` would exceed
-/// `limit`.
-///
-/// # Errors
-/// [`crate::Error::TooMuchMemory`] naming the shape.
-pub fn check_counting_memory(
-    voxels: &VoxelGrid,
-    orientation: &OrientationGrid,
-    wide: bool,
-    limit: u64,
-    what: &str,
-) -> Result<()> {
-    let threads = rayon::current_num_threads() as u64;
-    let per_voxel = counting_bytes(&VoxelGrid { nx: 1, ny: 1, nz: 1, ..*voxels }, orientation, threads, wide);
-    voxels.check_memory(per_voxel, 1, limit, &format!("{what} with {} orientation cells", orientation.len()))
 }
 
 /// The grid an enumeration of `chain` counts on, after the configuration limit and the memory
@@ -141,7 +149,7 @@ pub fn enumerate_with_means(
     let prefixes = chain.slice(0..split).frames();
     let leaf_frames = chain.slice(split..chain.len()).frames();
     let leaves = Leaves::new(&leaf_frames);
-    let (vb, cb) = (VoxelBinner::new(&voxels), CellBinner::new(&orientation));
+    let (vb, cb) = (VoxelKeys::new(&voxels), CellBinner::new(&orientation));
     let ncell = orientation.len() as f64;
     let ranges = crate::counter::balanced_ranges(&vec![1; prefixes.len()], 4 * rayon::current_num_threads());
     const N: usize = super::histogram::STATS;
@@ -160,48 +168,6 @@ pub fn enumerate_with_means(
     let means = sums.chunks_exact(N).zip(&mass).map(|(s, &m)| std::array::from_fn(|e| s[e] / m)).collect();
     let h = SpatialHistogram { voxels, orientation, keys, mass, log_factor: 0.0, exact: true, means: Some(means) };
     Ok(h.cropped())
-}
-
-/// The bin rule in hot-loop form: reciprocals and offsets precomputed, positions outside the
-/// grid clamped to the border voxels (callers pass grids that hold every frame).
-#[derive(Debug, Clone)]
-pub struct VoxelBinner {
-    inv: [f64; 3],
-    off: [f64; 3],
-    max: [i64; 3],
-    ny: u64,
-    nz: u64,
-}
-
-impl VoxelBinner {
-    /// The binner of a grid.
-    pub fn new(g: &VoxelGrid) -> VoxelBinner {
-        VoxelBinner {
-            inv: [1.0 / g.spacing.dx, 1.0 / g.spacing.dy, 1.0 / g.spacing.dz],
-            off: [0.5 - g.i0 as f64, 0.5 - g.j0 as f64, 0.5 - g.k0 as f64],
-            max: [g.nx as i64 - 1, g.ny as i64 - 1, g.nz as i64 - 1],
-            ny: g.ny as u64,
-            nz: g.nz as u64,
-        }
-    }
-
-    /// [`VoxelBinner::index`] as an exact `f64` (for vector loops).
-    #[inline(always)]
-    pub fn index_f64(&self, x: f64, y: f64, z: f64) -> f64 {
-        let i = (x * self.inv[0] + self.off[0]).floor().clamp(0.0, self.max[0] as f64);
-        let j = (y * self.inv[1] + self.off[1]).floor().clamp(0.0, self.max[1] as f64);
-        let k = (z * self.inv[2] + self.off[2]).floor().clamp(0.0, self.max[2] as f64);
-        (i * self.ny as f64 + j) * self.nz as f64 + k
-    }
-
-    /// The flat voxel index of `(x, y, z)` (the rule of [`VoxelGrid::locate`], clamped).
-    #[inline(always)]
-    pub fn index(&self, x: f64, y: f64, z: f64) -> u64 {
-        let i = ((x * self.inv[0] + self.off[0]).floor() as i64).clamp(0, self.max[0]) as u64;
-        let j = ((y * self.inv[1] + self.off[1]).floor() as i64).clamp(0, self.max[1]) as u64;
-        let k = ((z * self.inv[2] + self.off[2]).floor() as i64).clamp(0, self.max[2]) as u64;
-        (i * self.ny + j) * self.nz + k
-    }
 }
 
 /// Splits a chain into (prefix, leaf block) with the leaf block as large as allowed.
@@ -254,7 +220,7 @@ pub fn enumerate_counts(
         p.start(total);
     }
     let bins = voxels.len() * orientation.len();
-    let binner = VoxelBinner::new(voxels);
+    let binner = VoxelKeys::new(voxels);
     if total < u32::MAX as u64 {
         bin_all::<u32>(&prefixes, &leaves, &binner, orientation, bins, progress)
     } else {
@@ -265,7 +231,7 @@ pub fn enumerate_counts(
 fn bin_all<C: Counter>(
     prefixes: &[Pose3],
     leaves: &Leaves,
-    binner: &VoxelBinner,
+    binner: &VoxelKeys,
     orientation: &OrientationGrid,
     bins: usize,
     progress: Option<&Progress>,
@@ -290,34 +256,49 @@ fn bin_all<C: Counter>(
     })
 }
 
-/// [`leaf_indices`] compiled for AVX2 where the processor has it (same operations, no FMA
-/// contraction, so both paths give identical keys).
+/// [`leaf_indices`] compiled for AVX-512 or AVX2 where the processor has them (same operations,
+/// no FMA contraction, so every path gives identical keys).
 pub(crate) fn leaf_indices_dispatch(
     p: &Pose3,
     leaves: &Leaves,
-    vb: &VoxelBinner,
+    vb: &VoxelKeys,
     cb: &CellBinner,
     ncell: f64,
     idx: &mut [u32],
 ) {
     #[cfg(target_arch = "x86_64")]
-    if std::is_x86_feature_detected!("avx2") {
-        // SAFETY: AVX2 was just detected on this processor.
-        return unsafe { leaf_indices_avx2(p, leaves, vb, cb, ncell, idx) };
+    {
+        if std::is_x86_feature_detected!("avx512f")
+            && std::is_x86_feature_detected!("avx512dq")
+            && std::is_x86_feature_detected!("avx512vl")
+        {
+            // SAFETY: the AVX-512 features were just detected on this processor.
+            return unsafe { leaf_indices_avx512(p, leaves, vb, cb, ncell, idx) };
+        }
+        if std::is_x86_feature_detected!("avx2") {
+            // SAFETY: AVX2 was just detected on this processor.
+            return unsafe { leaf_indices_avx2(p, leaves, vb, cb, ncell, idx) };
+        }
     }
     leaf_indices(p, leaves, vb, cb, ncell, idx)
 }
 
 #[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512dq,avx512vl")]
+fn leaf_indices_avx512(p: &Pose3, leaves: &Leaves, vb: &VoxelKeys, cb: &CellBinner, ncell: f64, idx: &mut [u32]) {
+    leaf_indices(p, leaves, vb, cb, ncell, idx)
+}
+
+#[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn leaf_indices_avx2(p: &Pose3, leaves: &Leaves, vb: &VoxelBinner, cb: &CellBinner, ncell: f64, idx: &mut [u32]) {
+fn leaf_indices_avx2(p: &Pose3, leaves: &Leaves, vb: &VoxelKeys, cb: &CellBinner, ncell: f64, idx: &mut [u32]) {
     leaf_indices(p, leaves, vb, cb, ncell, idx)
 }
 
 /// Bin keys `voxel · n_cells + cell` of `p · leaf` for every leaf, all in `f64` (exact below
 /// 2^31) so that the loop vectorises.
 #[inline(always)]
-fn leaf_indices(p: &Pose3, leaves: &Leaves, vb: &VoxelBinner, cb: &CellBinner, ncell: f64, idx: &mut [u32]) {
+fn leaf_indices(p: &Pose3, leaves: &Leaves, vb: &VoxelKeys, cb: &CellBinner, ncell: f64, idx: &mut [u32]) {
     let r = &p.r;
     // The cell rule reads `Q·R` (super::orientation::offset); Q is folded into the prefix.
     let m = &mat_mul(&offset(), r);
@@ -338,7 +319,11 @@ fn leaf_indices(p: &Pose3, leaves: &Leaves, vb: &VoxelBinner, cb: &CellBinner, n
         let dot = |row: &[f64; 3], c: &[&[f64]; 3]| row[0] * c[0][s] + row[1] * c[1][s] + row[2] * c[2][s];
         let axis = [dot(&m[0], &c2), dot(&m[1], &c2), dot(&m[2], &c2)];
         let cell = cb.cell(axis, dot(&m[2], &c0), dot(&m[2], &c1), dot(&m[1], &c0), dot(&m[1], &c1));
-        idx[s] = (vb.index_f64(x, y, z) * ncell + cell) as u32;
+        let key = vb.index_f64(x, y, z) * ncell + cell;
+        // SAFETY: `key` is finite (finite frames; `cell` and the clamped voxel index are
+        // bounded) and below 2^31 (callers bin on fewer than 2^31 bins), so it fits an i32;
+        // the unchecked conversion is what lets the loop vectorise.
+        idx[s] = unsafe { key.to_int_unchecked::<i32>() } as u32;
     }
 }
 

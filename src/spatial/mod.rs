@@ -9,6 +9,7 @@
 
 pub mod cell_binner;
 pub mod convolution;
+pub mod counting;
 pub mod enumerate;
 pub mod histogram;
 pub mod module;

@@ -8,11 +8,12 @@
 //! [`crate::sample::expected_noise_l1`] of the counts, for the full histogram and for the
 //! position marginal.
 
-use super::enumerate::{VoxelBinner, chain_voxels, check_counting_memory};
+use super::counting::{chain_voxels, check_counting_memory};
 use super::histogram::SpatialHistogram;
 use super::module::SpatialChain;
 use super::orientation::OrientationGrid;
 use super::se3::Pose3;
+use super::voxel::VoxelBinner;
 use super::voxel::VoxelSpacing;
 use crate::counter::{Counter, parallel_counts};
 use crate::error::{Error, Result};

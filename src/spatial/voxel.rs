@@ -209,6 +209,48 @@ impl VoxelGrid {
     }
 }
 
+/// The bin rule in hot-loop form: reciprocals and offsets precomputed, positions outside the
+/// grid clamped to the border voxels (callers pass grids that hold every frame).
+#[derive(Debug, Clone)]
+pub struct VoxelBinner {
+    inv: [f64; 3],
+    off: [f64; 3],
+    max: [i64; 3],
+    ny: u64,
+    nz: u64,
+}
+
+impl VoxelBinner {
+    /// The binner of a grid.
+    pub fn new(g: &VoxelGrid) -> VoxelBinner {
+        VoxelBinner {
+            inv: [1.0 / g.spacing.dx, 1.0 / g.spacing.dy, 1.0 / g.spacing.dz],
+            off: [0.5 - g.i0 as f64, 0.5 - g.j0 as f64, 0.5 - g.k0 as f64],
+            max: [g.nx as i64 - 1, g.ny as i64 - 1, g.nz as i64 - 1],
+            ny: g.ny as u64,
+            nz: g.nz as u64,
+        }
+    }
+
+    /// [`VoxelBinner::index`] as an exact `f64` (for vector loops).
+    #[inline(always)]
+    pub fn index_f64(&self, x: f64, y: f64, z: f64) -> f64 {
+        let i = (x * self.inv[0] + self.off[0]).floor().clamp(0.0, self.max[0] as f64);
+        let j = (y * self.inv[1] + self.off[1]).floor().clamp(0.0, self.max[1] as f64);
+        let k = (z * self.inv[2] + self.off[2]).floor().clamp(0.0, self.max[2] as f64);
+        (i * self.ny as f64 + j) * self.nz as f64 + k
+    }
+
+    /// The flat voxel index of `(x, y, z)` (the rule of [`VoxelGrid::locate`], clamped).
+    #[inline(always)]
+    pub fn index(&self, x: f64, y: f64, z: f64) -> u64 {
+        let i = ((x * self.inv[0] + self.off[0]).floor() as i64).clamp(0, self.max[0]) as u64;
+        let j = ((y * self.inv[1] + self.off[1]).floor() as i64).clamp(0, self.max[1]) as u64;
+        let k = ((z * self.inv[2] + self.off[2]).floor() as i64).clamp(0, self.max[2]) as u64;
+        (i * self.ny + j) * self.nz + k
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
