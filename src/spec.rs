@@ -486,7 +486,7 @@ impl Spec {
             return Err(Error::invalid(
                 source,
                 "space",
-                "is \"SE3\": a spatial spec, which this command does not take (spatial specs go to info, enumerate, sample and workspace; spatial results to diff)",
+                "is \"SE3\": a spatial spec, which this command does not take (spatial specs go to info, enumerate, sample, workspace and compare; spatial results to diff)",
             ));
         }
         let raw: RawSpec = toml::from_str(text)

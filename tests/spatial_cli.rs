@@ -91,6 +91,41 @@ fn spatial_commands_write_their_results() {
 }
 
 #[test]
+fn compare_runs_the_spatial_methods_against_the_reference() {
+    let dir = tempfile::tempdir().unwrap();
+    let spec = small(dir.path(), 4, "orientation_level = 0\n");
+    let c = dir.path().join("c");
+    let out = succeeds(&["compare", s(&spec), "-o", s(&c)]);
+    assert!(out.contains("reference: exact"), "{out}");
+    let json = read_json(&c.join("compare.json"));
+    assert_eq!(json["space"], "SE3");
+    assert_eq!(json["reference"]["method"], "enumerate");
+    let rows = json["rows"].as_array().unwrap();
+    let methods: Vec<&str> = rows.iter().map(|r| r["method"].as_str().unwrap()).collect();
+    assert_eq!(methods, ["sample", "discrete", "discrete", "discrete"]);
+    for r in rows {
+        assert!((r["mass"].as_f64().unwrap() / 4096.0 - 1.0).abs() < 1e-9, "{r}");
+        assert!(r["relative_l1_position"].as_f64().unwrap() > 0.0, "{r}");
+    }
+    // Monte Carlo: its measured error is near its own expected noise.
+    let (l1, noise) =
+        (rows[0]["relative_l1_position"].as_f64().unwrap(), rows[0]["noise_l1_position"].as_f64().unwrap());
+    assert!(l1 > 0.5 * noise && l1 < 1.5 * noise, "{l1} vs {noise}");
+    // The default discrete row is what `workspace --method discrete` and `diff` measure.
+    assert_eq!(rows[2]["settings"]["model"], "bin-mean");
+    let (e, d) = (dir.path().join("e"), dir.path().join("d"));
+    succeeds(&["enumerate", s(&spec), "-o", s(&e)]);
+    succeeds(&["workspace", s(&spec), "-o", s(&d), "--method", "discrete"]);
+    let diff = succeeds(&["diff", s(&d), s(&e)]);
+    let shown = format!("{:.4}%", 100.0 * rows[2]["relative_l1_position"].as_f64().unwrap());
+    assert!(diff.contains(&shown), "{diff} vs {shown}");
+    let md = std::fs::read_to_string(c.join("compare.md")).unwrap();
+    assert!(md.contains("| method | settings | seconds | mass | rel. L1 position | expected noise |"), "{md}");
+    assert_eq!(md.matches("\n| discrete |").count(), 3, "{md}");
+    assert_eq!(&std::fs::read(c.join("compare.png")).unwrap()[1..4], b"PNG");
+}
+
+#[test]
 fn powers_keep_the_configuration_count() {
     // 8 modules as 4 identical segments of 2: head S² (one full product), tail its marginal.
     let dir = tempfile::tempdir().unwrap();
@@ -188,10 +223,8 @@ fn bad_spatial_input_is_named() {
         assert!(err.contains(&format!("{} is an option of spatial specs only", flag[0])), "{err}");
     }
     // Commands without a spatial form say so.
-    for args in [vec!["compare", s(&spec), "-o", &o], vec!["fit", s(&spec), "-o", &o]] {
-        let err = fails(&args);
-        assert!(err.contains("spatial spec, which this command does not take"), "{err}");
-    }
+    let err = fails(&["fit", s(&spec), "-o", &o]);
+    assert!(err.contains("spatial spec, which this command does not take"), "{err}");
     let err = fails(&["workspace", s(&planar), "-o", &o, "--paper", "--model", "bin-mean"]);
     assert!(err.contains("--model is an option of spatial specs only"), "{err}");
 }

@@ -230,7 +230,8 @@ pub struct WorkspaceArgs {
     #[arg(long, value_enum, value_name = "MODEL")]
     pub model: Option<SpatialModelArg>,
     /// Spatial specs only, discrete method: orientation level of the segments and their
-    /// products (default: the spec's level + 1, at most 3).
+    /// products (default: the spec's level + 2 for chains of two segments, + 1 for longer ones,
+    /// at most 3).
     #[arg(long, value_name = "L")]
     pub factor_level: Option<u32>,
     /// Monte Carlo samples (the sample method, and the reference of --paper).

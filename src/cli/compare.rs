@@ -62,6 +62,9 @@ struct ReferenceJson {
 
 /// `wsdensity compare`: the reference, every method against it, the report.
 pub fn compare(rep: &Reporter, a: &CompareArgs) -> anyhow::Result<()> {
+    if super::spatial::is_spatial(&a.spec)? {
+        return super::spatial::compare(rep, a);
+    }
     let spec = load_spec(&a.spec)?;
     prepare_dir(&a.out).with_context(|| format!("cannot use output directory {}", a.out.display()))?;
     let limits: Limits = (&a.memory).into();

@@ -281,3 +281,245 @@ pub fn workspace(rep: &Reporter, a: &WorkspaceArgs) -> anyhow::Result<()> {
         ),
     }
 }
+
+/// One row of a spatial `compare`.
+#[derive(Debug, serde::Serialize)]
+struct CompareRow {
+    method: String,
+    settings: serde_json::Value,
+    seconds: f64,
+    mass: f64,
+    /// Relative L1 distance of the position marginal from the reference's.
+    relative_l1_position: f64,
+    /// The row's own expected relative L1 sampling noise (Monte Carlo rows).
+    noise_l1_position: Option<f64>,
+}
+
+/// What a spatial method computed for `compare`: the position marginal and its noise.
+struct Computed3 {
+    position: wsdensity::spatial::histogram::PositionMarginal,
+    noise: Option<f64>,
+    seconds: f64,
+}
+
+/// A method `compare` runs on a spatial spec.
+#[derive(Debug, Clone, Copy)]
+enum Method3 {
+    Enumerate,
+    Sample { samples: u64, seed: u64 },
+    Discrete { model: wsdensity::spatial::convolution::Model, factor_level: Option<u32> },
+}
+
+impl Method3 {
+    fn name(&self) -> &'static str {
+        match self {
+            Method3::Enumerate => "enumerate",
+            Method3::Sample { .. } => "sample",
+            Method3::Discrete { .. } => "discrete",
+        }
+    }
+
+    fn settings(&self) -> serde_json::Value {
+        match self {
+            Method3::Enumerate => serde_json::json!({}),
+            Method3::Sample { samples, seed } => serde_json::json!({ "samples": samples, "seed": seed }),
+            Method3::Discrete { model, factor_level } => {
+                serde_json::json!({ "model": model, "factor_level": factor_level })
+            }
+        }
+    }
+
+    fn label(&self) -> String {
+        match self {
+            Method3::Enumerate => "exact".into(),
+            Method3::Sample { samples, .. } => format!("Monte Carlo {samples:.0e}"),
+            Method3::Discrete { model, factor_level } => format!(
+                "discrete {}{}",
+                serde_json::to_value(model).ok().and_then(|v| v.as_str().map(String::from)).unwrap_or_default(),
+                factor_level.map(|l| format!(" level {l}")).unwrap_or_default()
+            ),
+        }
+    }
+
+    fn run(&self, rep: &Reporter, spec: &SpatialSpec, a: &super::CompareArgs) -> anyhow::Result<Computed3> {
+        let memory = a.memory.bytes();
+        let t = Instant::now();
+        let (position, noise) = match *self {
+            Method3::Enumerate => {
+                let h = rep.with_progress("enumerate", |p| {
+                    enumerate(
+                        &spec.chain,
+                        spec.spacing,
+                        spec.orientation,
+                        &SpatialEnumerateOptions { memory_limit: memory, progress: Some(p), ..Default::default() },
+                    )
+                })?;
+                (h.position(), None)
+            }
+            Method3::Sample { samples, seed } => {
+                let s = rep.with_progress("sample", |p| {
+                    sample(
+                        &spec.chain,
+                        spec.spacing,
+                        spec.orientation,
+                        &SpatialSampleOptions { samples, seed, memory_limit: memory, progress: Some(p) },
+                    )
+                })?;
+                (s.histogram.position(), Some(s.noise_l1_position))
+            }
+            Method3::Discrete { model, factor_level } => {
+                let d = rep.with_progress("discrete", |p| {
+                    discrete(
+                        &spec.chain,
+                        spec.spacing,
+                        spec.orientation,
+                        &SpatialConvolutionOptions {
+                            model,
+                            factor_level,
+                            memory_limit: memory,
+                            progress: Some(p),
+                            ..Default::default()
+                        },
+                    )
+                })?;
+                (d.position, None)
+            }
+        };
+        Ok(Computed3 { position, noise, seconds: t.elapsed().as_secs_f64() })
+    }
+}
+
+/// The methods a spatial `compare` runs besides its reference: exact enumeration when
+/// affordable (and not the reference), Monte Carlo with 10^7 samples, and the discrete
+/// convolution in both models (bin-mean also with the factors one orientation level finer than
+/// the output, the default of chains that need full products).
+fn spatial_methods(spec: &SpatialSpec, reference: Method3, seed: u64) -> Vec<Method3> {
+    use wsdensity::spatial::convolution::{DEFAULT_FACTOR_LEVELS, Model};
+    let mut out = Vec::new();
+    if !matches!(reference, Method3::Enumerate) && spec.chain.configurations().as_f64() <= AUTO_ENUMERATE_MAX {
+        out.push(Method3::Enumerate);
+    }
+    out.push(Method3::Sample { samples: 10_000_000, seed: seed + 1 });
+    out.push(Method3::Discrete { model: Model::BinCentre, factor_level: None });
+    out.push(Method3::Discrete { model: Model::BinMean, factor_level: None });
+    let coarser = spec.orientation.level + DEFAULT_FACTOR_LEVELS;
+    out.push(Method3::Discrete { model: Model::BinMean, factor_level: Some(coarser) });
+    out
+}
+
+/// `compare` for a spatial spec: the reference (exact enumeration up to 2^30 configurations,
+/// Monte Carlo with `--samples` beyond), then every method of [`spatial_methods`] against it
+/// (relative L1 of the position marginals); writes compare.md, compare.json and compare.png
+/// (the position marginals projected on xy), all or nothing.
+pub fn compare(rep: &Reporter, a: &super::CompareArgs) -> anyhow::Result<()> {
+    use std::fmt::Write as _;
+    let spec = load(&a.spec)?;
+    prepare_dir(&a.out).with_context(|| format!("cannot use output directory {}", a.out.display()))?;
+    let count = spec.chain.configurations();
+    let reference = if count.as_f64() <= AUTO_ENUMERATE_MAX {
+        Method3::Enumerate
+    } else {
+        Method3::Sample { samples: a.samples, seed: a.seed }
+    };
+    rep.say(format!("{}: {count} configurations (SE3); reference: {}", spec.name, reference.label()));
+    let r = reference.run(rep, &spec, a).with_context(|| format!("{}: cannot compute the reference", spec.source))?;
+    let mut panels = vec![(format!("reference: {}", reference.label()), xy_panel(&r.position)?)];
+    let mut rows = Vec::new();
+    for m in spatial_methods(&spec, reference, a.seed) {
+        let c = match m.run(rep, &spec, a) {
+            Ok(c) => c,
+            Err(e) => {
+                rep.say(format!("  {}: skipped ({e:#})", m.label()));
+                continue;
+            }
+        };
+        let row = CompareRow {
+            method: m.name().into(),
+            settings: m.settings(),
+            seconds: c.seconds,
+            mass: c.position.mass_sum() * c.position.log_factor.exp(),
+            relative_l1_position: c.position.relative_l1(&r.position),
+            noise_l1_position: c.noise,
+        };
+        rep.say(format!(
+            "  {}: {:.3} s, rel. L1 position {:.3}%{}",
+            m.label(),
+            row.seconds,
+            100.0 * row.relative_l1_position,
+            row.noise_l1_position.map(|n| format!(" (expected noise {:.3}%)", 100.0 * n)).unwrap_or_default()
+        ));
+        panels.push((m.label(), xy_panel(&c.position)?));
+        rows.push(row);
+    }
+    let mut md = String::new();
+    let _ = writeln!(md, "# Method comparison: {} (SE3)\n", spec.name);
+    let _ = writeln!(
+        md,
+        "Configurations: {count}. Grid: dx = {}, dy = {}, dz = {}, orientation level {} ({} cells). Reference: {} ({:.2} s){}.\n",
+        spec.spacing.dx,
+        spec.spacing.dy,
+        spec.spacing.dz,
+        spec.orientation.level,
+        spec.orientation.len(),
+        reference.label(),
+        r.seconds,
+        r.noise
+            .map(|n| format!(", whose own expected relative L1 noise is {:.3}% (position marginal)", 100.0 * n))
+            .unwrap_or_default()
+    );
+    let _ = writeln!(md, "| method | settings | seconds | mass | rel. L1 position | expected noise |");
+    let _ = writeln!(md, "|---|---|---|---|---|---|");
+    for row in &rows {
+        let _ = writeln!(
+            md,
+            "| {} | `{}` | {:.3} | {:.6e} | {:.3}% | {} |",
+            row.method,
+            row.settings,
+            row.seconds,
+            row.mass,
+            100.0 * row.relative_l1_position,
+            row.noise_l1_position.map(|n| format!("{:.3}%", 100.0 * n)).unwrap_or_else(|| "—".into())
+        );
+    }
+    let _ = writeln!(
+        md,
+        "\nRelative L1: `Σ|est − ref| / Σ|ref|` over the voxels of the position marginal ({}); it includes the reference's own noise. Rerun: `wsdensity compare {} --samples {} --seed {}`.",
+        super::result::doc_link(&a.out, "docs/se3.md", "se3.md"),
+        a.spec.spec.as_ref().map(|p| p.display().to_string()).unwrap_or_default(),
+        a.samples,
+        a.seed
+    );
+    let json = serde_json::json!({
+        "spec": spec.name,
+        "space": "SE3",
+        "configurations": count.to_string(),
+        "reference": {
+            "method": reference.name(),
+            "settings": reference.settings(),
+            "seconds": r.seconds,
+            "noise_l1_position": r.noise,
+        },
+        "rows": rows,
+    });
+    let mut files = AtomicFiles::new();
+    files.write(&a.out.join("compare.md"), md.as_bytes())?;
+    files.write(&a.out.join("compare.json"), format!("{}\n", serde_json::to_string_pretty(&json)?).as_bytes())?;
+    let panels: Vec<_> = panels.into_iter().map(|(l, (v, g, lf))| (l, v, g, lf)).collect();
+    let png = wsdensity::render::side_by_side(&panels, &format!("{}: position marginals projected on xy", spec.name));
+    files.write_picture(&a.out.join("compare.png"), png)?;
+    files.commit()?;
+    rep.say(format!("wrote {}/{{compare.md, compare.json, compare.png}}", a.out.display()));
+    Ok(())
+}
+
+/// The position marginal projected on xy (frames per length², times `e^log_factor`), its planar
+/// grid and its log factor: a panel of the comparison picture.
+fn xy_panel(
+    p: &wsdensity::spatial::histogram::PositionMarginal,
+) -> anyhow::Result<(ndarray::Array2<f64>, wsdensity::grid::Grid, f64)> {
+    use wsdensity::grid::{Grid, Spacing};
+    let g = p.voxels;
+    let values = p.mass.sum_axis(ndarray::Axis(2)) / (g.spacing.dx * g.spacing.dy);
+    let grid = Grid::new(Spacing { dx: g.spacing.dx, dy: g.spacing.dy, angles: 1 }, g.i0, g.nx, g.j0, g.ny)?;
+    Ok((values, grid, p.log_factor))
+}

@@ -35,7 +35,9 @@ use super::cell_binner::CellBinner;
 use super::enumerate::{
     Leaves, SpatialEnumerateOptions, VoxelKeys, enumerate, enumerate_with_means, leaf_indices_dispatch,
 };
-use super::histogram::{PositionMarginal, STATS, SpatialHistogram, frame_stats, spread_along};
+use super::histogram::{
+    CENTROID, PositionMarginal, STATS, SpatialHistogram, covariance, covariance_blocks, frame_stats,
+};
 use super::module::SpatialChain;
 use super::orientation::OrientationGrid;
 use super::se3::{Pose3, mat_mul, mat_vec};
@@ -85,8 +87,17 @@ pub struct SpatialConvolutionOptions<'a> {
     pub progress: Option<&'a Progress>,
 }
 
-/// Default: the factors' orientation cells are this many levels finer than the output's.
+/// Default: the factors' orientation cells are this many levels finer than the output's when
+/// the chain needs full products ([`convolve`]: their cost grows with the square of the
+/// occupied bins, 64× per level).
 pub const DEFAULT_FACTOR_LEVELS: u32 = 1;
+
+/// Default for chains of two segments (head one enumerated segment, no full product): the
+/// factors are this many levels finer. The head's orientation cells are then the only
+/// quantisation of its rotations, and one level more (8× the head bins, 8× the final product)
+/// halves the error of 8 twisted paper trusses (2.05 % → 1.15 % relative L1 of the position
+/// marginal against Monte Carlo, docs/BENCHMARKS-se3.md).
+pub const DEFAULT_FACTOR_LEVELS_TWO_SEGMENTS: u32 = 2;
 
 /// The default factor level is at most this (72·8^3 = 36 864 cells, about 7°).
 pub const MAX_DEFAULT_FACTOR_LEVEL: u32 = 3;
@@ -143,10 +154,6 @@ fn representatives(h: &SpatialHistogram, model: Model) -> (Vec<Pose3>, Vec<f64>)
         }
     };
     (poses, h.mass.clone())
-}
-
-fn norm2(p: &[f64; 3]) -> f64 {
-    p[0] * p[0] + p[1] * p[1] + p[2] * p[2]
 }
 
 /// The box of the occupied voxels' centres.
@@ -403,6 +410,67 @@ impl GaussSplat {
     }
 }
 
+/// Spreads a mass with a given mean and full covariance over the voxels: the Gaussian of the
+/// covariance's diagonal integrated over each voxel ([`GaussSplat`]), plus, for each pair of
+/// axes, a quarter of their covariance (voxel units) times the cross stencil (+1 at `(±1, ±1)`,
+/// −1 at `(±1, ∓1)` around the nearest voxel, in the plane of the two axes). The cross stencil
+/// sums to zero and has no first moments and no second moments along single axes, so it
+/// changes only that covariance: mass and mean are kept (away from the grid's border), and the
+/// voxel masses carry the correlation that rotating the tail by a spread of head rotations
+/// produces (displacements `δω × q` perpendicular to the lever `q`). It may make a few
+/// weights slightly negative, as the planar moment-corrected kernel does.
+///
+/// Measured against exact enumeration (4 twisted paper trusses, 2 + 2 modules, Δ = 0.1): the
+/// diagonal alone gives 4.97 % relative L1 at factor level 2, with the cross stencil 3.34 %. A
+/// 27-voxel stencil matching mean and covariance plus `Δ²/12` per axis (the planar
+/// moment-corrected recipe) was worse, 5.46 %: the frames of one pair are far from a smooth
+/// density at the voxel scale, and the Gaussian integral over each voxel follows them better.
+struct CovarianceSplat {
+    inv: [f64; 3],
+    first: [f64; 3],
+    n: [i64; 3],
+    ny: usize,
+    nz: usize,
+    gauss: GaussSplat,
+}
+
+impl CovarianceSplat {
+    fn new(g: &VoxelGrid) -> CovarianceSplat {
+        CovarianceSplat {
+            inv: [1.0 / g.spacing.dx, 1.0 / g.spacing.dy, 1.0 / g.spacing.dz],
+            first: [g.i0 as f64, g.j0 as f64, g.k0 as f64],
+            n: [g.nx as i64, g.ny as i64, g.nz as i64],
+            ny: g.ny,
+            nz: g.nz,
+            gauss: GaussSplat::new(g),
+        }
+    }
+
+    #[inline(always)]
+    fn flat(&self, i: [i64; 3]) -> usize {
+        let c = |a: usize| i[a].clamp(0, self.n[a] - 1) as usize;
+        (c(0) * self.ny + c(1)) * self.nz + c(2)
+    }
+
+    #[inline(always)]
+    fn add(&self, mu: [f64; 3], cov: &[[f64; 3]; 3], m: f64, out: &mut [f64]) {
+        self.gauss.add(mu, [cov[0][0], cov[1][1], cov[2][2]], m, out);
+        let c: [i64; 3] = std::array::from_fn(|a| (mu[a] * self.inv[a] - self.first[a] + 0.5).floor() as i64);
+        for (a, b) in [(0usize, 1usize), (0, 2), (1, 2)] {
+            let k = 0.25 * m * cov[a][b] * self.inv[a] * self.inv[b];
+            if k == 0.0 {
+                continue;
+            }
+            for (da, db, sign) in [(1i64, 1i64, 1.0), (-1, -1, 1.0), (1, -1, -1.0), (-1, 1, -1.0)] {
+                let mut i = c;
+                i[a] += da;
+                i[b] += db;
+                out[self.flat(i)] += sign * k;
+            }
+        }
+    }
+}
+
 /// The position marginal of `head * tail` (head on the base side) from the head's full
 /// histogram and the tail's position marginal only, binned on voxels of edges `out` (the
 /// factors' may be finer), under `opts.model`; cropped.
@@ -422,18 +490,26 @@ pub fn position_product(
     check_factors(&head.voxels, &tail.voxels, &head.orientation, None)?;
     let o = head.orientation;
     let means = opts.model == Model::BinMean;
-    // Occupied tail voxels: centres (or centroids) and masses, as coordinate arrays.
-    let (mut q, mut w, mut tail_second) = (Vec::new(), Vec::new(), Vec::new());
+    // Occupied tail voxels: centres (or centroids) and masses, as coordinate arrays, with each
+    // voxel's position covariance (from its second moments, or a uniform cube's).
+    let sp = tail.voxels.spacing;
+    let cube = [[sp.dx * sp.dx / 12.0, 0.0, 0.0], [0.0, sp.dy * sp.dy / 12.0, 0.0], [0.0, 0.0, sp.dz * sp.dz / 12.0]];
+    let (mut q, mut w, mut tail_cov) = (Vec::new(), Vec::new(), Vec::new());
     for (v, &m) in tail.mass.iter().enumerate() {
         if m != 0.0 {
             match (&tail.centroids, means) {
                 (Some(c), true) => {
-                    q.push([c[v][0], c[v][1], c[v][2]]);
-                    tail_second.push(Some(c[v][3]));
+                    let c: &[f64; CENTROID] = &c[v];
+                    q.push([c[0], c[1], c[2]]);
+                    let e = |a: usize, b: usize| {
+                        let n = super::histogram::CENTROID_PAIRS.iter().position(|&p| p == (a.min(b), a.max(b)));
+                        c[3 + n.expect("a listed pair")] - c[a] * c[b]
+                    };
+                    tail_cov.push(std::array::from_fn(|a| std::array::from_fn(|b| e(a, b))));
                 }
                 _ => {
                     q.push(tail.voxels.centre(v));
-                    tail_second.push(None);
+                    tail_cov.push(cube);
                 }
             }
             w.push(m);
@@ -451,16 +527,11 @@ pub fn position_product(
     let n = q.len();
     let (qx, qy, qz): (Vec<f64>, Vec<f64>, Vec<f64>) =
         (q.iter().map(|p| p[0]).collect(), q.iter().map(|p| p[1]).collect(), q.iter().map(|p| p[2]).collect());
-    // Adds `m · w_s` at `p + R q_s` for every tail point (vectorised index loop, then scatter).
-    // Bin means: each pair's mass is spread over the voxels as a Gaussian cloud of the pair's
-    // mean and per-axis variance ([`GaussSplat`]): the variance of `p_a + R_a· q̄` over the head
-    // bin's frames ([`spread_along`], exact from the bin's second moments) plus the tail voxel's
-    // own spread (isotropic estimate).
-    let gauss = GaussSplat::new(&voxels);
-    let sp = tail.voxels.spacing;
-    let uniform = (sp.dx * sp.dx + sp.dy * sp.dy + sp.dz * sp.dz) / 12.0;
-    let vt: Vec<f64> =
-        q.iter().zip(&tail_second).map(|(p, &s2)| s2.map_or(uniform, |s2| (s2 - norm2(p)).max(0.0))).collect();
+    // Bin means: each pair's mass is spread over the voxels with the first and second moments
+    // of the pair's frames ([`CovarianceSplat`]): mean `p̄ + R̄ q̄`, covariance that of `p + R q̄`
+    // over the head bin's frames ([`covariance`], exact from the bin's second moments) plus
+    // the tail voxel's own covariance rotated by the head bin's mean rotation.
+    let splat = CovarianceSplat::new(&voxels);
     let head_means = head.means.as_ref().filter(|_| means);
     let dense = if let Some(means) = head_means {
         // Bin means: every head bin rotates the tail by its own mean rotation.
@@ -468,7 +539,7 @@ pub fn position_product(
         sum_parts(balanced_ranges(&vec![1; poses.len()], parts), voxels.len(), |range, out| {
             for i in range {
                 let (p, r, m) = (&poses[i].p, &poses[i].r, mass[i]);
-                let st = &means[i];
+                let blocks = covariance_blocks(&means[i]);
                 for s in 0..n {
                     let (u, v, t) = (qx[s], qy[s], qz[s]);
                     let x = [
@@ -476,9 +547,18 @@ pub fn position_product(
                         p[1] + r[1][0] * u + r[1][1] * v + r[1][2] * t,
                         p[2] + r[2][0] * u + r[2][1] * v + r[2][2] * t,
                     ];
-                    let qs = [u, v, t];
-                    let var = std::array::from_fn(|a| spread_along(st, a, &qs) + vt[s] / 3.0);
-                    gauss.add(x, var, m * w[s], out);
+                    let mut cov = covariance(&blocks, &[u, v, t]);
+                    let rc = mat_mul(r, &tail_cov[s]);
+                    for a in 0..3 {
+                        for b in a..3 {
+                            let e = rc[a][0] * r[b][0] + rc[a][1] * r[b][1] + rc[a][2] * r[b][2];
+                            cov[a][b] += e;
+                            if b != a {
+                                cov[b][a] += e;
+                            }
+                        }
+                    }
+                    splat.add(x, &cov, m * w[s], out);
                 }
             }
         })
@@ -572,9 +652,10 @@ pub fn discrete(
     }
     let r = opts.refine as f64;
     let fspacing = VoxelSpacing { dx: spacing.dx / r, dy: spacing.dy / r, dz: spacing.dz / r };
-    let flevel = opts
-        .factor_level
-        .unwrap_or((orientation.level + DEFAULT_FACTOR_LEVELS).min(MAX_DEFAULT_FACTOR_LEVEL).max(orientation.level));
+    let two_segments = chain.len().div_ceil(segment) == 2;
+    let finer = if two_segments { DEFAULT_FACTOR_LEVELS_TWO_SEGMENTS } else { DEFAULT_FACTOR_LEVELS };
+    let flevel =
+        opts.factor_level.unwrap_or((orientation.level + finer).min(MAX_DEFAULT_FACTOR_LEVEL).max(orientation.level));
     if flevel > super::orientation::MAX_LEVEL {
         return Err(Error::invalid(
             "discrete convolution",
@@ -657,6 +738,7 @@ pub fn discrete(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::spatial::histogram::spread_along;
     use crate::spatial::module::SpatialModule;
     use crate::spatial::module::tests::twisted_truss;
     use std::f64::consts::FRAC_PI_2;
@@ -749,6 +831,20 @@ mod tests {
             .collect();
         assert!(!inside.is_empty());
         let q = [0.3, -0.2, 0.5];
+        // The full covariance of p + R q over the bin's frames.
+        let cov = covariance(&covariance_blocks(st), &q);
+        let xs: Vec<[f64; 3]> = inside
+            .iter()
+            .map(|f| std::array::from_fn(|a| f.p[a] + (0..3).map(|j| f.r[a][j] * q[j]).sum::<f64>()))
+            .collect();
+        let nf = xs.len() as f64;
+        let mean: [f64; 3] = std::array::from_fn(|a| xs.iter().map(|x| x[a]).sum::<f64>() / nf);
+        for a in 0..3 {
+            for b in 0..3 {
+                let c = xs.iter().map(|x| (x[a] - mean[a]) * (x[b] - mean[b])).sum::<f64>() / nf;
+                assert!((cov[a][b] - c).abs() < 1e-10, "covariance ({a}, {b}): {} vs {c}", cov[a][b]);
+            }
+        }
         for ax in 0..3 {
             let vals: Vec<f64> =
                 inside.iter().map(|f| f.p[ax] + (0..3).map(|j| f.r[ax][j] * q[j]).sum::<f64>()).collect();
@@ -787,6 +883,41 @@ mod tests {
     }
 
     #[test]
+    fn covariance_splat_adds_the_cross_covariance_only() {
+        let g = VoxelGrid { spacing: VoxelSpacing::cubic(0.1), i0: -5, nx: 11, j0: -5, ny: 11, k0: -5, nz: 11 };
+        let (gauss, full) = (GaussSplat::new(&g), CovarianceSplat::new(&g));
+        let mu = [0.013, -0.04, 0.12];
+        let cov = [[0.004, 0.0015, -0.001], [0.0015, 0.006, 0.002], [-0.001, 0.002, 0.005]];
+        let (mut a, mut b) = (vec![0.0; g.len()], vec![0.0; g.len()]);
+        gauss.add(mu, [cov[0][0], cov[1][1], cov[2][2]], 2.0, &mut a);
+        full.add(mu, &cov, 2.0, &mut b);
+        let moments = |h: &[f64]| {
+            let m: f64 = h.iter().sum();
+            let mean: [f64; 3] =
+                std::array::from_fn(|x| h.iter().enumerate().map(|(v, w)| w * g.centre(v)[x]).sum::<f64>() / m);
+            let c: [[f64; 3]; 3] = std::array::from_fn(|x| {
+                std::array::from_fn(|y| {
+                    h.iter()
+                        .enumerate()
+                        .map(|(v, w)| w * (g.centre(v)[x] - mean[x]) * (g.centre(v)[y] - mean[y]))
+                        .sum::<f64>()
+                        / m
+                })
+            });
+            (m, mean, c)
+        };
+        let ((ma, mean_a, ca), (mb, mean_b, cb)) = (moments(&a), moments(&b));
+        assert!((ma - 2.0).abs() < 1e-12 && (mb - 2.0).abs() < 1e-12);
+        for x in 0..3 {
+            assert!((mean_a[x] - mean_b[x]).abs() < 1e-15);
+            for y in 0..3 {
+                let added = if x == y { 0.0 } else { cov[x][y] };
+                assert!((cb[x][y] - ca[x][y] - added).abs() < 1e-12, "({x}, {y})");
+            }
+        }
+    }
+
+    #[test]
     fn discrete_against_exact_enumeration() {
         // 4 twisted trusses of 3 leg lengths (3^12 = 531441 frames), 2 segments of 2; and 6 of
         // 2 leg lengths (2^18), 3 segments of 2 (head S² by a full product, tail S).
@@ -794,7 +925,7 @@ mod tests {
         let sp = VoxelSpacing::cubic(0.1);
         let reference = exact(&chain, 0.1, 1).position();
         let total = chain.configurations().as_f64();
-        for (model, bound) in [(Model::BinMean, 0.12), (Model::BinCentre, 0.9)] {
+        for (model, bound) in [(Model::BinMean, 0.05), (Model::BinCentre, 0.35)] {
             let opts = SpatialConvolutionOptions { model, ..Default::default() };
             let d = discrete(&chain, sp, OrientationGrid::new(1), &opts).unwrap();
             assert_eq!((d.segment, d.full_products, d.position_products), (2, 0, 1));
@@ -811,7 +942,7 @@ mod tests {
         assert!((d.position.mass_sum() - 262144.0).abs() < 1e-6);
         let l1 = d.position.relative_l1(&reference);
         println!("6 modules, S² ⊗ S, BinMean: relative L1 of the position marginal {l1:.4}");
-        assert!(l1 < 0.2, "{l1}");
+        assert!(l1 < 0.08, "{l1}");
     }
 
     #[test]

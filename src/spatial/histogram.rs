@@ -11,12 +11,20 @@ use super::orientation::OrientationGrid;
 use super::voxel::VoxelGrid;
 use ndarray::Array3;
 
-/// Length of a frame's statistics vector ([`frame_stats`]).
-pub const STATS: usize = 42;
+/// Length of a frame's statistics vector ([`frame_stats`]): the 12 entries of
+/// `z = (p, R)` and their 78 products `z_i z_j` (`i ≤ j`).
+pub const STATS: usize = 90;
 
-/// The statistics of one frame `(p, R)` that bins record: `[p_x, p_y, p_z, R_00, R_01, …, R_22]`
-/// and, for each axis `a`, the 10 products `z_i z_j` (`i ≤ j`, row-major) of `z = (p_a, R_a0,
-/// R_a1, R_a2)` — what the spread of `p_a + R_a· q` needs for any `q`.
+/// Where [`frame_stats`] keeps `z_i z_j` (either order).
+#[inline(always)]
+pub const fn pair_index(i: usize, j: usize) -> usize {
+    let (i, j) = if i <= j { (i, j) } else { (j, i) };
+    12 + 12 * i - i * i.saturating_sub(1) / 2 + (j - i)
+}
+
+/// The statistics of one frame `(p, R)` that bins record: `z = [p_x, p_y, p_z, R_00, R_01, …,
+/// R_22]` and the products `z_i z_j` (`i ≤ j`, row-major upper triangle, [`pair_index`]) —
+/// what the mean and the full covariance of `p + R q` need for any `q` ([`covariance`]).
 #[inline(always)]
 pub fn frame_stats(p: &[f64; 3], r: &[[f64; 3]; 3]) -> [f64; STATS] {
     let mut s = [0.0; STATS];
@@ -24,35 +32,55 @@ pub fn frame_stats(p: &[f64; 3], r: &[[f64; 3]; 3]) -> [f64; STATS] {
     for e in 0..9 {
         s[3 + e] = r[e / 3][e % 3];
     }
-    for a in 0..3 {
-        let z = [p[a], r[a][0], r[a][1], r[a][2]];
-        let mut n = 12 + 10 * a;
-        for i in 0..4 {
-            for j in i..4 {
-                s[n] = z[i] * z[j];
-                n += 1;
-            }
+    let z: [f64; 12] = std::array::from_fn(|i| s[i]);
+    let mut n = 12;
+    for (i, zi) in z.iter().enumerate() {
+        for zj in &z[i..] {
+            s[n] = zi * zj;
+            n += 1;
         }
     }
     s
 }
 
-/// The variance along axis `a` of `p_a + R_a· q` over the frames whose mean [`frame_stats`]
-/// are `s`, for a fixed `q`.
-#[inline(always)]
-pub fn spread_along(s: &[f64; STATS], a: usize, q: &[f64; 3]) -> f64 {
-    let c = [1.0, q[0], q[1], q[2]];
-    let mean = [s[a], s[3 + 3 * a], s[4 + 3 * a], s[5 + 3 * a]];
-    let m: f64 = (0..4).map(|i| c[i] * mean[i]).sum();
-    let mut second = 0.0;
-    let mut n = 12 + 10 * a;
-    for i in 0..4 {
-        for j in i..4 {
-            second += if i == j { 1.0 } else { 2.0 } * c[i] * c[j] * s[n];
+/// The 4×4 covariance blocks of a bin's frames that [`covariance`] reads: block `(a, b)`
+/// (`a ≤ b`, in the order (0,0), (0,1), (0,2), (1,1), (1,2), (2,2)) is the covariance of
+/// `(p_a, R_a0, R_a1, R_a2)` with `(p_b, R_b0, R_b1, R_b2)` over the frames whose mean
+/// [`frame_stats`] are `s`.
+pub fn covariance_blocks(s: &[f64; STATS]) -> [[[f64; 4]; 4]; 6] {
+    let set = |a: usize| [a, 3 + 3 * a, 4 + 3 * a, 5 + 3 * a];
+    let mut out = [[[0.0; 4]; 4]; 6];
+    let mut n = 0;
+    for a in 0..3 {
+        for b in a..3 {
+            let (sa, sb) = (set(a), set(b));
+            for (row, &i) in out[n].iter_mut().zip(&sa) {
+                for (e, &k) in row.iter_mut().zip(&sb) {
+                    *e = s[pair_index(i, k)] - s[i] * s[k];
+                }
+            }
             n += 1;
         }
     }
-    (second - m * m).max(0.0)
+    out
+}
+
+/// The covariance matrix of `p + R q` over the frames of a bin, for a fixed `q`, from its
+/// [`covariance_blocks`] (diagonal clamped at 0 against rounding).
+#[inline(always)]
+pub fn covariance(blocks: &[[[f64; 4]; 4]; 6], q: &[f64; 3]) -> [[f64; 3]; 3] {
+    let c = [1.0, q[0], q[1], q[2]];
+    let mut v = [0.0; 6];
+    for (vn, blk) in v.iter_mut().zip(blocks) {
+        *vn = blk.iter().zip(&c).map(|(row, ci)| ci * row.iter().zip(&c).map(|(b, ck)| b * ck).sum::<f64>()).sum();
+    }
+    [[v[0].max(0.0), v[1], v[2]], [v[1], v[3].max(0.0), v[4]], [v[2], v[4], v[5].max(0.0)]]
+}
+
+/// The variance along axis `a` of `p_a + R_a· q` over the frames whose mean [`frame_stats`]
+/// are `s`, for a fixed `q` (a diagonal entry of [`covariance`]).
+pub fn spread_along(s: &[f64; STATS], a: usize, q: &[f64; 3]) -> f64 {
+    covariance(&covariance_blocks(s), q)[a][a]
 }
 
 /// A density on voxels × orientation cells, sparse.
@@ -157,11 +185,13 @@ impl SpatialHistogram {
     pub fn position(&self) -> PositionMarginal {
         let mass = self.voxel_mass();
         let centroids = self.means.as_ref().map(|means| {
-            let mut c = vec![[0.0f64; 4]; self.voxels.len()];
+            let mut c = vec![[0.0f64; CENTROID]; self.voxels.len()];
             for ((&k, &m), mean) in self.keys.iter().zip(&self.mass).zip(means) {
                 let v = self.split_key(k).0;
                 (0..3).for_each(|a| c[v][a] += m * mean[a]);
-                c[v][3] += m * (0..3).map(|a| mean[12 + 10 * a]).sum::<f64>();
+                for (n, (a, b)) in CENTROID_PAIRS.iter().enumerate() {
+                    c[v][3 + n] += m * mean[pair_index(*a, *b)];
+                }
             }
             let flat = mass.as_slice().expect("standard layout");
             for (v, c) in c.iter_mut().enumerate() {
@@ -300,6 +330,12 @@ impl SpatialHistogram {
     }
 }
 
+/// Entries of a voxel centroid: the mean position and the 6 second moments `E[p_a p_b]`.
+pub const CENTROID: usize = 9;
+
+/// The `(a, b)` of the second moments a centroid holds after its mean.
+pub const CENTROID_PAIRS: [(usize, usize); 6] = [(0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)];
+
 /// A position marginal on voxels: frames per voxel (times `e^log_factor`). What the spatial
 /// convolution's final product computes (it needs no orientation cells), and what every
 /// spatial result writes as `position.npy`.
@@ -311,9 +347,9 @@ pub struct PositionMarginal {
     pub mass: Array3<f64>,
     /// Natural log of the factor multiplying `mass`.
     pub log_factor: f64,
-    /// Mass-weighted mean position of each voxel's frames and their mean `|p|²` (flat C
-    /// order), where known.
-    pub centroids: Option<Vec<[f64; 4]>>,
+    /// Mass-weighted mean position of each voxel's frames and their second moments
+    /// `E[p_a p_b]` in [`CENTROID_PAIRS`] order (flat C order), where known.
+    pub centroids: Option<Vec<[f64; CENTROID]>>,
 }
 
 impl PositionMarginal {
@@ -341,7 +377,7 @@ impl PositionMarginal {
         assert_eq!(self.voxels.spacing, target.spacing, "expected equal voxel spacings");
         let g = self.voxels;
         let mut out = Array3::zeros(target.shape());
-        let mut centroids = self.centroids.as_ref().map(|_| vec![[0.0; 4]; target.len()]);
+        let mut centroids = self.centroids.as_ref().map(|_| vec![[0.0; CENTROID]; target.len()]);
         for (v, ((i, j, k), &m)) in self.mass.indexed_iter().enumerate() {
             let (ti, tj, tk) = (g.i0 + i as i64 - target.i0, g.j0 + j as i64 - target.j0, g.k0 + k as i64 - target.k0);
             if ti >= 0 && tj >= 0 && tk >= 0 && ti < target.nx as i64 && tj < target.ny as i64 && tk < target.nz as i64
