@@ -36,6 +36,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 use wsdensity::grid::Spacing;
 use wsdensity::ik::distance::end_frame;
+use wsdensity::ik::greedy;
 use wsdensity::ik::{Plan, PlanOptions, SolveOptions, Solver};
 use wsdensity::manipulator::Chain;
 use wsdensity::sample::{SampleOptions, sample};
@@ -59,6 +60,17 @@ fn env_usize(name: &str, default: usize) -> usize {
         .ok()
         .map(|v| v.parse().unwrap_or_else(|_| panic!("{name}: not a number: {v}")))
         .unwrap_or(default)
+}
+
+/// `uptime`'s own line (time, up, users, load average), or the load average when it is missing.
+fn uptime() -> String {
+    std::process::Command::new("uptime")
+        .output()
+        .ok()
+        .and_then(|o| String::from_utf8(o.stdout).ok())
+        .map(|s| s.trim().to_string())
+        .filter(|s| !s.is_empty())
+        .unwrap_or_else(|| format!("load average {}", load_avg()))
 }
 
 fn load_avg() -> String {
@@ -304,7 +316,7 @@ fn accuracy() {
     let started = Instant::now();
     let parts = std::env::var("WSD_IK_PARTS").unwrap_or_else(|_| "fig1,paper,scaling".into());
     let part = |p: &str| parts.split(',').any(|x| x.trim() == p);
-    save_part("load_start", json!(load_avg()));
+    save_part("load_start", json!(uptime()));
     if part("fig1") {
         save_part("fig1", accuracy_fig1());
         println!("fig1 done at {:.0} s", started.elapsed().as_secs_f64());
@@ -316,7 +328,7 @@ fn accuracy() {
     if part("scaling") {
         accuracy_scaling(&started);
     }
-    save_part("load_end", json!(load_avg()));
+    save_part("load_end", json!(uptime()));
 }
 
 /// Sets `key` in `target/ik-benchmark/accuracy.json` (kept between runs, so parts can be rerun
@@ -348,6 +360,12 @@ fn accuracy_fig1() -> Value {
         for solver in [Solver::Exact, Solver::Beam, Solver::Greedy] {
             f.insert(format!("{set}/{}", solver.name()), json!(distances(&plan, t, solver)));
         }
+        // The rule with the least-cost choice where every bin is empty (greedy's earlier form).
+        let lc: Vec<f64> = t
+            .iter()
+            .map(|q| plan.evaluate(&greedy::solve_with(&plan, q, false, greedy::Empty::LeastCost), q, false).1.distance)
+            .collect();
+        f.insert(format!("{set}/greedy-least-cost"), json!(lc));
     }
     Value::Object(f)
 }
@@ -377,9 +395,20 @@ fn accuracy_paper() -> Value {
             // The optimum does not depend on the heuristics: WSD_IK_REUSE_EXACT=1 keeps the last
             // run's exact distances of the same committed targets (minutes of solves).
             let old = previous.as_ref().and_then(|p| p.get(&key)).map(floats).filter(|v| v.len() == ne);
+            // Or the optimum of the first targets from `wsdensity ik --solver exact --targets` runs
+            // (WSD_IK_PAPER_EXACT_CSV=UNIF.csv,BOUNDARY.csv, each the first rows of the committed set):
+            // the targets of every row are checked against the set's own.
+            let old = old.map(|v| (v, "kept from the previous accuracy run (`WSD_IK_REUSE_EXACT=1`)".to_string())).or_else(
+                || {
+                    exact_from_csv(set, t, ne).map(|v| {
+                        (v, "computed by `wsdensity ik --solver exact --targets` on the same targets, read back with `WSD_IK_PAPER_EXACT_CSV`".to_string())
+                    })
+                },
+            );
             let d = match old {
-                Some(v) => {
+                Some((v, how)) => {
                     f.insert("exact_reused".into(), json!(true));
+                    f.insert("exact_source".into(), json!(how));
                     v
                 }
                 None => {
@@ -393,6 +422,32 @@ fn accuracy_paper() -> Value {
         }
     }
     Value::Object(f)
+}
+
+/// The exact distances of `set`'s first `n` targets from the CSV named in
+/// `WSD_IK_PAPER_EXACT_CSV` (`unif,boundary` files written by `wsdensity ik --solver exact`).
+fn exact_from_csv(set: &str, targets: &[Pose], n: usize) -> Option<Vec<f64>> {
+    let files = std::env::var("WSD_IK_PAPER_EXACT_CSV").ok()?;
+    let file = files.split(',').nth(if set == "unif" { 0 } else { 1 })?;
+    let text = std::fs::read_to_string(file).unwrap_or_else(|e| panic!("{file}: {e}"));
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap_or_else(|| panic!("{file}: no {name}"));
+    let (cx, cy, ct, cd) = (col("x"), col("y"), col("theta"), col("distance"));
+    let d: Vec<f64> = lines
+        .zip(targets)
+        .map(|(l, t)| {
+            let v: Vec<&str> = l.split(',').collect();
+            let same = [(cx, t.x), (cy, t.y), (ct, t.theta)]
+                .iter()
+                .all(|&(c, x)| (v[c].parse::<f64>().unwrap() - x).abs() < 1e-12);
+            assert!(same, "{file}: row for {t:?} is another target");
+            v[cd].parse().unwrap()
+        })
+        .collect();
+    assert_eq!(d.len(), n, "{file}: expected {n} rows");
+    println!("paper {set}: exact distances of {n} targets read from {file}");
+    Some(d)
 }
 
 fn accuracy_scaling(started: &Instant) {
@@ -475,7 +530,7 @@ fn timing() {
         &std::fs::read_to_string(cache().join("accuracy.json")).expect("run the `accuracy` phase first"),
     )
     .unwrap();
-    let load_start = load_avg();
+    let load_start = uptime();
     let threads = rayon::current_num_threads();
     let mut tm: BTreeMap<String, f64> = BTreeMap::new();
 
@@ -520,7 +575,7 @@ fn timing() {
         tm.insert(format!("b{b}/beam"), time_per_query(&plan, &t[..2000], Solver::Beam, true, 2.0));
         tm.insert(format!("b{b}/beam1"), time_per_query(&plan, &t[..200], Solver::Beam, false, 1.0));
     }
-    let load_end = load_avg();
+    let load_end = uptime();
     std::fs::write(cache().join("timing.json"), serde_json::to_string_pretty(&tm).unwrap()).unwrap();
     std::fs::write(cache().join("timing-load.json"), json!([load_start, load_end]).to_string()).unwrap();
     let out = std::env::var("WSD_IK_OUT").map(PathBuf::from).unwrap_or_else(|_| root().join("docs/BENCHMARKS-ik.md"));
@@ -595,10 +650,13 @@ fn table(
         s,
         "Written by `cargo test --release --test ik_benchmark -- --ignored --nocapture timing` after the \
          `accuracy` phase (`tests/ik_benchmark.rs`; both phases are described there). Targets: \
-         `benches/ik-targets/*.csv` (seeded, committed). ℓ = {L}, default beam width and exact tail. \
-         Machine: x86_64, {threads} threads. Accuracy phase load average {} → {}; **timing phase load \
-         average (1/5/15 min) {load_start} at the start, {load_end} at the end** — the timing ran alone \
-         under the team's exclusive lock, other sessions' idle shells aside.\n",
+         `benches/ik-targets/*.csv` (seeded, committed). ℓ = {L}, default beam width W = {}, completions \
+         C = {} and exact tail. Machine: x86_64, {threads} threads, shared with other sessions. Accuracy \
+         phase `uptime`: {} → {}.\n\n**Timing phase `uptime` at the start: `{load_start}`; at the end: \
+         `{load_end}`** (load averages over 1, 5, 15 min; a load above 2 means other work shared the two \
+         cores, and the times are then upper bounds).\n",
+        wsdensity::ik::plan::DEFAULT_BEAM,
+        wsdensity::ik::plan::DEFAULT_COMPLETIONS,
         acc["load_start"].as_str().unwrap_or("?"),
         acc["load_end"].as_str().unwrap_or("?")
     )
@@ -653,11 +711,24 @@ fn table(
     // 4. greedy next to the exact optimum and beam.
     writeln!(s, "## 4. The 1996a rule (`greedy`) on the Fig. 1 arm, next to the exact optimum and beam\n").unwrap();
     writeln!(s, "| solver | unif median d | unif p90 | unif max | unif within 0.025 | reach solved exactly | boundary median d | ms a query (batch) |\n|---|---|---|---|---|---|---|---|").unwrap();
+    writeln!(s, "| 1996a greedy (IK.md's numpy reconstruction, its own 300 unif targets) | 0.076 | 0.55 | 2.9 | 24% | – | – | – |").unwrap();
     for (name, key, t) in [
         ("exact (this crate)", "exact", Some(tm["fig1/exact"])),
         ("beam (this crate)", "beam", Some(tm["fig1/beam"])),
-        ("greedy (this crate)", "greedy", Some(tm["fig1/greedy"])),
+        (
+            "greedy (this crate: the rule as published, first state where all bins are empty)",
+            "greedy",
+            Some(tm["fig1/greedy"]),
+        ),
+        (
+            "greedy with the least-cost state where all bins are empty (this crate's earlier greedy)",
+            "greedy-least-cost",
+            None,
+        ),
     ] {
+        if f1.get(format!("unif/{key}")).is_none() {
+            continue;
+        }
         let u = floats(&f1[&format!("unif/{key}")]);
         let r = floats(&f1[&format!("reach/{key}")]);
         let bd = floats(&f1[&format!("boundary/{key}")]);
@@ -676,11 +747,14 @@ fn table(
     }
     writeln!(
         s,
-        "\nOur `greedy` is the rule as published with two choices of ours: every tail \
-         density of this arm is an exact enumeration (each tail has at most 2^30 configurations), and \
-         where every state leaves the residual in an empty bin it takes the state of least cost \
-         (distance to the remaining workspace) instead of an arbitrary one; the last module takes the \
-         nearest state. `beam` searches this arm's 2-module head whole (W ≥ 8), so it is the optimum here.\n"
+        "\n`greedy` is the rule as published: base first, the state whose remaining target falls in \
+         the densest bin of the remaining modules' density (every tail density of this arm is an exact \
+         enumeration), the first state where every state's remaining target is in an empty bin (an \
+         argmax over zeros), the last module the nearest state. The earlier `greedy` of this crate took \
+         the state of least cost (distance to the remaining workspace) in that case instead; the row \
+         below it measures that variant on the same targets, so the difference between the two rows is \
+         what that one choice is worth. `beam` searches this arm's 2-module head whole (W ≥ 8, \
+         64 ≤ C), so it is the optimum here.\n"
     )
     .unwrap();
     let _ = gr;
@@ -706,7 +780,12 @@ fn table(
     )
     .unwrap();
     if p["exact_reused"].as_bool() == Some(true) {
-        writeln!(s, "(The exact distances were kept from the previous accuracy run over the same committed targets — the optimum does not depend on the heuristics; `WSD_IK_REUSE_EXACT=1`.)\n").unwrap();
+        writeln!(
+            s,
+            "(The exact distances were {} — the optimum does not depend on the heuristics.)\n",
+            p["exact_source"].as_str().unwrap_or("kept from the previous accuracy run (`WSD_IK_REUSE_EXACT=1`)")
+        )
+        .unwrap();
     }
     writeln!(s, "| figure | target | measured | |\n|---|---|---|---|").unwrap();
     let rows2 = [
@@ -819,7 +898,7 @@ fn readme(summary: &[Row], load: &str) {
         return;
     };
     let mut block = format!(
-        "{open}\nMeasured by the benchmark ([docs/BENCHMARKS-ik.md](docs/BENCHMARKS-ik.md); timing alone on the 2-core machine, load average {load}):\n\n| arm | figure | target | measured | |\n|---|---|---|---|---|\n"
+        "{open}\nMeasured by the benchmark ([docs/BENCHMARKS-ik.md](docs/BENCHMARKS-ik.md); timing on the shared 2-core machine, `uptime` {load}):\n\n| arm | figure | target | measured | |\n|---|---|---|---|---|\n"
     );
     for (arm, f, t, m, ok) in summary {
         writeln!(block, "| {arm} | {f} | {t} | {m} | {} |", mark(*ok)).unwrap();

@@ -84,7 +84,13 @@ fn solve_options(solver: &str, beam: i128, position_only: bool, max_exact_querie
     if max_exact_queries.is_nan() || max_exact_queries <= 0.0 {
         return Err(PyValueError::new_err(format!("`max_exact_queries` must be positive, got {max_exact_queries}")));
     }
-    Ok(SolveOptions { solver, beam: settings::count("beam", beam, 1)? as usize, position_only, max_exact_queries })
+    Ok(SolveOptions {
+        solver,
+        beam: settings::count("beam", beam, 1)? as usize,
+        position_only,
+        max_exact_queries,
+        ..SolveOptions::default()
+    })
 }
 
 /// One target `(x, y, theta)` (or `(x, y)` when `position_only`).

@@ -97,6 +97,10 @@ pub struct IkArgs {
     /// Beam width W.
     #[arg(long, default_value_t = wsdensity::ik::plan::DEFAULT_BEAM, value_name = "W")]
     pub beam: usize,
+    /// Children of the beam's last head level completed exactly by the tail's k-d tree,
+    /// cheapest first (their queries are most of beam's time).
+    #[arg(long, default_value_t = wsdensity::ik::plan::DEFAULT_COMPLETIONS, value_name = "C")]
+    pub completions: usize,
     /// Leave the angle free: d is the position error.
     #[arg(long)]
     pub position_only: bool,
@@ -281,6 +285,7 @@ pub fn ik(rep: &Reporter, a: &IkArgs) -> anyhow::Result<()> {
     let opts = SolveOptions {
         solver: a.solver.into(),
         beam: a.beam,
+        completions: a.completions,
         position_only: a.position_only,
         max_exact_queries: a.max_exact_queries,
     };

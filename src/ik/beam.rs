@@ -10,14 +10,17 @@
 //! from the residual's position to the support half-planes holding the exact position hull of
 //! the remaining modules ([`super::reach::Reach::lower_bound`], a lower bound of `d`): convolved densities of long tails spread past the true boundary, and
 //! without that bound the beam followed them out of reach (B = 32 paper modules: 95 of 10^4
-//! targets ended more than a module width off). At the last head module every
-//! child of the beam is completed exactly by a nearest-frame query in the exact tail's k-d tree
-//! (within the best distance so far, children in cost order), so the answer is the optimum over
-//! all `W·K` heads that reach the last level.
+//! targets ended more than a module width off). At the last head module the `C` cheapest
+//! children of the beam (`--completions C`) are completed exactly by a nearest-frame query in
+//! the exact tail's k-d tree (within the best distance so far, in cost order; a child is skipped
+//! when its residual is farther from the tail's position hull than that), so the answer is the
+//! optimum over those `C` heads. The queries are most of a solve's time; a wider beam completing
+//! fewer children beat a narrower one completing all (measurements at `DEFAULT_BEAM`, plan.rs).
 
 use super::plan::Plan;
 use crate::error::Result;
 use crate::se2::{Frame, Pose, wrap_angle};
+use std::f64::consts::{PI, TAU};
 
 /// A partial configuration: the residual target `P⁻¹·t` its tail must still reach, and its states.
 #[derive(Clone)]
@@ -31,17 +34,28 @@ struct Partial {
 #[inline]
 pub(crate) fn step_residual(f: &Frame, r: &Pose) -> Pose {
     let (dx, dy) = (r.x - f.x, r.y - f.y);
-    Pose { x: f.c * dx + f.s * dy, y: -f.s * dx + f.c * dy, theta: wrap_angle(r.theta - f.theta) }
+    // Both angles are in [−π, π) (frames and residuals are wrapped), so one turn at most.
+    let t = r.theta - f.theta;
+    let theta = if t >= PI {
+        t - TAU
+    } else if t < -PI {
+        t + TAU
+    } else {
+        t
+    };
+    let theta = if (-PI..PI).contains(&theta) { theta } else { wrap_angle(theta) };
+    Pose { x: f.c * dx + f.s * dy, y: -f.s * dx + f.c * dy, theta }
 }
 
-/// The beam's configuration for `target` with width `width`.
+/// The beam's configuration for `target` with width `width`, completing the `completions`
+/// cheapest children of the last head level by the exact tail.
 ///
 /// # Errors
 /// When the position-only tree cannot be built.
 ///
 /// # Panics
 /// Never: the first query of a step is unbounded, so it always finds a frame.
-pub fn solve(plan: &Plan, target: &Pose, position_only: bool, width: usize) -> Result<Vec<usize>> {
+pub fn solve(plan: &Plan, target: &Pose, position_only: bool, width: usize, completions: usize) -> Result<Vec<usize>> {
     let b = plan.chain.len();
     let h = b - plan.exact_tail;
     let tree = plan.tail_tree(position_only)?;
@@ -50,6 +64,7 @@ pub fn solve(plan: &Plan, target: &Pose, position_only: bool, width: usize) -> R
         let frames = plan.module_frames(k);
         let m = b - k - 1; // modules left after module k
         let field = plan.field(m);
+        let last = k + 1 == h;
         let mut children: Vec<(f64, u32, u32, Pose)> = Vec::with_capacity(beam.len() * frames.len());
         for (p, part) in beam.iter().enumerate() {
             for (s, f) in frames.iter().enumerate() {
@@ -61,12 +76,17 @@ pub fn solve(plan: &Plan, target: &Pose, position_only: bool, width: usize) -> R
                 children.push((cost, p as u32, s as u32, r));
             }
         }
-        if k + 1 == h {
+        if last {
             // The exact tail completes every child, cheapest first (a tight bound early).
             children.sort_by(|a, b| a.0.total_cmp(&b.0));
             let mut best = f64::INFINITY;
             let mut chosen: Option<(u32, u32, u64)> = None;
-            for (_, p, s, r) in &children {
+            for (_, p, s, r) in children.iter().take(completions) {
+                // The exact tail's hull bounds d from below: no query can beat `best` past it.
+                let lb = plan.reach.lower_bound(h, r.x, r.y);
+                if lb * lb >= best {
+                    continue;
+                }
                 if let Some(hit) = tree.nearest_within(r, best) {
                     best = hit.distance2;
                     chosen = Some((*p, *s, hit.index));
@@ -106,6 +126,8 @@ mod tests {
             (Pose::new(0.1, 0.2, 3.0), Pose::new(-0.4, 0.7, -3.1)),
             (Pose::new(-1.0, 0.0, -3.1), Pose::new(0.0, 0.0, 0.0)),
             (Pose::new(0.3, -0.2, 0.5), Pose::new(1.2, 0.4, 2.9)),
+            (Pose::new(0.3, 0.1, -3.0), Pose::new(0.2, 0.2, 9.0)), // an unwrapped residual
+            (Pose::new(0.0, 0.1, -PI), Pose::new(0.2, 0.2, 3.0)),
         ] {
             let want = f.inverse().compose(&r);
             let got = step_residual(&Frame::from_pose(&f), &r);

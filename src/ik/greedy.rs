@@ -1,19 +1,36 @@
-//! The 1996a rule as published (Ebert-Uphoff & Chirikjian 1996a; [docs/ik.md](../../docs/ik.md),
+//! The 1996a rule (Ebert-Uphoff & Chirikjian 1996a; [docs/ik.md](../../docs/ik.md),
 //! "The 1996a rule"): base first, module `k` takes the state `s` maximising the density of the
 //! remaining modules at the remaining target, `ρ_{B−k}(H_k(s)⁻¹·t_k)`, then
 //! `t_{k+1} = H_k(s)⁻¹·t_k`; the last module takes the state nearest to what is left. Kept as the
 //! baseline the other solvers are measured against.
 //!
-//! Where every state leaves the remaining target in an empty bin the rule says nothing; we then
-//! take the state with the least cost (distance to the remaining workspace), so the answer is
-//! always defined.
+//! Where every state leaves the remaining target in an empty bin, all densities are 0 and the
+//! rule as published does not choose: an argmax over them takes the first state ([`Empty::First`],
+//! what `--solver greedy` does, as the numpy reconstruction of `IK.md` did). [`Empty::LeastCost`]
+//! takes the state whose remaining target is nearest the remaining workspace instead (the cost
+//! field, [`super::density`]); the benchmark measures both (docs/BENCHMARKS-ik.md, section 4):
+//! that choice is what separates this crate's earlier, better `greedy` figures from `IK.md`'s.
 
 use super::distance::errors;
 use super::plan::Plan;
 use crate::se2::{Frame, Pose};
 
-/// The rule's configuration for `target`.
+/// What the rule does where every state's remaining target falls in an empty bin.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Empty {
+    /// The first state (an argmax over equal zeros), as published.
+    First,
+    /// The state of least cost: the remaining target nearest the remaining workspace.
+    LeastCost,
+}
+
+/// The rule's configuration for `target`, as published ([`Empty::First`]).
 pub fn solve(plan: &Plan, target: &Pose, position_only: bool) -> Vec<usize> {
+    solve_with(plan, target, position_only, Empty::First)
+}
+
+/// The rule's configuration for `target`, with `empty` deciding where all densities are 0.
+pub fn solve_with(plan: &Plan, target: &Pose, position_only: bool, empty: Empty) -> Vec<usize> {
     let b = plan.chain.len();
     let mut states = Vec::with_capacity(b);
     let mut frame = Frame::IDENTITY;
@@ -26,7 +43,7 @@ pub fn solve(plan: &Plan, target: &Pose, position_only: bool) -> Vec<usize> {
         } else {
             let field = plan.field(b - k - 1);
             let dens: Vec<f64> = frames.iter().map(|f| field.log_density_at(&residual(f), position_only)).collect();
-            if dens.iter().any(|v| v.is_finite()) {
+            if dens.iter().any(|v| v.is_finite()) || empty == Empty::First {
                 argmin(dens.iter().map(|v| -v))
             } else {
                 argmin(frames.iter().map(|f| field.cost_at(&residual(f), position_only)))
@@ -38,7 +55,7 @@ pub fn solve(plan: &Plan, target: &Pose, position_only: bool) -> Vec<usize> {
     states
 }
 
-/// Index of the least value (the first on ties).
+/// Index of the least value (the first on ties, and the first when all are `+∞`).
 fn argmin(values: impl Iterator<Item = f64>) -> usize {
     let mut best = (0, f64::INFINITY);
     for (i, v) in values.enumerate() {
@@ -47,4 +64,58 @@ fn argmin(values: impl Iterator<Item = f64>) -> usize {
         }
     }
     best.0
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ik::PlanOptions;
+    use crate::manipulator::{Chain, Module, linspace};
+
+    /// The slow twin: the rule written out over every state, densities as plain numbers
+    /// (0 in an empty bin), the first maximum taken; then the two `Empty` choices compared.
+    #[test]
+    fn the_rule_is_an_argmax_of_the_density_and_empty_bins_take_the_first_state() {
+        let l = linspace(2, 0.15, 0.25);
+        let chain = Chain::repeat(Module::truss("vgt", 0.2, &l, &l, &l, false).unwrap(), 4);
+        let plan = Plan::build(&chain, &PlanOptions { angle_weight: Some(0.2), ..PlanOptions::default() }).unwrap();
+        let mut differ = 0;
+        for (i, t) in [
+            (0.0, 0.7, 0.1),
+            (0.3, 0.5, -0.4),
+            (2.0, 0.0, 0.0),
+            (-0.5, 0.9, 3.0),
+            (0.0, -1.0, 1.0),
+            (-2.0, 0.0, 0.0),
+            (0.0, 3.0, 0.0),
+            (1.5, 1.5, 2.0),
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            let t = Pose::new(t.0, t.1, t.2);
+            let mut want = Vec::new();
+            let mut g = Pose::new(0.0, 0.0, 0.0);
+            for k in 0..4 {
+                let m = &chain.modules[k];
+                let pick = if k == 3 {
+                    let d: Vec<f64> = m.states.iter().map(|s| errors(&g.compose(s), &t, 0.2, false).distance).collect();
+                    (0..d.len()).fold(0, |b, j| if d[j] < d[b] { j } else { b })
+                } else {
+                    let rho: Vec<f64> = m
+                        .states
+                        .iter()
+                        .map(|s| plan.field(3 - k).log_density_at(&g.compose(s).inverse().compose(&t), false).exp())
+                        .collect();
+                    (0..rho.len()).fold(0, |b, j| if rho[j] > rho[b] { j } else { b })
+                };
+                want.push(pick);
+                g = g.compose(&m.states[pick]);
+            }
+            assert_eq!(solve(&plan, &t, false), want, "target {i}");
+            differ += usize::from(solve_with(&plan, &t, false, Empty::LeastCost) != want);
+        }
+        // The far targets leave every residual in empty bins, where the two choices differ.
+        assert!(differ >= 1, "{differ}");
+    }
 }

@@ -17,12 +17,19 @@ use std::time::Instant;
 /// The default bound on the exact tail's frames (`--exact-tail` picks the largest tail within it).
 pub const DEFAULT_MAX_TAIL_FRAMES: u64 = 1 << 24;
 
-/// The default beam width, chosen by measurement (docs/BENCHMARKS-ik.md): on the paper's
-/// 8-module arm, unif targets, median d fell 1.37e-4 → 1.16e-4 → 1.02e-4 → 0.95e-4 for
-/// W = 16, 24, 32, 48 at 1.07, 0.92, 1.14, 1.52 ms a target (batch, 2 cores, cold tree pages); 32
-/// is the widest within about a millisecond. The Fig. 1 arm's head (2 modules) is searched
-/// whole by any W ≥ 8.
-pub const DEFAULT_BEAM: usize = 32;
+/// The default beam width and completions, chosen by measurement on the paper's 8-module arm
+/// (40 unif targets solved exactly, 300 reach targets; CPU time a query on the loaded 2-core
+/// machine, so only the ratios count): completing every child, W = 16, 24, 32 gave a median gap
+/// to the optimum of 1.15e-4, 0.94e-4, 0.82e-4 (reach median d 8.3e-5, 7.4e-5, 6.5e-5); the
+/// completions' tree queries are ~70% of the time (perf), so fewer completions from a wider
+/// beam: W = 48 with C = 768 gave 0.82e-4 (reach 7.8e-5) at 0.63× the CPU time of W = 32 with
+/// all 2048, and W = 48 with C = 1024 0.80e-4 at 0.87×. The Fig. 1 arm's head (2 modules,
+/// 64 children) is searched whole by any W ≥ 8 and C ≥ 64.
+pub const DEFAULT_BEAM: usize = 48;
+
+/// The default number of last-level children the beam completes by a tail query (see
+/// [`DEFAULT_BEAM`]).
+pub const DEFAULT_COMPLETIONS: usize = 768;
 
 /// The default limit on the head configurations the exact solver visits.
 pub const DEFAULT_MAX_EXACT_QUERIES: f64 = 4_294_967_296.0;
@@ -86,6 +93,8 @@ pub struct SolveOptions {
     pub solver: Solver,
     /// Beam width `W`.
     pub beam: usize,
+    /// Children of the beam's last head level completed by an exact tail query, cheapest first.
+    pub completions: usize,
     /// Leave θ free (`d` = position error).
     pub position_only: bool,
     /// The exact solver refuses chains whose head has more configurations than this.
@@ -97,6 +106,7 @@ impl Default for SolveOptions {
         SolveOptions {
             solver: Solver::Beam,
             beam: DEFAULT_BEAM,
+            completions: DEFAULT_COMPLETIONS,
             position_only: false,
             max_exact_queries: DEFAULT_MAX_EXACT_QUERIES,
         }
@@ -307,7 +317,7 @@ impl Plan {
     ///
     /// # Errors
     /// A non-finite target; [`Error::ExactTooLarge`] for an exact query over too many head
-    /// configurations; a beam width of 0.
+    /// configurations; a beam width or completion count of 0.
     pub fn solve(&self, target: &Pose, opts: &SolveOptions) -> Result<Solution> {
         for (name, v) in [("x", target.x), ("y", target.y), ("theta", target.theta)] {
             if !(v.is_finite() || name == "theta" && opts.position_only) {
@@ -323,7 +333,10 @@ impl Plan {
                 if opts.beam == 0 {
                     return Err(Error::invalid("IK", "beam", "must be at least 1, got 0"));
                 }
-                super::beam::solve(self, &t, po, opts.beam)?
+                if opts.completions == 0 {
+                    return Err(Error::invalid("IK", "completions", "must be at least 1, got 0"));
+                }
+                super::beam::solve(self, &t, po, opts.beam, opts.completions)?
             }
         };
         Ok(self.solution(states, &t, opts.position_only))

@@ -12,6 +12,11 @@ pub struct Reach {
     /// Per hull: its support values `h_i = max_v v·u_i` in [`DIRECTIONS`] fixed directions
     /// `u_i`, the half-planes `p·u_i ≤ h_i` whose intersection holds the hull.
     support: Vec<[f64; DIRECTIONS]>,
+    /// Per hull: a disc `(cx, cy, r)` inside every support half-plane (centre the mean of the
+    /// hull's vertices, radius the least distance from it to a half-plane's line; `r < 0` when
+    /// the centre is not strictly inside), so points in it have [`Reach::lower_bound`] 0 without
+    /// the `DIRECTIONS` products.
+    inner: Vec<(f64, f64, f64)>,
 }
 
 /// Directions of the support half-planes ([`Reach::lower_bound`]).
@@ -52,8 +57,24 @@ impl Reach {
                 }
                 s
             })
+            .collect::<Vec<[f64; DIRECTIONS]>>();
+        let inner = hulls
+            .iter()
+            .zip(&support)
+            .map(|(h, sup)| {
+                let n = h.len() as f64;
+                let (cx, cy) = (h.iter().map(|v| v[0]).sum::<f64>() / n, h.iter().map(|v| v[1]).sum::<f64>() / n);
+                let r = (0..DIRECTIONS)
+                    .map(|i| {
+                        let (c, sn) = direction_table()[i];
+                        sup[i] - (cx * c + cy * sn)
+                    })
+                    .fold(f64::INFINITY, f64::min);
+                // A hair smaller, against the rounding of the products in `lower_bound`.
+                (cx, cy, r - 1e-12 * (1.0 + cx.abs() + cy.abs() + r.abs()))
+            })
             .collect();
-        Reach { hulls, support }
+        Reach { hulls, support, inner }
     }
 
     /// A lower bound of [`Reach::distance`] in `DIRECTIONS` multiply-adds, whatever the hull's
@@ -61,12 +82,33 @@ impl Reach {
     /// the hull (0 inside all). Within a factor `cos(π/DIRECTIONS)` of the distance far away.
     #[inline]
     pub fn lower_bound(&self, k: usize, x: f64, y: f64) -> f64 {
-        let mut best = 0.0f64;
-        for (i, h) in self.support[k].iter().enumerate() {
-            let (c, s) = direction_table()[i];
-            best = best.max(x * c + y * s - h);
+        let (cx, cy, r) = self.inner[k];
+        let (dx, dy) = (x - cx, y - cy);
+        if r > 0.0 && dx * dx + dy * dy <= r * r {
+            return 0.0; // inside the inner disc, so inside every half-plane
         }
-        best
+        self.lower_bound_scan(k, x, y)
+    }
+
+    /// [`Reach::lower_bound`] without the inner disc: every half-plane (its slow twin).
+    #[inline]
+    pub fn lower_bound_scan(&self, k: usize, x: f64, y: f64) -> f64 {
+        // Four independent maxima (no NaN can arise from finite inputs), merged at the end.
+        let table = direction_table();
+        let sup = &self.support[k];
+        let mut m = [0.0f64; 4];
+        for i in (0..DIRECTIONS).step_by(4) {
+            for j in 0..4 {
+                let (c, s) = table[i + j];
+                let v = x * c + y * s - sup[i + j];
+                if v > m[j] {
+                    m[j] = v;
+                }
+            }
+        }
+        let a = if m[0] > m[1] { m[0] } else { m[1] };
+        let b = if m[2] > m[3] { m[2] } else { m[3] };
+        if a > b { a } else { b }
     }
 
     /// Distance from `(x, y)` to the hull of the modules `k..B` (0 inside).
@@ -135,12 +177,20 @@ mod tests {
                     let (lb, d) = (reach.lower_bound(k, x, y), reach.distance(k, x, y));
                     assert!(lb <= d + 1e-12, "k {k} at ({x}, {y}): {lb} > {d}");
                     assert!(d == 0.0 || lb >= 0.0);
+                    assert_eq!(
+                        lb,
+                        reach.lower_bound_scan(k, x, y),
+                        "k {k} at ({x}, {y}): the inner disc changed the bound"
+                    );
                 }
             }
             let d = reach.distance(k, 9.0, 4.0);
             assert!(reach.lower_bound(k, 9.0, 4.0) >= cos * d - 1e-9 * d, "k {k}");
         }
         assert_eq!(reach.distance(3, 0.0, 0.0), 0.0);
+        // The inner discs are real (else the fast path above was never taken) for the hulls
+        // with an interior.
+        assert!((0..3).all(|k| reach.inner[k].2 > 0.0), "{:?}", reach.inner);
         assert!((polygon_distance(&[[0.0, 0.0], [1.0, 0.0]], 0.5, 2.0) - 2.0).abs() < 1e-12);
     }
 }

@@ -101,8 +101,17 @@ fn beam_wide_enough_is_exact_and_reachable_targets_are_hit() {
             .unwrap();
     let frames = chain.frames();
     for t in targets(&chain, 60, 3) {
-        let beam = plan.solve(&t, &SolveOptions { beam: 512, ..SolveOptions::default() }).unwrap();
+        let o = |completions| SolveOptions { beam: 512, completions, ..SolveOptions::default() };
+        let beam = plan.solve(&t, &o(usize::MAX)).unwrap();
         assert!((beam.distance - brute(&chain, &t, 0.2, false)).abs() < 1e-12);
+        // Completing a longer prefix of the same cost-ordered children never does worse.
+        let mut last = f64::INFINITY;
+        for c in [1, 8, 64, 512, 4096] {
+            let d = plan.solve(&t, &o(c)).unwrap().distance;
+            assert!(d <= last, "{c} completions: {d} > {last}");
+            last = d;
+        }
+        assert_eq!(last, beam.distance, "4096 completions are all the children");
     }
     let t = frames[1234].pose();
     let s = plan.solve(&t, &SolveOptions { solver: Solver::Exact, ..SolveOptions::default() }).unwrap();
@@ -127,6 +136,8 @@ fn bad_queries_are_refused() {
         .unwrap_err();
     assert!(e.to_string().contains("64 configurations") && e.to_string().contains("--solver beam"), "{e}");
     assert!(plan.solve(&Pose::new(0.0, 0.5, 0.0), &SolveOptions { beam: 0, ..SolveOptions::default() }).is_err());
+    let e = plan.solve(&Pose::new(0.0, 0.5, 0.0), &SolveOptions { completions: 0, ..SolveOptions::default() });
+    assert!(e.unwrap_err().to_string().contains("completions"));
     assert!(Plan::build(&chain, &PlanOptions { exact_tail: Some(4), ..PlanOptions::default() }).is_err());
     assert!(Plan::build(&chain, &PlanOptions { angle_weight: Some(-1.0), ..PlanOptions::default() }).is_err());
 }
