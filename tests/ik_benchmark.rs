@@ -360,12 +360,12 @@ fn accuracy_fig1() -> Value {
         for solver in [Solver::Exact, Solver::Beam, Solver::Greedy] {
             f.insert(format!("{set}/{}", solver.name()), json!(distances(&plan, t, solver)));
         }
-        // The rule with the least-cost choice where every bin is empty (greedy's earlier form).
-        let lc: Vec<f64> = t
+        // The rule with the first state where every bin is empty (an argmax over zeros).
+        let first: Vec<f64> = t
             .iter()
-            .map(|q| plan.evaluate(&greedy::solve_with(&plan, q, false, greedy::Empty::LeastCost), q, false).1.distance)
+            .map(|q| plan.evaluate(&greedy::solve_with(&plan, q, false, greedy::Empty::First), q, false).1.distance)
             .collect();
-        f.insert(format!("{set}/greedy-least-cost"), json!(lc));
+        f.insert(format!("{set}/greedy-first-state"), json!(first));
     }
     Value::Object(f)
 }
@@ -715,16 +715,8 @@ fn table(
     for (name, key, t) in [
         ("exact (this crate)", "exact", Some(tm["fig1/exact"])),
         ("beam (this crate)", "beam", Some(tm["fig1/beam"])),
-        (
-            "greedy (this crate: the rule as published, first state where all bins are empty)",
-            "greedy",
-            Some(tm["fig1/greedy"]),
-        ),
-        (
-            "greedy with the least-cost state where all bins are empty (this crate's earlier greedy)",
-            "greedy-least-cost",
-            None,
-        ),
+        ("greedy (this crate: the least-cost state where all bins are empty)", "greedy", Some(tm["fig1/greedy"])),
+        ("the rule with the first state where all bins are empty (an argmax over zeros)", "greedy-first-state", None),
     ] {
         if f1.get(format!("unif/{key}")).is_none() {
             continue;
@@ -747,14 +739,14 @@ fn table(
     }
     writeln!(
         s,
-        "\n`greedy` is the rule as published: base first, the state whose remaining target falls in \
+        "\n`greedy` is the rule as published — base first, the state whose remaining target falls in \
          the densest bin of the remaining modules' density (every tail density of this arm is an exact \
-         enumeration), the first state where every state's remaining target is in an empty bin (an \
-         argmax over zeros), the last module the nearest state. The earlier `greedy` of this crate took \
-         the state of least cost (distance to the remaining workspace) in that case instead; the row \
-         below it measures that variant on the same targets, so the difference between the two rows is \
-         what that one choice is worth. `beam` searches this arm's 2-module head whole (W ≥ 8, \
-         64 ≤ C), so it is the optimum here.\n"
+         enumeration), the last module the nearest state — except where every state's remaining target \
+         is in an empty bin, where the rule does not choose: `greedy` takes the state of least cost \
+         (distance to the remaining workspace), the row below it the first state (an argmax over zeros) \
+         on the same targets. That one choice is the difference between the two rows; IK.md's numpy \
+         figures lie between them, and how its reconstruction chose there is not recorded. `beam` \
+         searches this arm's 2-module head whole (W ≥ 8, C ≥ 64), so it is the optimum here.\n"
     )
     .unwrap();
     let _ = gr;

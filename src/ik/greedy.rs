@@ -5,11 +5,12 @@
 //! baseline the other solvers are measured against.
 //!
 //! Where every state leaves the remaining target in an empty bin, all densities are 0 and the
-//! rule as published does not choose: an argmax over them takes the first state ([`Empty::First`],
-//! what `--solver greedy` does, as the numpy reconstruction of `IK.md` did). [`Empty::LeastCost`]
-//! takes the state whose remaining target is nearest the remaining workspace instead (the cost
-//! field, [`super::density`]); the benchmark measures both (docs/BENCHMARKS-ik.md, section 4):
-//! that choice is what separates this crate's earlier, better `greedy` figures from `IK.md`'s.
+//! rule as published does not choose. An argmax over the zeros takes the first state
+//! ([`Empty::First`]); `--solver greedy` takes the state whose remaining target is nearest the
+//! remaining workspace ([`Empty::LeastCost`], the cost field of [`super::density`]). That one
+//! choice moves the Fig. 1 arm's unif median from 0.029 (least cost) to 0.27 (first state);
+//! `IK.md`'s numpy figures (0.076) lie between the two (docs/ik.md, "The 1996a rule"; the
+//! benchmark measures both, docs/BENCHMARKS-ik.md section 4).
 
 use super::distance::errors;
 use super::plan::Plan;
@@ -24,9 +25,9 @@ pub enum Empty {
     LeastCost,
 }
 
-/// The rule's configuration for `target`, as published ([`Empty::First`]).
+/// The rule's configuration for `target` ([`Empty::LeastCost`] where every bin is empty).
 pub fn solve(plan: &Plan, target: &Pose, position_only: bool) -> Vec<usize> {
-    solve_with(plan, target, position_only, Empty::First)
+    solve_with(plan, target, position_only, Empty::LeastCost)
 }
 
 /// The rule's configuration for `target`, with `empty` deciding where all densities are 0.
@@ -112,8 +113,8 @@ mod tests {
                 want.push(pick);
                 g = g.compose(&m.states[pick]);
             }
-            assert_eq!(solve(&plan, &t, false), want, "target {i}");
-            differ += usize::from(solve_with(&plan, &t, false, Empty::LeastCost) != want);
+            assert_eq!(solve_with(&plan, &t, false, Empty::First), want, "target {i}");
+            differ += usize::from(solve(&plan, &t, false) != want);
         }
         // The far targets leave every residual in empty bins, where the two choices differ.
         assert!(differ >= 1, "{differ}");
