@@ -104,11 +104,12 @@ fn beam_wide_enough_is_exact_and_reachable_targets_are_hit() {
         let o = |completions| SolveOptions { beam: 512, completions, ..SolveOptions::default() };
         let beam = plan.solve(&t, &o(usize::MAX)).unwrap();
         assert!((beam.distance - brute(&chain, &t, 0.2, false)).abs() < 1e-12);
-        // Completing a longer prefix of the same cost-ordered children never does worse.
+        // Completing a longer prefix of the same cost-ordered children never does worse (up to
+        // the rounding of d recomputed from the states: reachable targets end at ~1e-16).
         let mut last = f64::INFINITY;
         for c in [1, 8, 64, 512, 4096] {
             let d = plan.solve(&t, &o(c)).unwrap().distance;
-            assert!(d <= last, "{c} completions: {d} > {last}");
+            assert!(d <= last + 1e-12, "{c} completions: {d} > {last}");
             last = d;
         }
         assert_eq!(last, beam.distance, "4096 completions are all the children");
