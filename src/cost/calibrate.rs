@@ -147,14 +147,17 @@ pub fn measure() -> Calibration {
             black_box(big.iter().sum::<f64>());
         });
         let bin = t / (2.0 * big.len() as f64);
-        // Allocations: a fresh 32 MB array written once and summed, less the same on a warm
-        // one (the first touch of every page faults).
+        // Allocations: a fresh 64 MB array written once and summed, less a warm pass over the
+        // same number of elements (the first touch of every page faults). Above glibc's largest
+        // mmap threshold (32 MB), so every allocation is a fresh mapping, as the grid-sized
+        // arrays of a real run are; a 32 MB array is reused from the heap and measures nothing.
+        let fresh_len = 8_000_000;
         let t_fresh = best(5, || {
-            let mut v = vec![0.0f64; 4_000_000];
+            let mut v = vec![0.0f64; fresh_len];
             v.fill(1.0);
             black_box(v.iter().sum::<f64>());
         });
-        let alloc = ((t_fresh - t) / big.len() as f64).max(0.0);
+        let alloc = (t_fresh / fresh_len as f64 - t / big.len() as f64).max(0.0);
         // Hermite: one exact convolution with N = 20 terms per axis.
         let s = crate::hermite::Series::zeros(crate::hermite::Sizes::cube(20), 0.25);
         let _ = crate::hermite::convolve(&s, &s); // plan and Laguerre–Gauss blocks, once
