@@ -97,6 +97,9 @@ impl Calibration {
         splat_bilinear: 1.05e-8,
         splat_moment: 2.11e-8,
         bin: 9.86e-10,
+        // Provisional, not measured: the bin unit's 1 ns. `measure` printed 2.35e-9 idle, but
+        // the whole set it printed with it (scale_binned 0.34) mispredicts the paper arm at
+        // R = 4, θ 3 by half, so the set above stays until the model is refitted.
         alloc: 1.0e-9,
         hermite: 1.73e-8,
         scale_binned: 0.95,
