@@ -711,7 +711,7 @@ fn table(
     // 4. greedy next to the exact optimum and beam.
     writeln!(s, "## 4. The 1996a rule (`greedy`) on the Fig. 1 arm, next to the exact optimum and beam\n").unwrap();
     writeln!(s, "| solver | unif median d | unif p90 | unif max | unif within 0.025 | reach solved exactly | boundary median d | ms a query (batch) |\n|---|---|---|---|---|---|---|---|").unwrap();
-    writeln!(s, "| 1996a greedy (IK.md's numpy reconstruction, its own 300 unif targets) | 0.076 | 0.55 | 2.9 | 24% | – | – | – |").unwrap();
+    writeln!(s, "| 1996a greedy (the numpy reconstruction quoted in docs/ik.md, its own 300 unif targets) | 0.076 | 0.55 | 2.9 | 24% | – | – | – |").unwrap();
     for (name, key, t) in [
         ("exact (this crate)", "exact", Some(tm["fig1/exact"])),
         ("beam (this crate)", "beam", Some(tm["fig1/beam"])),
@@ -744,8 +744,8 @@ fn table(
          enumeration), the last module the nearest state — except where every state's remaining target \
          is in an empty bin, where the rule does not choose: `greedy` takes the state of least cost \
          (distance to the remaining workspace), the row below it the first state (an argmax over zeros) \
-         on the same targets. That one choice is the difference between the two rows; IK.md's numpy \
-         figures lie between them, and how its reconstruction chose there is not recorded. `beam` \
+         on the same targets. That one choice is the difference between the two rows; the numpy \
+         reconstruction's figures (docs/ik.md) lie between them, and how its reconstruction chose there is not recorded. `beam` \
          searches this arm's 2-module head whole (W ≥ 8, C ≥ 64), so it is the optimum here.\n"
     )
     .unwrap();

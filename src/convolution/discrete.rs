@@ -561,10 +561,7 @@ pub(crate) fn convolve_raw_paths(
 
     // The most values a splat can hold: the kernel's points per frame times the largest number
     // of ρ2's bins whose products share one output angle with one angle of ρ1.
-    let per_point = match opts.kernel {
-        super::Kernel::Bilinear => 4,
-        super::Kernel::MomentCorrected => 9,
-    };
+    let per_point = opts.kernel.stencil_bins();
     let window_points =
         (0..n).map(|l0| (0..group).map(|d| b_slices[(l0 + d) % n].len()).sum::<usize>()).max().unwrap_or(0);
     let splat_max = (per_point * window_points).min(sx * sy);

@@ -61,6 +61,14 @@ pub(crate) struct Stencil {
 }
 
 impl Kernel {
+    /// Bins one point's stencil writes: 2 × 2 (bilinear) or 3 × 3 (moment-corrected).
+    pub fn stencil_bins(&self) -> usize {
+        match self {
+            Kernel::Bilinear => 4,
+            Kernel::MomentCorrected => 9,
+        }
+    }
+
     /// The factor applied to rotated positions: 1, or `1 + Δθ²/24` for the moment-corrected
     /// kernel.
     pub fn mean_scale(&self, dtheta: f64) -> f64 {

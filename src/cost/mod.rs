@@ -707,10 +707,7 @@ fn discrete_work(
         // The convolution's own rule (convolution::discrete, "Sparse angle slices"), applied
         // to the mean slice: ρ1's slices summed in space cost one multiply-add per pair of
         // non-empty bins and splat values, priced as a touched bin.
-        let per_point = match kernel {
-            Kernel::Bilinear => 4.0,
-            Kernel::MomentCorrected => 9.0,
-        };
+        let per_point = kernel.stencil_bins() as f64;
         let splat_max =
             (per_point * ob.bins / ob.angles.max(1.0) * (group as f64).min(ob.angles)).min((sx * sy) as f64);
         let direct = oa.bins / oa.angles.max(1.0) * splat_max < convolution::discrete::DIRECT_RATIO * len;

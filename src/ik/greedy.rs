@@ -9,8 +9,9 @@
 //! ([`Empty::First`]); `--solver greedy` takes the state whose remaining target is nearest the
 //! remaining workspace ([`Empty::LeastCost`], the cost field of [`super::density`]). That one
 //! choice moves the Fig. 1 arm's unif median from 0.029 (least cost) to 0.27 (first state);
-//! `IK.md`'s numpy figures (0.076) lie between the two (docs/ik.md, "The 1996a rule"; the
-//! benchmark measures both, docs/BENCHMARKS-ik.md section 4).
+//! the numpy reconstruction's figures quoted in docs/ik.md (0.076) lie between the two (its
+//! section "The tail densities and the 1996a rule"; the benchmark measures both,
+//! docs/BENCHMARKS-ik.md section 4).
 
 use super::distance::errors;
 use super::plan::Plan;
