@@ -3,13 +3,15 @@
 //! Each unit is timed on one thread (a one-thread rayon pool) through the crate's own kernels
 //! on a small problem whose work is known exactly, best of several repetitions, in process CPU
 //! time (`getrusage`: other processes on the machine stretch wall-clock time, much less CPU
-//! time). Then each pipeline's scale is its measured CPU time over its counted seconds on a
-//! reference problem (the paper's arm at R = 2, θ 1 for binned angles; the Fig. 1 binary arm
-//! for exact angles; the paper's arm with N = 24 for Hermite). The parallel efficiency is the
+//! time). Then each convolution pipeline's [`PipelinePrices`] are fitted to its measured CPU
+//! times on reference problems ([`fit_prices`]: the paper's arm at R = 1, 2 and θ 1, 3 and a
+//! mixed chain of trusses, an elbow and a slide at R = 2, 4 for binned angles; the Fig. 1
+//! binary arm at R = 1, 2 for exact angles), and the Hermite scale is the measured over the
+//! counted seconds of the paper's arm with N = 24. The parallel efficiency is the
 //! wall-clock speed-up of a two-thread convolution over a one-thread one, so it is only
 //! meaningful on an otherwise idle machine.
 
-use super::Calibration;
+use super::{Calibration, PipelinePrices, Work};
 use crate::convolution::Kernel;
 use crate::convolution::discrete::FftPlan;
 use crate::convolution::splat::{Rotation, Splatter};
@@ -175,29 +177,42 @@ pub fn measure() -> Calibration {
             bin,
             alloc,
             hermite,
-            scale_binned: 1.0,
-            scale_exact: 1.0,
+            binned: PipelinePrices { scale: 1.0, bin, alloc },
+            exact: PipelinePrices { scale: 1.0, bin, alloc },
             scale_hermite: 1.0,
             efficiency: 1.0,
             efficiency_direct: 1.0,
         };
-        // Each pipeline's measured CPU time over its counted seconds.
-        let scale = |chain: &Chain, method: Method| {
-            // The pipeline alone: no error-estimate companion run.
-            let limits = crate::workspace::Limits { estimate_error: false, ..Default::default() };
-            let t = best(2, || {
+        // The pipeline alone: no error-estimate companion run.
+        let limits = crate::workspace::Limits { estimate_error: false, ..Default::default() };
+        let run = |chain: &Chain, spacing: Spacing, method: Method| {
+            let t = best(1, || {
                 black_box(crate::workspace::workspace(chain, spacing, method, &limits).expect("reference problem"));
             });
-            let counted =
-                super::predict(chain, spacing, method, 1, &units).expect("reference problem").work.cpu_seconds(&units);
-            t / counted
+            (super::predict(chain, spacing, method, 1, &units).expect("reference problem").work, t)
         };
-        let binned =
-            Method::Discrete { segment: None, refine: 2, refine_theta: Some(1), kernel: Kernel::MomentCorrected };
+        let d = |segment, refine, rt| Method::Discrete {
+            segment,
+            refine,
+            refine_theta: Some(rt),
+            kernel: Kernel::MomentCorrected,
+        };
+        let mixed = mixed_chain();
+        let fine = Spacing { dx: 0.02, dy: 0.02, angles: 72 };
+        let binned = fit_prices(
+            &[
+                run(&c8, spacing, d(None, 1, 1)),
+                run(&c8, spacing, d(None, 2, 1)),
+                run(&c8, spacing, d(None, 2, 3)),
+                run(&mixed, fine, d(Some(3), 2, 3)),
+                run(&mixed, fine, d(Some(4), 2, 3)),
+                run(&mixed, fine, d(Some(4), 4, 3)),
+            ],
+            &units,
+        );
         let l2 = linspace(2, 0.15, 0.25);
         let fig1 = Chain::repeat(Module::truss("vgt", 0.2, &l2, &l2, &l2, false).expect("binary truss"), 10);
-        let exact =
-            Method::Discrete { segment: None, refine: 1, refine_theta: Some(1), kernel: Kernel::MomentCorrected };
+        let exact = fit_prices(&[run(&fig1, spacing, d(None, 1, 1)), run(&fig1, spacing, d(None, 2, 3))], &units);
         let hermite = Method::Hermite {
             segment: None,
             order: 24,
@@ -206,30 +221,137 @@ pub fn measure() -> Calibration {
             truncation: crate::hermite::Truncation::Project,
             exact_frames: false,
         };
-        // Parallel efficiency: wall-clock speed-up of two threads over one, for the binned
-        // reference and for enumeration.
+        // Parallel efficiency: wall-clock speed-up of two threads over one.
         let speedup = |f: &(dyn Fn() + Sync)| {
-            let t1 = one_thread(|| best_wall(2, f));
-            let t2 = match rayon::ThreadPoolBuilder::new().num_threads(2).build() {
-                Ok(pool) => pool.install(|| best_wall(2, f)),
-                Err(_) => t1,
-            };
+            let (t1, t2) = wall_one_and_two(f);
             ((t1 / t2 - 1.0).clamp(0.05, 1.0) * 100.0).round() / 100.0
         };
-        let limits = crate::workspace::Limits { estimate_error: false, ..Default::default() };
-        let efficiency = speedup(&|| {
-            black_box(crate::workspace::workspace(&c8, spacing, binned, &limits).expect("reference problem"));
+        // The pipelines' efficiency applies to their kernels only (the memory-bound part stays
+        // serial, `Work::seconds`): from the one- and two-thread wall times of the reference
+        // problem and the one-core split the fitted prices predict for it.
+        let reference = d(None, 2, 1);
+        let (t1, t2) = wall_one_and_two(&|| {
+            black_box(crate::workspace::workspace(&c8, spacing, reference, &limits).expect("reference problem"));
         });
+        let with_binned = Calibration { binned, ..units };
+        let work = super::predict(&c8, spacing, reference, 1, &with_binned).expect("reference problem").work;
+        let (kernels, memory) = work.split_seconds(&with_binned);
+        let serial = t1 * memory / (kernels + memory);
+        let efficiency = (((t1 - serial) / (t2 - serial).max(1e-9) - 1.0).clamp(0.05, 1.0) * 100.0).round() / 100.0;
+        // Enumeration long enough (9 binary trusses, 1.3·10^8 frames, a few tenths of a
+        // second) that the workers' start and the merge of their count arrays do not dominate.
+        let c5 = Chain::repeat(Module::truss("vgt", 0.2, &l2, &l2, &l2, false).expect("binary truss"), 9);
         let efficiency_direct = speedup(&|| {
-            black_box(crate::enumerate::enumerate(&c3, spacing, &opts).expect("small chain"));
+            black_box(crate::enumerate::enumerate(&c5, spacing, &opts).expect("small chain"));
         });
         Calibration {
             efficiency,
             efficiency_direct,
-            scale_binned: scale(&c8, binned),
-            scale_exact: scale(&fig1, exact),
-            scale_hermite: scale(&c8, hermite),
+            binned,
+            exact,
+            scale_hermite: {
+                let (work, t) = run(&c8, spacing, hermite);
+                t / work.cpu_seconds(&units)
+            },
             ..units
         }
     })
+}
+
+/// Best-of-three wall-clock seconds of `f` in a one-thread and in a two-thread pool.
+fn wall_one_and_two(f: &(dyn Fn() + Sync)) -> (f64, f64) {
+    let t1 = one_thread(|| best_wall(3, f));
+    let t2 = match rayon::ThreadPoolBuilder::new().num_threads(2).build() {
+        Ok(pool) => pool.install(|| best_wall(3, f)),
+        Err(_) => t1,
+    };
+    (t1, t2)
+}
+
+/// A mixed chain like `examples/mixed-chain.toml` without its table tool (the library cannot
+/// read the example's files): two 3-state trusses, two mirrored 18-state ones, a 5-state elbow
+/// and a 3-state slide, 0.3 million configurations in segments of a few frames to 10^5 —
+/// fine grids of 10^7 bins that hold few frames each, where full-grid passes and fresh arrays,
+/// not the kernels, take the time.
+fn mixed_chain() -> Chain {
+    let l3 = linspace(3, 0.15, 0.25);
+    let side = linspace(3, 0.16, 0.24);
+    let diag = linspace(2, 0.2, 0.26);
+    let vgt = std::sync::Arc::new(Module::truss("vgt", 0.2, &l3, &l3, &l3, false).expect("truss"));
+    let mirrored = std::sync::Arc::new(Module::truss("vgt-m", 0.2, &side, &side, &diag, true).expect("truss"));
+    let elbow = Module::revolute("elbow", 0.15, &linspace(5, -0.6, 0.6)).expect("revolute");
+    let slide = Module::prismatic("slide", &[0.05, 0.1, 0.15]).expect("prismatic");
+    Chain::new(vec![vgt.clone(), vgt, mirrored.clone(), mirrored, elbow.into(), slide.into()])
+}
+
+/// The prices `(scale, bin, alloc) ≥ 0` that minimise `Σ (predicted / measured − 1)²` over
+/// `observations` (each a pipeline's counted work and its measured one-core seconds), where
+/// `predicted = scale × kernel seconds + bin × bins + alloc × allocations` at `units`' kernel
+/// costs.
+///
+/// Non-negative least squares in three unknowns, solved exactly by trying every subset of
+/// them free (the others zero) and keeping the best non-negative solution: 7 tiny solves,
+/// simpler than an iterative NNLS crate for this size. A price no observation determines
+/// (e.g. no allocations counted on the exact-angle path) comes out 0.
+pub(super) fn fit_prices(observations: &[(Work, f64)], units: &Calibration) -> PipelinePrices {
+    let rows: Vec<[f64; 3]> =
+        observations.iter().map(|(w, t)| [w.kernel_seconds(units) / t, w.bins / t, w.allocs / t]).collect();
+    let mut best: Option<([f64; 3], f64)> = None;
+    for subset in 1u32..8 {
+        let free: Vec<usize> = (0..3).filter(|k| subset & (1 << k) != 0).collect();
+        let a = nalgebra::DMatrix::from_fn(rows.len(), free.len(), |i, j| rows[i][free[j]]);
+        let b = nalgebra::DVector::from_element(rows.len(), 1.0);
+        let Ok(x) = a.clone().svd(true, true).solve(&b, 1e-12) else { continue };
+        if x.iter().any(|v| !(v.is_finite() && *v >= 0.0)) {
+            continue;
+        }
+        let residual = (&a * &x - &b).norm_squared();
+        let mut p = [0.0; 3];
+        for (j, &k) in free.iter().enumerate() {
+            p[k] = x[j];
+        }
+        if best.is_none_or(|(_, r)| residual < r) {
+            best = Some((p, residual));
+        }
+    }
+    let [scale, bin, alloc] = best.map_or([1.0, units.bin, units.alloc], |(p, _)| p);
+    PipelinePrices { scale, bin, alloc }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn work(kernel_fft: f64, bins: f64, allocs: f64) -> Work {
+        Work { fft: kernel_fft, bins, allocs, ..Work::default() }
+    }
+
+    #[test]
+    fn fit_prices_recovers_the_prices_that_made_the_times() {
+        let units = Calibration::MEASURED;
+        let truth = PipelinePrices { scale: 1.7, bin: 5e-10, alloc: 1.2e-8 };
+        let obs: Vec<(Work, f64)> = [(1e9, 1e8, 1e7), (2e9, 5e8, 1e6), (1e8, 1e9, 1e8), (5e9, 2e8, 3e7)]
+            .iter()
+            .map(|&(f, b, a)| {
+                let w = work(f, b, a);
+                let t = w.kernel_seconds(&units) * truth.scale + b * truth.bin + a * truth.alloc;
+                (w, t)
+            })
+            .collect();
+        let fit = fit_prices(&obs, &units);
+        assert!((fit.scale / truth.scale - 1.0).abs() < 1e-9, "{fit:?}");
+        assert!((fit.bin / truth.bin - 1.0).abs() < 1e-9, "{fit:?}");
+        assert!((fit.alloc / truth.alloc - 1.0).abs() < 1e-9, "{fit:?}");
+    }
+
+    #[test]
+    fn fit_prices_never_goes_negative_and_leaves_unseen_prices_zero() {
+        let units = Calibration::MEASURED;
+        // Times that fall with the bins: the free fit would price a bin below zero; no
+        // allocations anywhere, so their price stays 0.
+        let obs = vec![(work(1e9, 1e8, 0.0), 1.0), (work(1e9, 2e8, 0.0), 0.9), (work(2e9, 1e8, 0.0), 2.0)];
+        let fit = fit_prices(&obs, &units);
+        assert!(fit.scale > 0.0 && fit.bin >= 0.0 && fit.alloc == 0.0, "{fit:?}");
+        assert_eq!(fit.bin, 0.0, "{fit:?}");
+    }
 }

@@ -18,9 +18,12 @@
 //!   per cent;
 //! * the transform pairs of the exact-angle path from its own dry run on angle sets.
 //!
-//! Seconds are `Σ count × seconds-per-unit` ([`Calibration`]); parallel parts are divided by
-//! the thread count times a measured efficiency. The seconds-per-unit are measured, not
-//! guessed: [`Calibration::measure`] times each kernel of this crate on a small problem, and
+//! Seconds are `Σ count × seconds-per-unit` ([`Calibration`]). A convolution pipeline prices
+//! its kernels' counted seconds times a fitted scale, plus its full-grid passes and fresh
+//! arrays at fitted prices ([`PipelinePrices`]); the kernels divide over the threads at a
+//! measured efficiency, the memory-bound part stays serial. Everything is measured, not
+//! guessed: [`Calibration::measure`] times each kernel of this crate on a small problem and
+//! fits each pipeline's prices to its measured times on reference problems, and
 //! [`Calibration::MEASURED`] holds the values it printed on the development machine. How and
 //! why, in words: [the cost model](../../docs/cost-model.md); predictions against measured times
 //! on the committed examples: `docs/BENCHMARKS-cost.md`, from
@@ -72,15 +75,15 @@ pub struct Calibration {
     pub alloc: f64,
     /// One `N^4` unit of a Hermite–Fourier convolution with `N` terms per axis.
     pub hermite: f64,
-    /// Measured over counted seconds of a real binned-angle convolution pipeline (what the
-    /// unit costs miss: cache misses, allocation, scheduling).
-    pub scale_binned: f64,
+    /// The binned-angle convolution pipeline's prices, fitted to its measured times
+    /// ([`PipelinePrices`]).
+    pub binned: PipelinePrices,
     /// The same for the exact-angle path.
-    pub scale_exact: f64,
-    /// The same for a Hermite pipeline.
+    pub exact: PipelinePrices,
+    /// Measured over counted seconds of a Hermite pipeline.
     pub scale_hermite: f64,
-    /// Parallel efficiency of the convolution pipelines: each thread past the first adds
-    /// this fraction of one.
+    /// Parallel efficiency of the convolution pipelines' kernels: each thread past the first
+    /// adds this fraction of one (their memory-bound passes stay serial, [`Work::seconds`]).
     pub efficiency: f64,
     /// The same for enumeration and sampling.
     pub efficiency_direct: f64,
@@ -88,25 +91,23 @@ pub struct Calibration {
 
 impl Calibration {
     /// The values [`Calibration::measure`] printed on the development machine (2-core Xeon,
-    /// idle), `docs/BENCHMARKS-cost.md`.
+    /// every other process stopped), rounded to three figures; `docs/BENCHMARKS-cost.md`
+    /// prints a fresh calibration beside them.
     pub const MEASURED: Calibration = Calibration {
-        frame: 1.70e-9,
-        sample: 1.29e-8,
-        fft: 3.40e-10,
-        mac: 9.36e-10,
-        splat_bilinear: 1.05e-8,
-        splat_moment: 2.11e-8,
-        bin: 9.86e-10,
-        // Provisional, not measured: the bin unit's 1 ns. `measure` printed 2.35e-9 idle, but
-        // the whole set it printed with it (scale_binned 0.34) mispredicts the paper arm at
-        // R = 4, θ 3 by half, so the set above stays until the model is refitted.
-        alloc: 1.0e-9,
-        hermite: 1.73e-8,
-        scale_binned: 0.95,
-        scale_exact: 0.88,
-        scale_hermite: 1.40,
-        efficiency: 0.67,
-        efficiency_direct: 0.90,
+        frame: 1.68e-9,
+        sample: 1.24e-8,
+        fft: 3.43e-10,
+        mac: 9.61e-10,
+        splat_bilinear: 1.09e-8,
+        splat_moment: 2.13e-8,
+        bin: 9.31e-10,
+        alloc: 2.52e-9,
+        binned: PipelinePrices { scale: 0.894, bin: 2.75e-10, alloc: 8.75e-9 },
+        exact: PipelinePrices { scale: 1.34, bin: 0.0, alloc: 0.0 },
+        hermite: 1.69e-8,
+        scale_hermite: 2.11,
+        efficiency: 1.0,
+        efficiency_direct: 0.78,
     };
 
     /// Times each kernel on a small problem (about a second in all) and returns seconds per
@@ -115,6 +116,22 @@ impl Calibration {
     pub fn measure() -> Calibration {
         calibrate::measure()
     }
+}
+
+/// How a convolution pipeline's counted work turns into seconds, fitted by
+/// [`Calibration::measure`] to the measured times of reference problems: `scale × (the
+/// kernels' counted seconds) + bin × bins + alloc × allocations`. The kernels (FFT,
+/// multiply-adds, splats, frames) are timed alone and scale together; the full-grid passes and
+/// first touches of fresh arrays are priced by the fit itself, because their cost on grids of
+/// 10^7–10^8 bins (memory traffic, page faults) is not what a small timed loop shows.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct PipelinePrices {
+    /// Multiplies the kernels' counted seconds.
+    pub scale: f64,
+    /// Seconds per bin of a full-grid pass.
+    pub bin: f64,
+    /// Seconds per element of a freshly allocated grid-sized array.
+    pub alloc: f64,
 }
 
 /// Which pipeline a [`Work`] belongs to (which measured scale applies).
@@ -159,27 +176,47 @@ pub struct Work {
 impl Work {
     /// Predicted seconds on `threads` cores.
     pub fn seconds(&self, cal: &Calibration, threads: usize) -> f64 {
-        let scale = match self.path {
-            Path::Direct => 1.0,
-            Path::Binned => cal.scale_binned,
-            Path::ExactAngles => cal.scale_exact,
-            Path::Hermite => cal.scale_hermite,
-        };
         let t = threads.max(1) as f64;
         let e = if self.path == Path::Direct { cal.efficiency_direct } else { cal.efficiency };
-        self.cpu_seconds(cal) * scale / (1.0 + (t - 1.0) * e)
+        let (parallel, serial) = self.split_seconds(cal);
+        parallel / (1.0 + (t - 1.0) * e) + serial
     }
 
-    /// Counted seconds on one core: `Σ count × unit cost`, without the path's scale.
+    /// Predicted seconds on one core: [`Work::cpu_seconds`] for enumeration and sampling, the
+    /// pipeline's [`PipelinePrices`] for convolutions, the measured scale for a Hermite series.
+    pub fn one_core_seconds(&self, cal: &Calibration) -> f64 {
+        let (parallel, serial) = self.split_seconds(cal);
+        parallel + serial
+    }
+
+    /// One core's seconds split into the part more threads speed up and the part they do not:
+    /// a convolution pipeline's full-grid passes and fresh arrays are memory-bound (and the
+    /// kernel serialises a process's page faults), so they stay serial; everything else
+    /// divides over the threads.
+    pub(super) fn split_seconds(&self, cal: &Calibration) -> (f64, f64) {
+        let priced =
+            |p: &PipelinePrices| (self.kernel_seconds(cal) * p.scale, self.bins * p.bin + self.allocs * p.alloc);
+        match self.path {
+            Path::Direct => (self.cpu_seconds(cal), 0.0),
+            Path::Binned => priced(&cal.binned),
+            Path::ExactAngles => priced(&cal.exact),
+            Path::Hermite => (self.cpu_seconds(cal) * cal.scale_hermite, 0.0),
+        }
+    }
+
+    /// Counted seconds on one core at the unit costs: `Σ count × unit cost`.
     pub fn cpu_seconds(&self, cal: &Calibration) -> f64 {
+        self.kernel_seconds(cal) + self.bins * cal.bin + self.allocs * cal.alloc
+    }
+
+    /// The counted seconds of the timed kernels alone (everything but bins and allocations).
+    pub fn kernel_seconds(&self, cal: &Calibration) -> f64 {
         self.frames * cal.frame
             + self.samples * cal.sample
             + self.fft * cal.fft
             + self.macs * cal.mac
             + self.splats_bilinear * cal.splat_bilinear
             + self.splats_moment * cal.splat_moment
-            + self.bins * cal.bin
-            + self.allocs * cal.alloc
             + self.hermite * cal.hermite
     }
 
