@@ -95,6 +95,30 @@ pub enum DiscreteCompanion {
     /// coarser in x and y (its segment histograms are the main run's, merged exactly), compared
     /// with the main result merged the same way.
     Coarser,
+    /// The main run is at R = Rθ = 1 and its segments are point-like
+    /// ([`POINT_LIKE_FRAMES_PER_BIN`]): the same kernel at the more accurate
+    /// [`REFINED_COMPANION`] on the same grid. On the coarser grid such segments' bin-scale
+    /// errors merge away (the mixed chain at R = 1: a 0.46% estimate for a 10.4% error).
+    Refined,
+}
+
+/// The refinement `(R, Rθ)` of the [`DiscreteCompanion::Refined`] run.
+pub const REFINED_COMPANION: (usize, usize) = (2, 3);
+
+/// The refined companion runs when predicted ([`crate::cost`]) to take at most this many
+/// seconds, or [`REFINED_MAX_RATIO`] times the main run if that is more; otherwise point-like
+/// segments at R = 1 fall back to the coarser grid, whose estimate may understate (the `how`
+/// says so). The refined run costs 5–10 times the R = 1 run: a second is the default time
+/// budget, and a 20-module binary arm's refined companion would take 18 s.
+pub const REFINED_MAX_SECONDS: f64 = 1.0;
+
+/// See [`REFINED_MAX_SECONDS`].
+pub const REFINED_MAX_RATIO: f64 = 4.0;
+
+/// Whether a refined companion predicted to take `refined` seconds is run beside a main run
+/// predicted to take `main` ([`REFINED_MAX_SECONDS`]).
+pub fn refined_affordable(main: f64, refined: f64) -> bool {
+    refined <= REFINED_MAX_SECONDS.max(REFINED_MAX_RATIO * main)
 }
 
 /// The ratio of the [`DiscreteCompanion::Coarser`] grid's x and y bins to the result's: odd, so
@@ -102,9 +126,16 @@ pub enum DiscreteCompanion {
 pub const COARSE_RATIO: usize = 3;
 
 /// The companion of a discrete convolution at refinement `refine` in x and y and `refine_theta`
-/// in θ.
-pub fn discrete_companion(refine: usize, refine_theta: usize) -> DiscreteCompanion {
-    if refine > 1 || refine_theta > 1 { DiscreteCompanion::Unrefined } else { DiscreteCompanion::Coarser }
+/// in θ; `refined`: its angle-binned segments are point-like ([`binned_order`]) and the
+/// refined run is affordable ([`refined_affordable`]).
+pub fn discrete_companion(refine: usize, refine_theta: usize, refined: bool) -> DiscreteCompanion {
+    if refine > 1 || refine_theta > 1 {
+        DiscreteCompanion::Unrefined
+    } else if refined {
+        DiscreteCompanion::Refined
+    } else {
+        DiscreteCompanion::Coarser
+    }
 }
 
 /// The convolution order assumed for angle-binned discrete convolution of smooth segments: the
@@ -148,6 +179,12 @@ pub fn binned_order(segments: &[(Histogram, usize)]) -> f64 {
 ///   run `r = sqrt(R·Rθ)` (the geometric mean of the refinements), against the coarser grid
 ///   `r` = [`COARSE_RATIO`]; `p = order`: [`binned_order`] of the segments against the
 ///   unrefined run, [`BINNED_ORDER`] against the coarser grid.
+/// * Against the [`DiscreteCompanion::Refined`] run (point-like segments at R = 1, first
+///   order): the companion is the more accurate, its error `1/r` of the result's with
+///   `r = sqrt(2·3)`, so the distance is `(1 − 1/r)` times the result's error and the factor
+///   `1 / (1 − r^−p)` (1.69). Convergence faster than first order only shrinks the
+///   companion's error, so the estimate stays between the error and 1.69 times it plus the
+///   companion's.
 /// * Exact angles (spiky densities): the error is the placement of isolated peaks at the bin
 ///   scale, which refinement reduces slowly and does not keep in shape; the companion's and
 ///   the result's errors are alike in size and uncorrelated, so the distance is about the
@@ -165,6 +202,10 @@ pub fn discrete_factor(
     let (r, p) = match companion {
         DiscreteCompanion::Unrefined => (((refine * refine_theta) as f64).sqrt(), order),
         DiscreteCompanion::Coarser => (COARSE_RATIO as f64, order),
+        DiscreteCompanion::Refined => {
+            let r = ((REFINED_COMPANION.0 * REFINED_COMPANION.1) as f64).sqrt();
+            return Factor::both(1.0 / (1.0 - r.powf(-order)));
+        }
     };
     Factor::both(1.0 / (r.powf(p) - 1.0))
 }
@@ -176,6 +217,10 @@ pub fn discrete_how(companion: DiscreteCompanion, kernel: Kernel, factor: Factor
         DiscreteCompanion::Unrefined => {
             format!("{:.3} × distance to the {k} run at R = 1, θ 1 on the same grid", factor.xy)
         }
+        DiscreteCompanion::Refined => format!(
+            "{:.3} × distance to the {k} run at R = {}, θ {} on the same grid",
+            factor.xy, REFINED_COMPANION.0, REFINED_COMPANION.1
+        ),
         DiscreteCompanion::Coarser => format!(
             "{:.3} × distance to the {k} run on a grid {COARSE_RATIO}× coarser in x and y (and θ if it divides; both merged to it)",
             factor.xy
@@ -201,20 +246,37 @@ pub(crate) fn estimate(chain: &Chain, spacing: Spacing, c: &Computed, limits: &L
         Method::Sample { .. } => Ok(ErrorEstimate::sampling(c.noise.expect("Monte Carlo reports its noise"))),
         Method::Discrete { segment, refine, refine_theta, kernel } => {
             let rt = crate::workspace::theta_factor(refine, refine_theta);
-            let companion = discrete_companion(refine, rt);
-            // Only against the unrefined run: against the coarser grid the segments are merged
-            // 27-fold and the second-order factor held on the small chains measured (a 3-state
-            // 4-module chain at R = 1: first order would overstate its 4.7% xy error 3.5×).
-            let order =
-                if companion == DiscreteCompanion::Unrefined { binned_order(&c.segments) } else { BINNED_ORDER };
+            let point_like = !c.exact_angles && binned_order(&c.segments) == POINT_LIKE_ORDER;
+            let refined_ok = point_like && refine == 1 && rt == 1 && {
+                let (r, rr) = REFINED_COMPANION;
+                let threads = rayon::current_num_threads();
+                let cal = crate::cost::Calibration::MEASURED;
+                let seconds = |refine, rt| {
+                    let m = Method::Discrete { segment, refine, refine_theta: Some(rt), kernel };
+                    crate::cost::run_seconds(chain, spacing, m, threads, &cal)
+                };
+                refined_affordable(seconds(1, 1)?, seconds(r, rr)?)
+            };
+            let companion = discrete_companion(refine, rt, refined_ok);
+            // First order for point-like segments against the unrefined or the refined run;
+            // against the coarser grid (smooth segments only) second: there the segments are
+            // merged 27-fold and the second-order factor held on the chains measured.
+            let order = if point_like && companion != DiscreteCompanion::Coarser { POINT_LIKE_ORDER } else { BINNED_ORDER };
             let factor = discrete_factor(companion, refine, rt, c.exact_angles, order);
             let mut how = discrete_how(companion, kernel, factor);
-            if !c.exact_angles && order == POINT_LIKE_ORDER {
+            if order == POINT_LIKE_ORDER {
                 how.push_str(" (first order: point-like segments)");
+            } else if point_like {
+                how.push_str(" (point-like segments, the refined run too costly: may understate)");
             }
             match companion {
                 DiscreteCompanion::Unrefined => {
                     let other = by_discrete_convolution(chain, spacing, segment, 1, Some(1), kernel, &quiet)?;
+                    Ok(ErrorEstimate::from_companion(&c.histogram, &other.histogram, factor, how))
+                }
+                DiscreteCompanion::Refined => {
+                    let (r, rt) = REFINED_COMPANION;
+                    let other = by_discrete_convolution(chain, spacing, segment, r, Some(rt), kernel, &quiet)?;
                     Ok(ErrorEstimate::from_companion(&c.histogram, &other.histogram, factor, how))
                 }
                 DiscreteCompanion::Coarser => {
@@ -302,8 +364,13 @@ mod tests {
         let f = discrete_factor(DiscreteCompanion::Coarser, 1, 1, false, POINT_LIKE_ORDER);
         assert!((f.xy - 0.5).abs() < 1e-12);
         assert_eq!(discrete_factor(DiscreteCompanion::Coarser, 1, 1, true, BINNED_ORDER), Factor::both(1.0));
-        assert_eq!(discrete_companion(1, 1), DiscreteCompanion::Coarser);
-        assert_eq!(discrete_companion(1, 3), DiscreteCompanion::Unrefined);
+        // Against the more accurate refined run (r = √6, first order): 1 / (1 − 1/√6).
+        let f = discrete_factor(DiscreteCompanion::Refined, 1, 1, false, POINT_LIKE_ORDER);
+        assert!((f.xy - 1.0 / (1.0 - 1.0 / 6f64.sqrt())).abs() < 1e-12);
+        assert_eq!(discrete_companion(1, 1, false), DiscreteCompanion::Coarser);
+        assert_eq!(discrete_companion(1, 1, true), DiscreteCompanion::Refined);
+        assert_eq!(discrete_companion(1, 3, false), DiscreteCompanion::Unrefined);
+        assert_eq!(discrete_companion(2, 1, true), DiscreteCompanion::Unrefined);
     }
 
     #[test]

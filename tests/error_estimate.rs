@@ -83,6 +83,10 @@ fn point_like_segments_get_a_first_order_estimate() {
     let spec = wsdensity::spec::Spec::from_file(&example("mixed-chain.toml")).unwrap();
     let m = Method::Discrete { segment: Some(4), refine: 2, refine_theta: Some(3), kernel: Kernel::MomentCorrected };
     check_band("mixed chain, 4-module segments, R = 2, θ 3", &spec.chain, spec.spacing, m, true);
+    // At R = 1 against the refined run (the coarser grid's companion merged the errors away:
+    // 0.46% estimated for 10.4%).
+    let m = Method::Discrete { segment: None, refine: 1, refine_theta: Some(1), kernel: Kernel::MomentCorrected };
+    check_band("mixed chain, R = 1", &spec.chain, spec.spacing, m, true);
 }
 
 #[test]

@@ -306,6 +306,63 @@ fn predict_with(
     cal: &Calibration,
     probes: &mut Probes,
 ) -> Result<Prediction> {
+    let (method, work) = main_work(chain, spacing, method, probes)?;
+    let main = work.seconds(cal, threads);
+    // The error estimate's companion run (`crate::error_estimate`): discrete at R = 1, θ 1 for
+    // a refined discrete result or a Hermite series; for R = 1 itself the refined run when the
+    // segments are point-like, else a run on a grid 3 times coarser in x and y (about a ninth
+    // of the transform work).
+    let unrefined = |segment, kernel| Method::Discrete { segment, refine: 1, refine_theta: Some(1), kernel };
+    let companion = match method {
+        Method::Discrete { segment: Some(segment), refine: 1, refine_theta: Some(1), kernel } => {
+            let refined = if point_like(chain, spacing, segment, probes)? {
+                let (r, rt) = crate::error_estimate::REFINED_COMPANION;
+                let c = Method::Discrete { segment: Some(segment), refine: r, refine_theta: Some(rt), kernel };
+                Some(main_work(chain, spacing, c, probes)?.1.seconds(cal, threads))
+            } else {
+                None
+            };
+            match refined {
+                Some(t) if crate::error_estimate::refined_affordable(main, t) => t,
+                _ => main / 9.0,
+            }
+        }
+        Method::Discrete { segment, kernel, .. } => {
+            main_work(chain, spacing, unrefined(segment, kernel), probes)?.1.seconds(cal, threads)
+        }
+        Method::Hermite { segment, .. } => {
+            main_work(chain, spacing, unrefined(segment, Kernel::MomentCorrected), probes)?.1.seconds(cal, threads)
+        }
+        _ => 0.0,
+    };
+    Ok(Prediction { method, seconds: main + companion, companion_seconds: companion, work })
+}
+
+/// Whether the error estimate would find `chain`'s segments of `segment` modules point-like at
+/// R = 1 ([`crate::error_estimate::POINT_LIKE_FRAMES_PER_BIN`]): configurations over the
+/// estimated non-empty bins of each segment on the result's grid (exact for segments of at
+/// most the probe's sample count).
+fn point_like(chain: &Chain, spacing: Spacing, segment: usize, probes: &mut Probes) -> Result<bool> {
+    for r in segment_runs(chain, segment) {
+        let grid = r.segment.grid(spacing)?;
+        let o = probes.occupancy(&r.segment.modules, spacing, &grid, false);
+        if r.segment.configurations().as_f64() / o.bins.max(1.0) < crate::error_estimate::POINT_LIKE_FRAMES_PER_BIN {
+            return Ok(true);
+        }
+    }
+    Ok(false)
+}
+
+/// Predicted seconds of `method` alone, without its error estimate's companion run.
+///
+/// # Errors
+/// As [`predict`].
+pub fn run_seconds(chain: &Chain, spacing: Spacing, method: Method, threads: usize, cal: &Calibration) -> Result<f64> {
+    Ok(main_work(chain, spacing, method, &mut Probes::default())?.1.seconds(cal, threads))
+}
+
+/// The method with its defaults resolved and its counted work, without the error estimate.
+fn main_work(chain: &Chain, spacing: Spacing, method: Method, probes: &mut Probes) -> Result<(Method, Work)> {
     let grid = chain.grid(spacing)?;
     let mut work = Work { bins: 3.0 * grid.len() as f64, ..Work::default() };
     let method = match method {
@@ -345,23 +402,7 @@ fn predict_with(
             }
         }
     };
-    // The error estimate's companion run (`crate::error_estimate`): discrete at R = 1, θ 1 for
-    // a refined discrete result or a Hermite series; for R = 1 itself a run on a grid 3 times
-    // coarser in x and y (about a ninth of the transform work).
-    let main = work.seconds(cal, threads);
-    let companion = match method {
-        Method::Discrete { refine: 1, refine_theta: Some(1), .. } => main / 9.0,
-        Method::Discrete { segment, kernel, .. } => {
-            let c = Method::Discrete { segment, refine: 1, refine_theta: Some(1), kernel };
-            predict_with(chain, spacing, c, threads, cal, probes)?.seconds
-        }
-        Method::Hermite { segment, .. } => {
-            let c = Method::Discrete { segment, refine: 1, refine_theta: Some(1), kernel: Kernel::MomentCorrected };
-            predict_with(chain, spacing, c, threads, cal, probes)?.seconds
-        }
-        _ => 0.0,
-    };
-    Ok(Prediction { method, seconds: main + companion, companion_seconds: companion, work })
+    Ok((method, work))
 }
 
 fn resolve(chain: &Chain, segment: Option<usize>) -> Result<usize> {
