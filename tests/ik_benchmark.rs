@@ -6,6 +6,12 @@
 //! cargo test --release --test ik_benchmark -- --ignored --nocapture timing     # quiet machine
 //! ```
 //!
+//! The timing runs in sections (`fig1`, `paper`, `b16`, `b32`, `b64`), all by default or those
+//! named in `WSD_IK_TIMING_PARTS=fig1,paper`, each merged into `target/ik-benchmark/timing.json`
+//! with its `uptime` before and after, so each can run alone under the team's freeze
+//! (`/tmp/freeze.sh TREE -- env WSD_IK_FROZEN=1 WSD_IK_TIMING_PARTS=b64 target/release/deps/ik_benchmark-… --ignored --nocapture timing`,
+//! at most 5 minutes a run); the table is written once every section has been timed.
+//!
 //! `accuracy` builds and saves the plans (Fig. 1 arm, the paper's 8-module arm, `B` = 16, 32, 64
 //! paper modules), solves every committed target set with every solver it measures and keeps the
 //! distances in `target/ik-benchmark/accuracy.json`. `timing` loads the saved plans (the load time
@@ -523,6 +529,68 @@ fn load(name: &str, chain: &Chain) -> (Plan, f64) {
     (p, t.elapsed().as_secs_f64())
 }
 
+/// The timing sections: `fig1`, `paper` and one `bB` per scaling `B`.
+fn timing_sections() -> Vec<String> {
+    let mut all = vec!["fig1".to_string(), "paper".to_string()];
+    all.extend(scaling_bs().iter().map(|b| format!("b{b}")));
+    all
+}
+
+/// One timing section's figures (keys `SECTION/…`).
+fn time_section(section: &str) -> BTreeMap<String, f64> {
+    let mut tm: BTreeMap<String, f64> = BTreeMap::new();
+    match section {
+        "fig1" => {
+            let fig1 = Spec::from_file(&root().join("examples/fig1-binary.toml")).unwrap();
+            let s1 = sets("fig1", &fig1.chain, || unreachable!("committed"), 300, 100);
+            let (plan, secs) = load("fig1", &fig1.chain);
+            tm.insert("fig1/load".into(), secs);
+            // The first pass maps the tree's pages as queries touch them (cold); then warm figures.
+            tm.insert("fig1/beam_cold".into(), time_per_query(&plan, &s1.unif, Solver::Beam, true, 0.0));
+            tm.insert("fig1/exact".into(), time_per_query(&plan, &s1.unif, Solver::Exact, false, 2.0));
+            tm.insert("fig1/beam".into(), time_per_query(&plan, &s1.unif, Solver::Beam, true, 2.0));
+            tm.insert("fig1/beam1".into(), time_per_query(&plan, &s1.unif, Solver::Beam, false, 2.0));
+            tm.insert("fig1/greedy".into(), time_per_query(&plan, &s1.unif, Solver::Greedy, true, 1.0));
+        }
+        "paper" => {
+            let paper = Spec::paper();
+            let s2 = sets("paper", &paper.chain, || unreachable!("committed"), 300, 200);
+            // The plan build is a timed figure too: rebuilt here, on the quiet machine (not saved).
+            let t0 = Instant::now();
+            drop(
+                Plan::build(
+                    &paper.chain,
+                    &PlanOptions { angle_weight: Some(L), spacing: paper.spacing, ..PlanOptions::default() },
+                )
+                .unwrap(),
+            );
+            tm.insert("paper/build".into(), t0.elapsed().as_secs_f64());
+            let (plan, secs) = load("paper", &paper.chain);
+            tm.insert("paper/load".into(), secs);
+            tm.insert("paper/beam_cold".into(), time_per_query(&plan, &s2.unif, Solver::Beam, true, 0.0));
+            tm.insert("paper/beam".into(), time_per_query(&plan, &s2.unif, Solver::Beam, true, 3.0));
+            tm.insert("paper/beam1".into(), time_per_query(&plan, &s2.unif, Solver::Beam, false, 3.0));
+            tm.insert("paper/exact".into(), time_per_query(&plan, &s2.unif[..3], Solver::Exact, false, 0.0));
+        }
+        b => {
+            let n: usize = b.strip_prefix('b').and_then(|n| n.parse().ok()).unwrap_or_else(|| panic!("section {b}?"));
+            let chain = paper_chain(n);
+            let t = read_targets(&root().join(format!("benches/ik-targets/b{n}-unif.csv")));
+            let (plan, secs) = load(b, &chain);
+            tm.insert(format!("{b}/load"), secs);
+            let _ = time_per_query(&plan, &t[..1000], Solver::Beam, true, 0.0);
+            tm.insert(format!("{b}/beam"), time_per_query(&plan, &t[..2000], Solver::Beam, true, 2.0));
+            tm.insert(format!("{b}/beam1"), time_per_query(&plan, &t[..200], Solver::Beam, false, 1.0));
+        }
+    }
+    tm
+}
+
+/// Times the sections named in `WSD_IK_TIMING_PARTS` (default all, `timing_sections`), each
+/// merged into `target/ik-benchmark/timing.json` with its own `uptime` before and after (and
+/// whether `WSD_IK_FROZEN=1` said it ran under the team's freeze), so that each section can run
+/// alone within a time limit. When every section has been timed, writes the table, the README
+/// summary and the picture.
 #[test]
 #[ignore = "run on a quiet machine after `accuracy` (docs/BENCHMARKS-ik.md)"]
 fn timing() {
@@ -530,81 +598,80 @@ fn timing() {
         &std::fs::read_to_string(cache().join("accuracy.json")).expect("run the `accuracy` phase first"),
     )
     .unwrap();
-    let load_start = uptime();
-    let threads = rayon::current_num_threads();
-    let mut tm: BTreeMap<String, f64> = BTreeMap::new();
-
-    let fig1 = Spec::from_file(&root().join("examples/fig1-binary.toml")).unwrap();
-    let s1 = sets("fig1", &fig1.chain, || unreachable!("committed"), 300, 100);
-    let (plan, secs) = load("fig1", &fig1.chain);
-    tm.insert("fig1/load".into(), secs);
-    // The first pass maps the tree's pages as queries touch them (cold); then warm figures.
-    tm.insert("fig1/beam_cold".into(), time_per_query(&plan, &s1.unif, Solver::Beam, true, 0.0));
-    tm.insert("fig1/exact".into(), time_per_query(&plan, &s1.unif, Solver::Exact, false, 2.0));
-    tm.insert("fig1/beam".into(), time_per_query(&plan, &s1.unif, Solver::Beam, true, 2.0));
-    tm.insert("fig1/beam1".into(), time_per_query(&plan, &s1.unif, Solver::Beam, false, 2.0));
-    tm.insert("fig1/greedy".into(), time_per_query(&plan, &s1.unif, Solver::Greedy, true, 1.0));
-    drop(plan);
-
-    let paper = Spec::paper();
-    let s2 = sets("paper", &paper.chain, || unreachable!("committed"), 300, 200);
-    // The plan build is a timed figure too: rebuilt here, on the quiet machine (not saved).
-    let t0 = Instant::now();
-    drop(
-        Plan::build(
-            &paper.chain,
-            &PlanOptions { angle_weight: Some(L), spacing: paper.spacing, ..PlanOptions::default() },
-        )
-        .unwrap(),
-    );
-    tm.insert("paper/build".into(), t0.elapsed().as_secs_f64());
-    let (plan, secs) = load("paper", &paper.chain);
-    tm.insert("paper/load".into(), secs);
-    tm.insert("paper/beam_cold".into(), time_per_query(&plan, &s2.unif, Solver::Beam, true, 0.0));
-    tm.insert("paper/beam".into(), time_per_query(&plan, &s2.unif, Solver::Beam, true, 3.0));
-    tm.insert("paper/beam1".into(), time_per_query(&plan, &s2.unif, Solver::Beam, false, 3.0));
-    tm.insert("paper/exact".into(), time_per_query(&plan, &s2.unif[..3], Solver::Exact, false, 0.0));
-    drop(plan);
-
-    for b in scaling_bs() {
-        let chain = paper_chain(b);
-        let t = read_targets(&root().join(format!("benches/ik-targets/b{b}-unif.csv")));
-        let (plan, secs) = load(&format!("b{b}"), &chain);
-        tm.insert(format!("b{b}/load"), secs);
-        let _ = time_per_query(&plan, &t[..1000], Solver::Beam, true, 0.0);
-        tm.insert(format!("b{b}/beam"), time_per_query(&plan, &t[..2000], Solver::Beam, true, 2.0));
-        tm.insert(format!("b{b}/beam1"), time_per_query(&plan, &t[..200], Solver::Beam, false, 1.0));
+    let parts = std::env::var("WSD_IK_TIMING_PARTS").unwrap_or_else(|_| timing_sections().join(","));
+    let read_map = |f: &str| -> serde_json::Map<String, Value> {
+        std::fs::read_to_string(cache().join(f))
+            .ok()
+            .and_then(|t| serde_json::from_str::<Value>(&t).ok())
+            .and_then(|v| v.as_object().cloned())
+            .unwrap_or_default()
+    };
+    let mut times = read_map("timing.json");
+    let mut loads = read_map("timing-load.json");
+    let frozen = std::env::var("WSD_IK_FROZEN").is_ok_and(|v| v == "1");
+    for section in parts.split(',').map(str::trim).filter(|s| !s.is_empty()) {
+        let start = uptime();
+        let tm = time_section(section);
+        let end = uptime();
+        times.retain(|k, _| !k.starts_with(&format!("{section}/")));
+        for (k, v) in tm {
+            times.insert(k, json!(v));
+        }
+        loads.insert(section.into(), json!({ "start": start, "end": end, "frozen": frozen }));
+        std::fs::write(cache().join("timing.json"), serde_json::to_string_pretty(&times).unwrap()).unwrap();
+        std::fs::write(cache().join("timing-load.json"), serde_json::to_string_pretty(&loads).unwrap()).unwrap();
+        println!("timing {section}: {start} → {end}");
     }
-    let load_end = uptime();
-    std::fs::write(cache().join("timing.json"), serde_json::to_string_pretty(&tm).unwrap()).unwrap();
-    std::fs::write(cache().join("timing-load.json"), json!([load_start, load_end]).to_string()).unwrap();
+    let missing: Vec<String> = timing_sections().into_iter().filter(|s| !loads.contains_key(s)).collect();
+    if !missing.is_empty() {
+        println!("sections not timed yet: {}; the table is written when all are", missing.join(", "));
+        return;
+    }
+    write_outputs(&acc);
+}
+
+/// The table, README summary and picture from `accuracy.json`, `timing.json` and
+/// `timing-load.json` (`WSD_IK_OUT`: the table's path; the README only for the default).
+fn write_outputs(acc: &Value) {
+    let read = |f: &str| -> Value { serde_json::from_str(&std::fs::read_to_string(cache().join(f)).unwrap()).unwrap() };
+    let tm: BTreeMap<String, f64> =
+        read("timing.json").as_object().unwrap().iter().map(|(k, v)| (k.clone(), v.as_f64().unwrap())).collect();
+    let loads = read("timing-load.json");
     let out = std::env::var("WSD_IK_OUT").map(PathBuf::from).unwrap_or_else(|_| root().join("docs/BENCHMARKS-ik.md"));
-    let (md, summary) = table(&acc, &tm, &load_start, &load_end, threads);
+    let (md, summary) = table(acc, &tm, &loads, rayon::current_num_threads());
     std::fs::write(&out, &md).unwrap();
     if std::env::var("WSD_IK_OUT").is_err() {
-        readme(&summary, &format!("{load_start} → {load_end}"));
+        readme(&summary, &timing_how(&loads));
     }
-    picture(&acc, &out.with_file_name("ik-errors.png"));
+    picture(acc, &out.with_file_name("ik-errors.png"));
     println!("{md}");
 }
 
+/// How the timing sections ran: one line per section with its `uptime` before and after.
+fn timing_how(loads: &Value) -> String {
+    let mut s = String::new();
+    for section in timing_sections() {
+        let l = &loads[&section];
+        write!(
+            s,
+            "{}`{section}`{}: `{}` → `{}`",
+            if s.is_empty() { "" } else { "; " },
+            if l["frozen"].as_bool() == Some(true) { " (frozen)" } else { "" },
+            l["start"].as_str().unwrap_or("?"),
+            l["end"].as_str().unwrap_or("?")
+        )
+        .unwrap();
+    }
+    s
+}
+
 /// Rewrites the table, README summary and picture from the last accuracy and timing phases
-/// (`target/ik-benchmark/{accuracy,timing}.json`) without measuring again.
+/// (`target/ik-benchmark/{accuracy,timing,timing-load}.json`) without measuring again.
 #[test]
 #[ignore = "after `accuracy` and `timing` (docs/BENCHMARKS-ik.md)"]
 fn table_only() {
-    let read = |f: &str| -> Value { serde_json::from_str(&std::fs::read_to_string(cache().join(f)).unwrap()).unwrap() };
-    let acc = read("accuracy.json");
-    let t = read("timing.json");
-    let tm: BTreeMap<String, f64> =
-        t.as_object().unwrap().iter().map(|(k, v)| (k.clone(), v.as_f64().unwrap())).collect();
-    let loads = read("timing-load.json");
-    let (a, b) = (loads[0].as_str().unwrap(), loads[1].as_str().unwrap());
-    let out = root().join("docs/BENCHMARKS-ik.md");
-    let (md, summary) = table(&acc, &tm, a, b, rayon::current_num_threads());
-    std::fs::write(&out, &md).unwrap();
-    readme(&summary, &format!("{a} → {b}"));
-    picture(&acc, &out.with_file_name("ik-errors.png"));
+    let acc: Value = serde_json::from_str(&std::fs::read_to_string(cache().join("accuracy.json")).unwrap()).unwrap();
+    write_outputs(&acc);
 }
 
 /// Redraws `docs/ik-errors.png` from the last accuracy phase alone (no timing).
@@ -634,13 +701,7 @@ fn mark(ok: bool) -> &'static str {
 /// One summary row: arm, figure, target, measured, met.
 type Row = (&'static str, String, String, String, bool);
 
-fn table(
-    acc: &Value,
-    tm: &BTreeMap<String, f64>,
-    load_start: &str,
-    load_end: &str,
-    threads: usize,
-) -> (String, Vec<Row>) {
+fn table(acc: &Value, tm: &BTreeMap<String, f64>, loads: &Value, threads: usize) -> (String, Vec<Row>) {
     let mut summary: Vec<Row> = Vec::new();
     let f1 = &acc["fig1"];
     let p = &acc["paper"];
@@ -652,13 +713,16 @@ fn table(
          `accuracy` phase (`tests/ik_benchmark.rs`; both phases are described there). Targets: \
          `benches/ik-targets/*.csv` (seeded, committed). ℓ = {L}, default beam width W = {}, completions \
          C = {} and exact tail. Machine: x86_64, {threads} threads, shared with other sessions. Accuracy \
-         phase `uptime`: {} → {}.\n\n**Timing phase `uptime` at the start: `{load_start}`; at the end: \
-         `{load_end}`** (load averages over 1, 5, 15 min; a load above 2 means other work shared the two \
-         cores, and the times are then upper bounds).\n",
+         phase (niced, beside other work) `uptime`: {} → {}.\n\n**Timing**: in sections (`WSD_IK_TIMING_PARTS`), \
+         each its own run of the test binary; \"frozen\" marks a section run under the team's \
+         `/tmp/freeze.sh`, which stops every other team process for the run (`WSD_IK_FROZEN=1`). \
+         `uptime` before → after each section (load averages over 1, 5, 15 min; they lag, so a frozen \
+         section starts with the load of the work it stopped): {}.\n",
         wsdensity::ik::plan::DEFAULT_BEAM,
         wsdensity::ik::plan::DEFAULT_COMPLETIONS,
         acc["load_start"].as_str().unwrap_or("?"),
-        acc["load_end"].as_str().unwrap_or("?")
+        acc["load_end"].as_str().unwrap_or("?"),
+        timing_how(loads)
     )
     .unwrap();
 
@@ -890,7 +954,7 @@ fn readme(summary: &[Row], load: &str) {
         return;
     };
     let mut block = format!(
-        "{open}\nMeasured by the benchmark ([docs/BENCHMARKS-ik.md](docs/BENCHMARKS-ik.md); timing on the shared 2-core machine, `uptime` {load}):\n\n| arm | figure | target | measured | |\n|---|---|---|---|---|\n"
+        "{open}\nMeasured by the benchmark ([docs/BENCHMARKS-ik.md](docs/BENCHMARKS-ik.md); timing on the shared 2-core machine in sections, \"frozen\" = other team processes stopped, `uptime` before → after: {load}):\n\n| arm | figure | target | measured | |\n|---|---|---|---|---|\n"
     );
     for (arm, f, t, m, ok) in summary {
         writeln!(block, "| {arm} | {f} | {t} | {m} | {} |", mark(*ok)).unwrap();

@@ -3,7 +3,7 @@
 //!
 //! `ρ_m` comes from the project's own methods: exact enumeration ([`crate::enumerate`]) while
 //! the tail has at most [`TailOptions::enumerate_limit`] configurations, else one discrete
-//! convolution ([`crate::convolution::convolve`], moment-corrected kernel) of the module's own
+//! convolution ([`crate::convolution::convolve`], [`TAIL_KERNEL`]) of the module's own
 //! density with `ρ_{m−1}`, cropped to the tail's exact position bounds — so every `ρ_m` reuses
 //! the one before it, and identical modules share one module histogram.
 //!
@@ -25,6 +25,17 @@ use crate::manipulator::Chain;
 use crate::se2::Pose;
 use std::f64::consts::TAU;
 use std::sync::Arc;
+
+/// The splat kernel of the convolved tails: bilinear, whose weights are never negative, so no
+/// tail density is ever negative. The moment-corrected kernel (more accurate for one
+/// convolution) has negative weights, and over a chain of convolutions its negative values grow:
+/// for paper trusses the most negative bin was 0.3% of the peak at 6 modules, 4.5% at 12, and at
+/// 31 modules whole xy bins of empty (negative) values lay beside bins at the peak density. Those
+/// "holes" read as outside the workspace, and the beam routed around them into the rim of the
+/// tails' workspaces: on 32 paper modules the worst of 10^4 targets ended 0.155 off where a wider
+/// beam found 2.3e-5 (docs/ik.md, "Tail densities"). Bilinear splatting blurs a little instead
+/// (variance `Δ²/6` an axis a convolution), which a ranking does not mind.
+pub const TAIL_KERNEL: Kernel = Kernel::Bilinear;
 
 /// Bins kept beyond a convolved tail's position bounds (each convolution's kernel spreads a
 /// little mass past them: ~1e-5 of it beyond one bin for binary trusses on the paper grid).
@@ -85,11 +96,21 @@ pub fn tail_histograms(chain: &Chain, opts: &TailOptions) -> Result<Vec<(Histogr
 pub fn for_each_tail(
     chain: &Chain,
     opts: &TailOptions,
+    f: impl FnMut(usize, &Histogram, &'static str) -> Result<()>,
+) -> Result<()> {
+    for_each_tail_with(chain, opts, TAIL_KERNEL, f)
+}
+
+/// [`for_each_tail`] with another splat kernel (the tests compare kernels).
+fn for_each_tail_with(
+    chain: &Chain,
+    opts: &TailOptions,
+    kernel: Kernel,
     mut f: impl FnMut(usize, &Histogram, &'static str) -> Result<()>,
 ) -> Result<()> {
     let b = chain.len();
     let eopts = EnumerateOptions { max_configurations: f64::INFINITY, memory_limit: opts.memory_limit, progress: None };
-    let copts = convolution::Options { kernel: Kernel::MomentCorrected, memory_limit: opts.memory_limit, threads: 0 };
+    let copts = convolution::Options { kernel, memory_limit: opts.memory_limit, threads: 0 };
     let mut modules: Vec<(Arc<crate::manipulator::Module>, Histogram)> = Vec::new();
     let mut prev: Option<Histogram> = None;
     for m in 1..=b {
@@ -260,8 +281,8 @@ impl TailField {
         let (nx, ny, nt) = g.shape();
         let vol = g.bin_volume();
         let area = g.spacing.dx * g.spacing.dy;
-        // A bin is occupied when it holds at least half a frame (convolution leaves tiny and,
-        // with the moment-corrected kernel, slightly negative values at the edges).
+        // A bin is occupied when it holds at least half a frame (convolution leaves tiny values
+        // at the edges, and the FFT's round-off clamp zeroes values below its bound).
         let occupied = |v: f64| v * vol >= 0.5 * (-h.log_factor).exp();
         let lf = h.log_factor;
         let mut log_density = vec![f32::NEG_INFINITY; g.len()];
@@ -404,6 +425,65 @@ mod tests {
         // One convolution of spiky binary-truss densities on the paper grid is coarse (~30% in the
         // xy-marginal): good enough to rank by, which is all the solvers use it for.
         assert!(tails[3].0.relative_l1_xy(&exact) < 0.4, "{}", tails[3].0.relative_l1_xy(&exact));
+    }
+
+    /// Empty bins (less than half a frame) of `h` whose six neighbours (θ periodic) all hold at
+    /// least `1e-4` of the peak value: holes deep in the interior of the workspace; and the most
+    /// negative value over the peak.
+    fn holes(h: &Histogram) -> (usize, f64) {
+        let v = &h.values;
+        let (nx, ny, nt) = h.grid.shape();
+        let peak = v.iter().copied().fold(0.0, f64::max);
+        let half = 0.5 * (-h.log_factor).exp() / h.grid.bin_volume();
+        let mut n = 0;
+        for i in 1..nx - 1 {
+            for j in 1..ny - 1 {
+                for k in 0..nt {
+                    let nb = [
+                        v[[i + 1, j, k]],
+                        v[[i - 1, j, k]],
+                        v[[i, j + 1, k]],
+                        v[[i, j - 1, k]],
+                        v[[i, j, (k + 1) % nt]],
+                        v[[i, j, (k + nt - 1) % nt]],
+                    ];
+                    if v[[i, j, k]] < half && nb.iter().all(|&x| x >= 1e-4 * peak) {
+                        n += 1;
+                    }
+                }
+            }
+        }
+        (n, v.iter().copied().fold(0.0, f64::min) / peak)
+    }
+
+    #[test]
+    fn convolved_tails_have_no_negative_values_and_no_holes() {
+        // Paper trusses (64 states a module), tails from 4 modules on convolved: with the
+        // tails' kernel no value is negative and no empty bin lies inside the workspace; the
+        // moment-corrected kernel's negative values grow along the chain until they punch such
+        // holes (what misled the beam, see TAIL_KERNEL) — the check is one that can fail.
+        let l = linspace(4, 0.15, 0.25);
+        let chain = Chain::repeat(Module::truss("vgt", 0.2, &l, &l, &l, false).unwrap(), 12);
+        let opts = TailOptions { spacing: Spacing::default(), enumerate_limit: 64f64.powi(3), memory_limit: 1 << 32 };
+        let mut seen = Vec::new();
+        for kernel in [TAIL_KERNEL, Kernel::MomentCorrected] {
+            let (mut total, mut last) = (0, 0.0);
+            for_each_tail_with(&chain, &opts, kernel, |m, h, method| {
+                if method == "discrete" {
+                    let (n, neg) = holes(h);
+                    if kernel == TAIL_KERNEL {
+                        assert_eq!((n, neg), (0, 0.0), "m = {m}: holes, most negative value / peak");
+                    }
+                    total += n;
+                    last = neg;
+                }
+                Ok(())
+            })
+            .unwrap();
+            seen.push((total, last));
+        }
+        // Measured: 7 holes over m = 4 … 6, the most negative value −4.5% of the peak at m = 12.
+        assert!(seen[1].0 > 0 && seen[1].1 < -0.03, "moment-corrected: {:?}", seen[1]);
     }
 
     #[test]

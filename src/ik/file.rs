@@ -19,8 +19,9 @@ use std::sync::OnceLock;
 use std::time::Instant;
 
 /// The plan format this build writes and reads (1: fields only, the tree rebuilt on load;
-/// 2: the tree archived in `tail-tree.rkyv`).
-pub const FORMAT_VERSION: u32 = 2;
+/// 2: the tree archived in `tail-tree.rkyv`; 3: convolved tails with the bilinear kernel,
+/// [`super::density::TAIL_KERNEL`] — older plans hold the moment-corrected tails' holes).
+pub const FORMAT_VERSION: u32 = 3;
 
 /// The tree file's name inside a plan directory.
 pub const TREE_FILE: &str = "tail-tree.rkyv";

@@ -189,10 +189,17 @@ fn plans_round_trip_and_refuse_other_chains() {
     assert!(Plan::load(dir.path(), &chain, 1 << 30).is_ok());
     // Older formats are refused with a message.
     let pj = dir.path().join("plan.json");
-    let text = std::fs::read_to_string(&pj).unwrap().replace("\"format_version\": 2", "\"format_version\": 1");
+    let text = std::fs::read_to_string(&pj)
+        .unwrap()
+        .replace(&format!("\"format_version\": {FORMAT_VERSION}"), "\"format_version\": 1");
     std::fs::write(&pj, text).unwrap();
     let e = Plan::load(dir.path(), &chain, 1 << 30).unwrap_err().to_string();
-    assert!(e.contains("format version 1") && e.contains("reads version 2") && e.contains("ik-plan"), "{e}");
+    assert!(
+        e.contains("format version 1")
+            && e.contains(&format!("reads version {FORMAT_VERSION}"))
+            && e.contains("ik-plan"),
+        "{e}"
+    );
     std::fs::write(dir.path().join("fields.f32"), b"xx").unwrap();
     assert!(Plan::load(dir.path(), &chain, 1 << 30).is_err());
 }
