@@ -892,12 +892,13 @@ fn table(acc: &Value, tm: &BTreeMap<String, f64>, loads: &Value, threads: usize)
         s,
         "Unif targets from a sampled histogram. Reference: each beam solution's last {} modules re-solved exactly \
          (meet in the middle, head kept); the gap is beam's d minus that. Tail densities on dx = dy = {}, {} angles. \
-         A failure is a NaN or d > 0.2 (the module width).\n",
+         A failure is a NaN or d > 0.2 (the module width). \"Error not growing with B\" is judged as the p90 of d \
+         and the median gap each within 1.5× of the first B's (the README summary's verdict).\n",
         sc["resolved_modules"], sc["spacing"][0], sc["spacing"][1]
     )
     .unwrap();
-    writeln!(s, "| B | targets | plan build s | load ms | median d | p90 d | max d | median gap | p99 gap | failures | ms a query (batch) | ms a query (one at a time) |\n|---|---|---|---|---|---|---|---|---|---|---|---|").unwrap();
-    let mut p90_first: Option<f64> = None;
+    writeln!(s, "| B | targets | plan build s (accuracy phase: niced, loaded machine) | load ms | median d | p90 d | max d | median gap | p99 gap | failures | ms a query (batch) | ms a query (one at a time) |\n|---|---|---|---|---|---|---|---|---|---|---|---|").unwrap();
+    let mut first: Option<(f64, f64)> = None;
     for b in scaling_bs() {
         let e = &sc[format!("{b}")];
         if e.is_null() {
@@ -910,7 +911,7 @@ fn table(acc: &Value, tm: &BTreeMap<String, f64>, loads: &Value, threads: usize)
             format!(
                 "B = {b}: beam median d / p90 d / median gap to re-solving the last modules / failures / ms a query"
             ),
-            "0 failures (NaN or d > 0.2); error not growing with B".into(),
+            "0 failures (NaN or d > 0.2); p90 d and median gap within 1.5× of the first B's".into(),
             format!(
                 "{} / {} / {} / {} / {}",
                 sci(quantile(&d, 0.5)),
@@ -919,8 +920,11 @@ fn table(acc: &Value, tm: &BTreeMap<String, f64>, loads: &Value, threads: usize)
                 e["failures"],
                 ms(tm[&format!("b{b}/beam")])
             ),
-            e["failures"].as_u64() == Some(0)
-                && quantile(&d, 0.9) <= 2.0 * p90_first.get_or_insert(quantile(&d, 0.9)).abs(),
+            {
+                let (p90, gap) = (quantile(&d, 0.9), quantile(&g, 0.5));
+                let (p0, g0) = *first.get_or_insert((p90, gap));
+                e["failures"].as_u64() == Some(0) && p90 <= 1.5 * p0.abs() && gap <= 1.5 * g0.abs()
+            },
         ));
         writeln!(
             s,
