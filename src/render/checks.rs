@@ -43,24 +43,25 @@ pub(super) fn check_xy(xy: &Array2<f64>, grid: &Grid, log_factor: f64) -> Result
     Ok(())
 }
 
-/// Largest ratio of the most negative value's magnitude to the peak magnitude at which the
-/// negative values are taken for artefacts of the method (module docs, "Empty bins").
-pub(super) const ARTEFACT_RATIO: f64 = 1e-6;
+/// The planar pictures' artefact ratio: the largest ratio of the most negative value's
+/// magnitude to the peak magnitude at which the negative values are taken for artefacts of the
+/// method (module docs, "Empty bins"). [`xy_heatmap`] and [`side_by_side`] use it.
+pub const ARTEFACT_RATIO: f64 = 1e-6;
 
 /// The magnitude at or below which the values of one result are drawn as empty: the most
-/// negative value's magnitude when it is at most [`ARTEFACT_RATIO`] of the peak, else 0 (only
+/// negative value's magnitude when it is at most `artefact_ratio` of the peak, else 0 (only
 /// exact zeros are empty). See the module docs, "Empty bins".
-pub(super) fn negligible_floor(values: &Array2<f64>) -> f64 {
+pub(super) fn negligible_floor(values: &Array2<f64>, artefact_ratio: f64) -> f64 {
     let peak = values.iter().fold(0.0f64, |m, x| m.max(x.abs()));
     let negative = values.iter().fold(0.0f64, |m, x| m.max(-x));
-    if negative > 0.0 && negative <= ARTEFACT_RATIO * peak { negative } else { 0.0 }
+    if negative > 0.0 && negative <= artefact_ratio * peak { negative } else { 0.0 }
 }
 
 /// The values `v · e^λ / 10^P` of each input for one shared decimal exponent `P`, chosen so
 /// the largest shown magnitude lies in `[1, 10)` — or `P = 0` when the largest true magnitude
-/// lies in `[10⁻², 10⁴)`; each input's values at or below its [`negligible_floor`] become 0.
-/// Works in the log domain, so `v · e^λ` may overflow `f64`.
-pub(super) fn display_values(inputs: &[(&Array2<f64>, f64)]) -> (Vec<Array2<f64>>, i64) {
+/// lies in `[10⁻², 10⁴)`; each input's values at or below its [`negligible_floor`] (for
+/// `artefact_ratio`) become 0. Works in the log domain, so `v · e^λ` may overflow `f64`.
+pub(super) fn display_values(inputs: &[(&Array2<f64>, f64)], artefact_ratio: f64) -> (Vec<Array2<f64>>, i64) {
     let log10_max = inputs
         .iter()
         .filter_map(|(v, lf)| {
@@ -74,7 +75,7 @@ pub(super) fn display_values(inputs: &[(&Array2<f64>, f64)]) -> (Vec<Array2<f64>
         .iter()
         .map(|(v, lf)| {
             let shift = lf - exponent as f64 * LN_10;
-            let floor = negligible_floor(v);
+            let floor = negligible_floor(v, artefact_ratio);
             v.mapv(|x| if x.abs() <= floor { 0.0 } else { x.signum() * (x.abs().ln() + shift).exp() })
         })
         .collect();

@@ -36,7 +36,10 @@
 //! Carlo) are never negative, so every bin holding a frame is drawn. Negative values above
 //! that ratio — the ripples of a truncated Hermite–Fourier series, 10⁻³–10⁻¹ of the peak —
 //! are features of the result and are drawn (in red, below). The rule is applied to each
-//! result separately, to the marginal that is drawn.
+//! result separately, to the marginal that is drawn. The ratio is the method's: [`heatmap`]
+//! takes it as an argument, so the spatial pictures share this rule with their own bound
+//! (`SPATIAL_ARTEFACT_RATIO` in [`crate::spatial::output`]: the spatial convolution's only
+//! negative weights are a zero-sum stencil, measured at up to 5·10⁻⁵ of a projection's peak).
 //!
 //! ## Magnitudes
 //! Values are `v · e^λ` (`λ` = `log_factor`, [`crate::histogram::Histogram`]). Tick labels
@@ -71,6 +74,7 @@ mod tests;
 mod ticks;
 
 use crate::grid::Grid;
+pub use checks::ARTEFACT_RATIO;
 use checks::*;
 use colours::*;
 use draw::*;
@@ -145,13 +149,18 @@ pub(crate) use draw::render_png;
 /// # Panics
 /// When `xy` is not of shape `(grid.nx, grid.ny)`.
 pub fn xy_heatmap(xy: &Array2<f64>, grid: &Grid, log_factor: f64, title: &str) -> Result<Vec<u8>> {
-    heatmap(xy, grid, log_factor, title, ("x", "y"), XY_LABEL)
+    heatmap(xy, grid, log_factor, title, ("x", "y"), XY_LABEL, ARTEFACT_RATIO)
 }
 
 /// [`xy_heatmap`] of any plane: `values[(i, j)]` over the bins of `grid` (only its `i0, nx,
 /// dx` and `j0, ny, dy` are used), axes named `axes` (horizontal, vertical) and the colour bar
 /// labelled `bar_label`. The spatial pictures (projections of a position marginal, the
 /// tool-axis map) are drawn with it.
+///
+/// `artefact_ratio` is the method's bound on its artefacts: negative values whose largest
+/// magnitude is at most this fraction of the peak are artefacts, and every value no larger
+/// than them is drawn as empty (module docs, "Empty bins"; [`ARTEFACT_RATIO`] for the planar
+/// convolution, `crate::spatial::output::SPATIAL_ARTEFACT_RATIO` for the spatial one).
 ///
 /// # Errors
 /// As [`xy_heatmap`].
@@ -165,9 +174,10 @@ pub fn heatmap(
     title: &str,
     axes: (&str, &str),
     bar_label: &str,
+    artefact_ratio: f64,
 ) -> Result<Vec<u8>> {
     check_xy(xy, grid, log_factor)?;
-    let (shown, exponent) = display_values(&[(xy, log_factor)]);
+    let (shown, exponent) = display_values(&[(xy, log_factor)], artefact_ratio);
     let shown = &shown[0];
     let scale = ColourScale::of(std::slice::from_ref(shown));
     let layout = Layout::fit(extent(grid), PLOT_MAX, PLOT_MAX);
@@ -206,7 +216,7 @@ pub fn theta_plot(theta: &Array1<f64>, grid: &Grid, log_factor: f64, title: &str
         return Err(render_error(format!("angle bin {k} holds {v}; only finite values can be drawn")));
     }
     let as_2d = theta.clone().insert_axis(ndarray::Axis(1));
-    let (shown, exponent) = display_values(&[(&as_2d, log_factor)]);
+    let (shown, exponent) = display_values(&[(&as_2d, log_factor)], ARTEFACT_RATIO);
     let mut points: Vec<(f64, f64)> = shown[0].iter().enumerate().map(|(k, v)| (grid.theta_centre(k), *v)).collect();
     points.sort_by(|a, b| a.0.total_cmp(&b.0));
     let all_zero = points.iter().all(|p| p.1 == 0.0);
@@ -269,7 +279,7 @@ pub fn side_by_side(panels: &[(String, Array2<f64>, Grid, f64)], title: &str) ->
         check_xy(xy, grid, *log_factor)?;
     }
     let inputs: Vec<(&Array2<f64>, f64)> = panels.iter().map(|(_, xy, _, lf)| (xy, *lf)).collect();
-    let (shown, exponent) = display_values(&inputs);
+    let (shown, exponent) = display_values(&inputs, ARTEFACT_RATIO);
     let scale = ColourScale::of(&shown);
     let n = panels.len();
     let cols = if n <= 3 { n } else { (n as f64).sqrt().ceil() as usize };

@@ -239,7 +239,7 @@ fn ticks_and_labels() {
     assert_eq!(angle_label(-PI), "−π");
     assert_eq!(with_exponent("a", -3), "a  × 10⁻³");
     let big = Array2::from_elem((1, 1), 2.0);
-    let (shown, p) = display_values(&[(&big, 1000.0)]);
+    let (shown, p) = display_values(&[(&big, 1000.0)], ARTEFACT_RATIO);
     assert_eq!(p, 434); // 2·e^1000 ≈ 3.9·10^434
     assert!((shown[0][[0, 0]] - 3.94).abs() < 0.01);
 }
@@ -251,18 +251,29 @@ fn artefact_negatives_are_empty_and_ripples_are_drawn() {
     v[[1, 0]] = -1e-9; // the kernel's artefact
     v[[2, 0]] = 5e-10; // smaller than the artefact: indistinguishable from zero
     v[[3, 0]] = 2e-9; // larger: drawn
-    assert_eq!(negligible_floor(&v), 1e-9);
-    let (shown, _) = display_values(&[(&v, 0.0)]);
+    assert_eq!(negligible_floor(&v, ARTEFACT_RATIO), 1e-9);
+    let (shown, _) = display_values(&[(&v, 0.0)], ARTEFACT_RATIO);
     let col = shown[0].column(0).to_vec();
     assert_eq!((col[1], col[2]), (0.0, 0.0), "{col:?}");
     assert!((col[0] - 1.0).abs() < 1e-12 && (col[3] / 2e-9 - 1.0).abs() < 1e-9, "{col:?}");
     v[[1, 0]] = -1e-3; // a series' ripple: a feature, every nonzero value drawn
-    assert_eq!(negligible_floor(&v), 0.0);
-    let (shown, _) = display_values(&[(&v, 0.0)]);
+    assert_eq!(negligible_floor(&v, ARTEFACT_RATIO), 0.0);
+    let (shown, _) = display_values(&[(&v, 0.0)], ARTEFACT_RATIO);
     assert!(shown[0].iter().filter(|x| **x != 0.0).count() == 4);
     // Counts are never negative: nothing is dropped, however small.
     let counts = Array2::from_shape_vec((2, 1), vec![1e15, 1.0]).unwrap();
-    assert_eq!(negligible_floor(&counts), 0.0);
+    assert_eq!(negligible_floor(&counts, ARTEFACT_RATIO), 0.0);
+}
+
+/// The ratio is the method's: a −5·10⁻⁵ value is a feature for the planar bound and an artefact
+/// for a bound of 10⁻³ (the spatial convolution's).
+#[test]
+fn the_artefact_ratio_is_the_callers() {
+    let v = Array2::from_shape_vec((3, 1), vec![1.0, -5e-5, 3e-5]).unwrap();
+    assert_eq!(negligible_floor(&v, ARTEFACT_RATIO), 0.0);
+    assert_eq!(negligible_floor(&v, 1e-3), 5e-5);
+    let (shown, _) = display_values(&[(&v, 0.0)], 1e-3);
+    assert_eq!(shown[0].column(0).to_vec(), vec![1.0, 0.0, 0.0]);
 }
 
 /// The picture's right and bottom edges stay white: no label or colour bar runs off it, for

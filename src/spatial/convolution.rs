@@ -33,7 +33,7 @@
 
 use super::cell_binner::CellBinner;
 use super::enumerate::{
-    Leaves, SpatialEnumerateOptions, VoxelKeys, enumerate, enumerate_with_means, leaf_indices_dispatch,
+    Leaves, SpatialEnumerateOptions, VoxelBinner, enumerate, enumerate_with_means, leaf_indices_dispatch,
 };
 use super::histogram::{
     CENTROID, PositionMarginal, STATS, SpatialHistogram, covariance, covariance_blocks, frame_stats,
@@ -235,7 +235,7 @@ pub fn convolve(
         });
     }
     let mut log_factor = a.log_factor + b.log_factor;
-    let (vb, cb) = (VoxelKeys::new(&voxels), CellBinner::new(&o));
+    let (vb, cb) = (VoxelBinner::new(&voxels), CellBinner::new(&o));
     let ncell = o.len() as f64;
     let parts = rayon::current_num_threads();
     let h = match opts.model {
@@ -522,7 +522,7 @@ pub fn position_product(
         rt + norm(&[head.voxels.spacing.dx, head.voxels.spacing.dy, head.voxels.spacing.dz]),
     );
     check_dense(&voxels, 1, opts.memory_limit, "a spatial position product")?;
-    let vb = VoxelKeys::new(&voxels);
+    let vb = VoxelBinner::new(&voxels);
     let parts = 4 * rayon::current_num_threads();
     let n = q.len();
     let (qx, qy, qz): (Vec<f64>, Vec<f64>, Vec<f64>) =

@@ -21,41 +21,6 @@ use crate::progress::{Progress, tick};
 pub use super::counting::{chain_voxels, check_counting_memory, counting_bytes};
 pub use super::voxel::VoxelBinner;
 
-/// The voxel rule of [`VoxelBinner`] in the form the vector loops need: every quantity an
-/// `f64`, the clamp written as `max`/`min` (`f64::clamp` asserts its bounds inside the loop,
-/// and that panic path alone keeps LLVM from vectorising the binning kernels).
-#[derive(Debug, Clone, Copy)]
-pub struct VoxelKeys {
-    inv: [f64; 3],
-    off: [f64; 3],
-    max: [f64; 3],
-    ny: f64,
-    nz: f64,
-}
-
-impl VoxelKeys {
-    /// The key rule of a grid.
-    pub fn new(g: &VoxelGrid) -> VoxelKeys {
-        VoxelKeys {
-            inv: [1.0 / g.spacing.dx, 1.0 / g.spacing.dy, 1.0 / g.spacing.dz],
-            off: [0.5 - g.i0 as f64, 0.5 - g.j0 as f64, 0.5 - g.k0 as f64],
-            max: [g.nx as f64 - 1.0, g.ny as f64 - 1.0, g.nz as f64 - 1.0],
-            ny: g.ny as f64,
-            nz: g.nz as f64,
-        }
-    }
-
-    /// The flat voxel index of `(x, y, z)` as an exact `f64` ([`VoxelGrid::locate`]'s rule,
-    /// clamped to the grid).
-    #[inline(always)]
-    pub fn index_f64(&self, x: f64, y: f64, z: f64) -> f64 {
-        let i = (x * self.inv[0] + self.off[0]).floor().max(0.0).min(self.max[0]);
-        let j = (y * self.inv[1] + self.off[1]).floor().max(0.0).min(self.max[1]);
-        let k = (z * self.inv[2] + self.off[2]).floor().max(0.0).min(self.max[2]);
-        (i * self.ny + j) * self.nz + k
-    }
-}
-
 /// The leaf block holds the largest run of final modules whose frame count is at most this.
 pub const LEAF_BLOCK: usize = 1 << 13;
 
@@ -149,7 +114,7 @@ pub fn enumerate_with_means(
     let prefixes = chain.slice(0..split).frames();
     let leaf_frames = chain.slice(split..chain.len()).frames();
     let leaves = Leaves::new(&leaf_frames);
-    let (vb, cb) = (VoxelKeys::new(&voxels), CellBinner::new(&orientation));
+    let (vb, cb) = (VoxelBinner::new(&voxels), CellBinner::new(&orientation));
     let ncell = orientation.len() as f64;
     let ranges = crate::counter::balanced_ranges(&vec![1; prefixes.len()], 4 * rayon::current_num_threads());
     const N: usize = super::histogram::STATS;
@@ -220,7 +185,7 @@ pub fn enumerate_counts(
         p.start(total);
     }
     let bins = voxels.len() * orientation.len();
-    let binner = VoxelKeys::new(voxels);
+    let binner = VoxelBinner::new(voxels);
     if total < u32::MAX as u64 {
         bin_all::<u32>(&prefixes, &leaves, &binner, orientation, bins, progress)
     } else {
@@ -231,7 +196,7 @@ pub fn enumerate_counts(
 fn bin_all<C: Counter>(
     prefixes: &[Pose3],
     leaves: &Leaves,
-    binner: &VoxelKeys,
+    binner: &VoxelBinner,
     orientation: &OrientationGrid,
     bins: usize,
     progress: Option<&Progress>,
@@ -261,7 +226,7 @@ fn bin_all<C: Counter>(
 pub(crate) fn leaf_indices_dispatch(
     p: &Pose3,
     leaves: &Leaves,
-    vb: &VoxelKeys,
+    vb: &VoxelBinner,
     cb: &CellBinner,
     ncell: f64,
     idx: &mut [u32],
@@ -285,20 +250,20 @@ pub(crate) fn leaf_indices_dispatch(
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx512dq,avx512vl")]
-fn leaf_indices_avx512(p: &Pose3, leaves: &Leaves, vb: &VoxelKeys, cb: &CellBinner, ncell: f64, idx: &mut [u32]) {
+fn leaf_indices_avx512(p: &Pose3, leaves: &Leaves, vb: &VoxelBinner, cb: &CellBinner, ncell: f64, idx: &mut [u32]) {
     leaf_indices(p, leaves, vb, cb, ncell, idx)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn leaf_indices_avx2(p: &Pose3, leaves: &Leaves, vb: &VoxelKeys, cb: &CellBinner, ncell: f64, idx: &mut [u32]) {
+fn leaf_indices_avx2(p: &Pose3, leaves: &Leaves, vb: &VoxelBinner, cb: &CellBinner, ncell: f64, idx: &mut [u32]) {
     leaf_indices(p, leaves, vb, cb, ncell, idx)
 }
 
 /// Bin keys `voxel · n_cells + cell` of `p · leaf` for every leaf, all in `f64` (exact below
 /// 2^31) so that the loop vectorises.
 #[inline(always)]
-fn leaf_indices(p: &Pose3, leaves: &Leaves, vb: &VoxelKeys, cb: &CellBinner, ncell: f64, idx: &mut [u32]) {
+fn leaf_indices(p: &Pose3, leaves: &Leaves, vb: &VoxelBinner, cb: &CellBinner, ncell: f64, idx: &mut [u32]) {
     let r = &p.r;
     // The cell rule reads `Q·R` (super::orientation::offset); Q is folded into the prefix.
     let m = &mat_mul(&offset(), r);

@@ -13,6 +13,14 @@
 //!   `reachability` when there is a full histogram) on the voxel centres.
 //! * `xy.png`, `xz.png`, `yz.png` — projections of the position marginal (frames per length²).
 //!
+//! Pictures follow the planar pictures' rules ([`crate::render`], "Empty bins"), drawn by the
+//! same [`crate::render::heatmap`]: a projection's values no larger in magnitude than its most
+//! negative value are drawn as empty when that value is an artefact of the method, i.e. at most
+//! the method's artefact ratio of the projection's peak — [`SPATIAL_ARTEFACT_RATIO`] for the
+//! spatial convolution (`method = "discrete"`), the planar `render::ARTEFACT_RATIO`
+//! otherwise (counts are never negative, so an enumeration or Monte Carlo picture draws every
+//! voxel column that holds a frame).
+//!
 //! Results with the full histogram (enumeration, Monte Carlo; the convolution's final product
 //! computes the position marginal only):
 //! * `histogram.npy` — the full histogram, sparse: `f64 (n, 3)`, one row per occupied bin in
@@ -258,6 +266,26 @@ pub fn axis_map(h: &SpatialHistogram) -> Array2<f64> {
     })
 }
 
+/// The spatial convolution's artefact ratio (see the module docs): negative values of a
+/// projection whose largest magnitude is at most this fraction of its peak are artefacts.
+///
+/// Why this bound: counts, bin means and the Gaussian splat of the final product are all
+/// non-negative; the only negative weights are those of the zero-sum cross-covariance
+/// stencil (docs/se3.md, "Convolution"), which moves mass between neighbouring voxels by at
+/// most the cross covariance of one head bin and one tail voxel. On the 8 twisted paper modules
+/// (`examples/spatial-twisted.toml`, the default `workspace`) the most negative projection value
+/// is 0.9·10⁻⁵ (xy, xz) to 4.8·10⁻⁵ (yz) of the peak, the most negative voxel 2·10⁻⁴ of the
+/// largest one, and the measured relative L1 error of the position marginal about 1 %: a
+/// value that small is within the method's own error. Larger negative values would not be the
+/// stencil's and are drawn (in red, on their own scale).
+pub const SPATIAL_ARTEFACT_RATIO: f64 = 1e-3;
+
+/// The artefact ratio the pictures of a result computed by `method` use.
+#[cfg(feature = "plots")]
+pub fn artefact_ratio(method: &str) -> f64 {
+    if method == "discrete" { SPATIAL_ARTEFACT_RATIO } else { crate::render::ARTEFACT_RATIO }
+}
+
 /// One projection picture: name, values, the planar grid of its two axes, axis names.
 #[cfg(feature = "plots")]
 type Projection = (&'static str, Array2<f64>, crate::grid::Grid, (&'static str, &'static str));
@@ -341,17 +369,23 @@ pub fn write_spatial(files: &mut AtomicFiles, dir: &Path, r: &SpatialResult, met
     }
     files.write(&dir.join("position.vti"), vti_text(&r.position.voxels, &arrays).as_bytes())?;
     #[cfg(feature = "plots")]
-    write_spatial_pictures(files, dir, r, &meta.spec)?;
+    write_spatial_pictures(files, dir, r, &meta.spec, artefact_ratio(&meta.method))?;
     Ok(())
 }
 
 #[cfg(feature = "plots")]
 /// `xy.png`, `xz.png`, `yz.png` and (with a full histogram) `orientation.png`.
-fn write_spatial_pictures(files: &mut AtomicFiles, dir: &Path, r: &SpatialResult, spec: &str) -> Result<()> {
+fn write_spatial_pictures(
+    files: &mut AtomicFiles,
+    dir: &Path,
+    r: &SpatialResult,
+    spec: &str,
+    artefact_ratio: f64,
+) -> Result<()> {
     let lf = r.position.log_factor;
     for (name, values, grid, names) in projections(r.position)? {
         let title = format!("{spec}: position marginal projected on {name}");
-        let png = crate::render::heatmap(&values, &grid, lf, &title, names, "frames per length²");
+        let png = crate::render::heatmap(&values, &grid, lf, &title, names, "frames per length²", artefact_ratio);
         files.write_picture(&dir.join(format!("{name}.png")), png)?;
     }
     if let Some(h) = r.full {
@@ -364,6 +398,7 @@ fn write_spatial_pictures(files: &mut AtomicFiles, dir: &Path, r: &SpatialResult
             &format!("{spec}: tool-axis direction density"),
             ("tool-axis azimuth (°)", "tool-axis elevation (°)"),
             "frames per steradian",
+            artefact_ratio,
         );
         files.write_picture(&dir.join("orientation.png"), png)?;
     }
@@ -496,5 +531,39 @@ mod tests {
         for f in ["xy.png", "xz.png", "yz.png", "orientation.png", "reachability.npy"] {
             assert!(dir.path().join(f).exists(), "{f}");
         }
+    }
+
+    /// Pixels of the negative values' red ramp (`render`'s colours: red well above green;
+    /// viridis never is).
+    #[cfg(feature = "plots")]
+    fn red_pixels(path: &Path) -> usize {
+        let img = image::open(path).unwrap().to_rgb8();
+        img.pixels().filter(|p| p.0[0] >= 150 && p.0[0] as i32 - p.0[1] as i32 >= 70 && p.0[2] <= 150).count()
+    }
+
+    /// A convolution result's stencil-sized negative values are drawn as empty; the same
+    /// values in a result of a method without that bound are drawn in red.
+    #[cfg(feature = "plots")]
+    #[test]
+    fn convolution_artefacts_are_drawn_empty() {
+        let chain = SpatialChain::repeat(twisted_truss(2, std::f64::consts::FRAC_PI_2), 3);
+        let h = enumerate(&chain, VoxelSpacing::cubic(0.05), OrientationGrid::new(0), &Default::default()).unwrap();
+        let mut pos = h.position();
+        let xy = pos.mass.sum_axis(ndarray::Axis(2));
+        let peak = xy.iter().fold(0.0f64, |m, v| m.max(*v));
+        let ((i, j), _) = xy.indexed_iter().find(|(_, v)| **v == 0.0).expect("an empty column in the box");
+        pos.mass[[i, j, 0]] = -2e-5 * peak;
+        let r = SpatialResult { position: &pos, full: None, orientation: h.orientation };
+        let count = |method: &str| {
+            let meta =
+                SpatialMetadata::of(&r, &chain.configurations(), method, serde_json::Value::Null, None, None, 0.0, "t");
+            let dir = tempfile::tempdir().unwrap();
+            let mut files = AtomicFiles::new();
+            write_spatial(&mut files, dir.path(), &r, &meta).unwrap();
+            files.commit().unwrap();
+            red_pixels(&dir.path().join("xy.png"))
+        };
+        assert_eq!(count("discrete"), 0);
+        assert!(count("sample") > 50, "the planar ratio (10⁻⁶) draws a −2·10⁻⁵ value in red");
     }
 }

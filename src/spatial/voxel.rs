@@ -210,14 +210,20 @@ impl VoxelGrid {
 }
 
 /// The bin rule in hot-loop form: reciprocals and offsets precomputed, positions outside the
-/// grid clamped to the border voxels (callers pass grids that hold every frame).
-#[derive(Debug, Clone)]
+/// grid clamped to the border voxels (callers pass grids that hold every frame). The one voxel
+/// rule of every spatial binning loop (enumeration, bin means, the convolution's products, the
+/// sampler).
+///
+/// Every quantity is an `f64` and the clamp is written `max(0.0).min(n − 1)`, not
+/// `f64::clamp`: `clamp` asserts `min <= max` inside the loop, and that panic path alone keeps
+/// LLVM from vectorising the binning kernels (docs/BENCHMARKS-se3.md, section 1).
+#[derive(Debug, Clone, Copy)]
 pub struct VoxelBinner {
     inv: [f64; 3],
     off: [f64; 3],
-    max: [i64; 3],
-    ny: u64,
-    nz: u64,
+    max: [f64; 3],
+    ny: f64,
+    nz: f64,
 }
 
 impl VoxelBinner {
@@ -226,28 +232,26 @@ impl VoxelBinner {
         VoxelBinner {
             inv: [1.0 / g.spacing.dx, 1.0 / g.spacing.dy, 1.0 / g.spacing.dz],
             off: [0.5 - g.i0 as f64, 0.5 - g.j0 as f64, 0.5 - g.k0 as f64],
-            max: [g.nx as i64 - 1, g.ny as i64 - 1, g.nz as i64 - 1],
-            ny: g.ny as u64,
-            nz: g.nz as u64,
+            max: [g.nx as f64 - 1.0, g.ny as f64 - 1.0, g.nz as f64 - 1.0],
+            ny: g.ny as f64,
+            nz: g.nz as f64,
         }
     }
 
-    /// [`VoxelBinner::index`] as an exact `f64` (for vector loops).
+    /// The flat voxel index of `(x, y, z)` as an exact `f64` ([`VoxelGrid::locate`]'s rule,
+    /// clamped to the grid; a NaN coordinate lands in index 0 of its axis).
     #[inline(always)]
     pub fn index_f64(&self, x: f64, y: f64, z: f64) -> f64 {
-        let i = (x * self.inv[0] + self.off[0]).floor().clamp(0.0, self.max[0] as f64);
-        let j = (y * self.inv[1] + self.off[1]).floor().clamp(0.0, self.max[1] as f64);
-        let k = (z * self.inv[2] + self.off[2]).floor().clamp(0.0, self.max[2] as f64);
-        (i * self.ny as f64 + j) * self.nz as f64 + k
+        let i = (x * self.inv[0] + self.off[0]).floor().max(0.0).min(self.max[0]);
+        let j = (y * self.inv[1] + self.off[1]).floor().max(0.0).min(self.max[1]);
+        let k = (z * self.inv[2] + self.off[2]).floor().max(0.0).min(self.max[2]);
+        (i * self.ny + j) * self.nz + k
     }
 
-    /// The flat voxel index of `(x, y, z)` (the rule of [`VoxelGrid::locate`], clamped).
+    /// [`VoxelBinner::index_f64`] as an integer (exact: flat indices stay far below 2^53).
     #[inline(always)]
     pub fn index(&self, x: f64, y: f64, z: f64) -> u64 {
-        let i = ((x * self.inv[0] + self.off[0]).floor() as i64).clamp(0, self.max[0]) as u64;
-        let j = ((y * self.inv[1] + self.off[1]).floor() as i64).clamp(0, self.max[1]) as u64;
-        let k = ((z * self.inv[2] + self.off[2]).floor() as i64).clamp(0, self.max[2]) as u64;
-        (i * self.ny + j) * self.nz + k
+        self.index_f64(x, y, z) as u64
     }
 }
 
@@ -268,5 +272,40 @@ mod tests {
         assert!(g.check_memory(8, 1, 1 << 20, "x").is_ok());
         assert!(g.check_memory(8, 1, 10, "x").unwrap_err().to_string().contains("17×21×1"));
         assert!(VoxelSpacing { dx: 0.1, dy: 0.0, dz: 0.1 }.validate("t").unwrap_err().to_string().contains("dy"));
+    }
+
+    /// The hot-loop rule against the slow obvious twin: `locate` inside the grid, the border
+    /// voxel of each axis (integer clamp) outside it.
+    #[test]
+    fn binner_matches_locate_and_clamps() {
+        let g = VoxelGrid {
+            spacing: VoxelSpacing { dx: 0.1, dy: 0.05, dz: 0.2 },
+            i0: -3,
+            nx: 7,
+            j0: 2,
+            ny: 5,
+            k0: -1,
+            nz: 4,
+        };
+        let b = VoxelBinner::new(&g);
+        let mut s = 0x9e3779b97f4a7c15u64;
+        let mut u = || {
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            (s >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for _ in 0..20000 {
+            let p = [u() * 1.4 - 0.8, u() * 0.5 - 0.05, u() * 1.6 - 0.6];
+            let twin = |a: f64, d: f64, o: i64, n: usize| (bin_index(a, d) - o).clamp(0, n as i64 - 1) as u64;
+            let (i, j, k) = (twin(p[0], 0.1, -3, 7), twin(p[1], 0.05, 2, 5), twin(p[2], 0.2, -1, 4));
+            let want = (i * 5 + j) * 4 + k;
+            assert_eq!(b.index(p[0], p[1], p[2]), want, "{p:?}");
+            assert_eq!(b.index_f64(p[0], p[1], p[2]), want as f64);
+            if let Some(v) = g.locate(&p) {
+                assert_eq!(v as u64, want);
+            }
+        }
+        assert_eq!(b.index(f64::NAN, -1e300, 1e300), 3);
     }
 }
