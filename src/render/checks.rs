@@ -52,9 +52,18 @@ pub const ARTEFACT_RATIO: f64 = 1e-6;
 /// negative value's magnitude when it is at most `artefact_ratio` of the peak, else 0 (only
 /// exact zeros are empty). See the module docs, "Empty bins".
 pub(super) fn negligible_floor(values: &Array2<f64>, artefact_ratio: f64) -> f64 {
+    let (negative, ratio) = negative_extent(values);
+    if negative > 0.0 && ratio <= artefact_ratio { negative } else { 0.0 }
+}
+
+/// The most negative value's magnitude and its ratio to the peak magnitude (0 and 0 without
+/// negative values): what [`negligible_floor`] compares with the artefact ratio. Callers that
+/// draw several marginals of one result decide with it whether the result's negative values
+/// are artefacts as a whole (the spatial projections).
+pub fn negative_extent(values: &Array2<f64>) -> (f64, f64) {
     let peak = values.iter().fold(0.0f64, |m, x| m.max(x.abs()));
     let negative = values.iter().fold(0.0f64, |m, x| m.max(-x));
-    if negative > 0.0 && negative <= artefact_ratio * peak { negative } else { 0.0 }
+    (negative, if negative > 0.0 { negative / peak } else { 0.0 })
 }
 
 /// The values `v · e^λ / 10^P` of each input for one shared decimal exponent `P`, chosen so

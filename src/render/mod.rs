@@ -38,7 +38,7 @@
 //! are features of the result and are drawn (in red, below). The rule is applied to each
 //! result separately, to the marginal that is drawn. The ratio is the method's: [`heatmap`]
 //! takes it as an argument, so the spatial pictures share this rule with their own bound
-//! (`SPATIAL_ARTEFACT_RATIO` in [`crate::spatial::output`]: the spatial convolution's only
+//! (`SPATIAL_ARTEFACT_RATIO` in [`crate::spatial::pictures`]: the spatial convolution's only
 //! negative weights are a zero-sum stencil, measured at up to 5·10⁻⁵ of a projection's peak).
 //!
 //! ## Magnitudes
@@ -74,8 +74,8 @@ mod tests;
 mod ticks;
 
 use crate::grid::Grid;
-pub use checks::ARTEFACT_RATIO;
 use checks::*;
+pub use checks::{ARTEFACT_RATIO, negative_extent};
 use colours::*;
 use draw::*;
 use image::ImageEncoder;
@@ -160,7 +160,7 @@ pub fn xy_heatmap(xy: &Array2<f64>, grid: &Grid, log_factor: f64, title: &str) -
 /// `artefact_ratio` is the method's bound on its artefacts: negative values whose largest
 /// magnitude is at most this fraction of the peak are artefacts, and every value no larger
 /// than them is drawn as empty (module docs, "Empty bins"; [`ARTEFACT_RATIO`] for the planar
-/// convolution, `crate::spatial::output::SPATIAL_ARTEFACT_RATIO` for the spatial one).
+/// convolution, `crate::spatial::pictures::SPATIAL_ARTEFACT_RATIO` for the spatial one).
 ///
 /// # Errors
 /// As [`xy_heatmap`].

@@ -81,7 +81,9 @@ pub struct SpatialConvolutionOptions<'a> {
     /// (the output keeps `Δ`).
     pub refine: usize,
     /// Orientation level of the factors (`None`: the output grid's level plus
-    /// [`DEFAULT_FACTOR_LEVELS`], at most [`MAX_DEFAULT_FACTOR_LEVEL`]).
+    /// [`DEFAULT_FACTOR_LEVELS`] — [`DEFAULT_FACTOR_LEVELS_TWO_SEGMENTS`] for two segments —
+    /// at most [`MAX_DEFAULT_FACTOR_LEVEL`], lowered while a segment's enumeration would not
+    /// fit `memory_limit`, not below the output's level).
     pub factor_level: Option<u32>,
     /// Advanced as segments are enumerated.
     pub progress: Option<&'a Progress>,
@@ -654,8 +656,30 @@ pub fn discrete(
     let fspacing = VoxelSpacing { dx: spacing.dx / r, dy: spacing.dy / r, dz: spacing.dz / r };
     let two_segments = chain.len().div_ceil(segment) == 2;
     let finer = if two_segments { DEFAULT_FACTOR_LEVELS_TWO_SEGMENTS } else { DEFAULT_FACTOR_LEVELS };
-    let flevel =
-        opts.factor_level.unwrap_or((orientation.level + finer).min(MAX_DEFAULT_FACTOR_LEVEL).max(orientation.level));
+    let eopts = SpatialEnumerateOptions {
+        max_configurations: opts.max_configurations,
+        memory_limit: opts.memory_limit,
+        progress: opts.progress,
+    };
+    let runs = segment_runs(chain, segment);
+    let flevel = match opts.factor_level {
+        Some(l) => l,
+        None => {
+            // The default level, lowered (not below the output's) until every segment's
+            // enumeration fits the memory limit: a finer grid that cannot be counted is no
+            // default.
+            let mut l = (orientation.level + finer).min(MAX_DEFAULT_FACTOR_LEVEL).max(orientation.level);
+            let with_means = opts.model == Model::BinMean;
+            let fits = |l: u32| {
+                let o = OrientationGrid::new(l);
+                runs.iter().all(|(s, _)| super::enumerate::enumeration_fits(s, fspacing, &o, &eopts, with_means))
+            };
+            while l > orientation.level && !fits(l) {
+                l -= 1;
+            }
+            l
+        }
+    };
     if flevel > super::orientation::MAX_LEVEL {
         return Err(Error::invalid(
             "discrete convolution",
@@ -664,12 +688,6 @@ pub fn discrete(
         ));
     }
     let forient = OrientationGrid::new(flevel);
-    let eopts = SpatialEnumerateOptions {
-        max_configurations: opts.max_configurations,
-        memory_limit: opts.memory_limit,
-        progress: opts.progress,
-    };
-    let runs = segment_runs(chain, segment);
     let mut full_products = 0;
     let mut largest = 0;
     let mut mul = |x: &SpatialHistogram, y: &SpatialHistogram| -> Result<SpatialHistogram> {
@@ -943,6 +961,32 @@ mod tests {
         let l1 = d.position.relative_l1(&reference);
         println!("6 modules, S² ⊗ S, BinMean: relative L1 of the position marginal {l1:.4}");
         assert!(l1 < 0.08, "{l1}");
+    }
+
+    /// The default factor level steps down to the finest that fits the memory limit; an
+    /// explicit level is kept (and refused when it does not fit).
+    #[test]
+    fn default_factor_level_fits_the_memory_limit() {
+        let chain = SpatialChain::repeat(twisted_truss(2, FRAC_PI_2), 4);
+        let sp = VoxelSpacing::cubic(0.1);
+        let seg = chain.slice(0..2);
+        let eo = SpatialEnumerateOptions::default();
+        let need = |l: u32| {
+            let o = OrientationGrid::new(l);
+            let v = super::super::enumerate::chain_voxels(&seg, sp);
+            let threads = rayon::current_num_threads() as u64;
+            super::super::enumerate::counting_bytes(&v, &o, threads, false) + (v.len() * o.len() * 4) as u64
+        };
+        assert!(super::super::enumerate::enumeration_fits(&seg, sp, &OrientationGrid::new(2), &eo, true));
+        let limit = need(2) + 1;
+        assert!(need(3) > limit);
+        let opts = SpatialConvolutionOptions { memory_limit: limit, ..Default::default() };
+        let d = discrete(&chain, sp, OrientationGrid::new(1), &opts).unwrap();
+        assert_eq!(d.factor_orientation.level, 2, "level 3 (the two-segment default) does not fit, 2 does");
+        let unlimited = discrete(&chain, sp, OrientationGrid::new(1), &Default::default()).unwrap();
+        assert_eq!(unlimited.factor_orientation.level, 3);
+        let forced = SpatialConvolutionOptions { factor_level: Some(3), ..opts };
+        assert!(matches!(discrete(&chain, sp, OrientationGrid::new(1), &forced), Err(Error::TooMuchMemory { .. })));
     }
 
     #[test]

@@ -68,6 +68,20 @@ fn checked_voxels(
     Ok(voxels)
 }
 
+/// True when [`enumerate`] (or, `with_means`, [`enumerate_with_means`]) of `chain` on these
+/// grids passes its configuration limit and memory check: what the convolution's default
+/// factor level is chosen by.
+pub fn enumeration_fits(
+    chain: &SpatialChain,
+    spacing: VoxelSpacing,
+    orientation: &OrientationGrid,
+    opts: &SpatialEnumerateOptions,
+    with_means: bool,
+) -> bool {
+    let extra = if with_means { (chain_voxels(chain, spacing).len() * orientation.len() * 4) as u64 } else { 0 };
+    checked_voxels(chain, spacing, orientation, opts, extra, "exact enumeration").is_ok()
+}
+
 /// Exact histogram of every end frame of `chain`, cropped to the occupied voxels.
 ///
 /// # Errors

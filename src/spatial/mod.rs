@@ -4,7 +4,7 @@
 //! the grids (centred voxels, the equal-volume Hopf/HEALPix cells of SO(3)), [`module`] the
 //! modules and chains (planar modules enter with a twist), [`enumerate`] and [`sample`] the exact
 //! and Monte Carlo histograms, kept sparse in [`histogram`], [`convolution`] the discrete
-//! convolution for long chains, [`output`] the result directories. Generic plumbing (configuration
+//! convolution for long chains, [`output`] the result directories, [`pictures`] their pictures. Generic plumbing (configuration
 //! counts, parallel exact counters, progress, the noise estimate) is shared with the planar code.
 
 pub mod cell_binner;
@@ -15,6 +15,8 @@ pub mod histogram;
 pub mod module;
 pub mod orientation;
 pub mod output;
+#[cfg(feature = "plots")]
+pub mod pictures;
 pub mod sample;
 pub mod se3;
 pub mod spec;

@@ -13,13 +13,7 @@
 //!   `reachability` when there is a full histogram) on the voxel centres.
 //! * `xy.png`, `xz.png`, `yz.png` — projections of the position marginal (frames per length²).
 //!
-//! Pictures follow the planar pictures' rules ([`crate::render`], "Empty bins"), drawn by the
-//! same [`crate::render::heatmap`]: a projection's values no larger in magnitude than its most
-//! negative value are drawn as empty when that value is an artefact of the method, i.e. at most
-//! the method's artefact ratio of the projection's peak — [`SPATIAL_ARTEFACT_RATIO`] for the
-//! spatial convolution (`method = "discrete"`), the planar `render::ARTEFACT_RATIO`
-//! otherwise (counts are never negative, so an enumeration or Monte Carlo picture draws every
-//! voxel column that holds a frame).
+//! The pictures are drawn by [`super::pictures`].
 //!
 //! Results with the full histogram (enumeration, Monte Carlo; the convolution's final product
 //! computes the position marginal only):
@@ -38,8 +32,7 @@
 //! dependency tree for thirty lines.
 
 use super::histogram::{PositionMarginal, SpatialHistogram};
-use super::orientation::{OrientationGrid, healpix_pixel, offset};
-use super::se3::mat_vec;
+use super::orientation::OrientationGrid;
 use super::voxel::VoxelGrid;
 use crate::error::{Error, Result};
 use crate::output::AtomicFiles;
@@ -248,70 +241,6 @@ pub fn vti_text(g: &VoxelGrid, arrays: &[(&str, &Array3<f64>)]) -> String {
     s
 }
 
-/// The tool-axis density (frames per steradian, without the log factor) sampled at the centres
-/// of a 2.5° longitude × latitude map: shape `(144, 73)`, longitude `−180° + 2.5°·a`, latitude
-/// `−90° + 2.5°·b`. Each point takes the density of the HEALPix pixel holding its direction.
-pub fn axis_map(h: &SpatialHistogram) -> Array2<f64> {
-    let mass = h.axis_mass();
-    let o = h.orientation;
-    let per_sr = o.n_pixels() as f64 / (4.0 * std::f64::consts::PI);
-    let q = offset();
-    Array2::from_shape_fn((144, 73), |(a, b)| {
-        let lon = (-180.0 + 2.5 * a as f64).to_radians();
-        let lat = (-90.0 + 2.5 * b as f64).to_radians();
-        let d = [lat.cos() * lon.cos(), lat.cos() * lon.sin(), lat.sin()];
-        // Cells are those of Q·R: the pixel of the direction Q·d.
-        let m = mat_vec(&q, &d);
-        mass[healpix_pixel(o.nside(), m[2], m[1].atan2(m[0])) as usize] * per_sr
-    })
-}
-
-/// The spatial convolution's artefact ratio (see the module docs): negative values of a
-/// projection whose largest magnitude is at most this fraction of its peak are artefacts.
-///
-/// Why this bound: counts, bin means and the Gaussian splat of the final product are all
-/// non-negative; the only negative weights are those of the zero-sum cross-covariance
-/// stencil (docs/se3.md, "Convolution"), which moves mass between neighbouring voxels by at
-/// most the cross covariance of one head bin and one tail voxel. On the 8 twisted paper modules
-/// (`examples/spatial-twisted.toml`, the default `workspace`) the most negative projection value
-/// is 0.9·10⁻⁵ (xy, xz) to 4.8·10⁻⁵ (yz) of the peak, the most negative voxel 2·10⁻⁴ of the
-/// largest one, and the measured relative L1 error of the position marginal about 1 %: a
-/// value that small is within the method's own error. Larger negative values would not be the
-/// stencil's and are drawn (in red, on their own scale).
-pub const SPATIAL_ARTEFACT_RATIO: f64 = 1e-3;
-
-/// The artefact ratio the pictures of a result computed by `method` use.
-#[cfg(feature = "plots")]
-pub fn artefact_ratio(method: &str) -> f64 {
-    if method == "discrete" { SPATIAL_ARTEFACT_RATIO } else { crate::render::ARTEFACT_RATIO }
-}
-
-/// One projection picture: name, values, the planar grid of its two axes, axis names.
-#[cfg(feature = "plots")]
-type Projection = (&'static str, Array2<f64>, crate::grid::Grid, (&'static str, &'static str));
-
-/// The projections of a position marginal onto the coordinate planes, frames per length²
-/// (without the log factor).
-#[cfg(feature = "plots")]
-fn projections(p: &PositionMarginal) -> Result<Vec<Projection>> {
-    use crate::grid::{Grid, Spacing};
-    use ndarray::Axis;
-    let g = p.voxels;
-    let sp = g.spacing;
-    let mut out = Vec::new();
-    for (name, axis, (a0, na, da), (b0, nb, db), names) in [
-        ("xy", 2, (g.i0, g.nx, sp.dx), (g.j0, g.ny, sp.dy), ("x", "y")),
-        ("xz", 1, (g.i0, g.nx, sp.dx), (g.k0, g.nz, sp.dz), ("x", "z")),
-        ("yz", 0, (g.j0, g.ny, sp.dy), (g.k0, g.nz, sp.dz), ("y", "z")),
-    ] {
-        let area = [sp.dy * sp.dz, sp.dx * sp.dz, sp.dx * sp.dy][axis];
-        let values = p.mass.sum_axis(Axis(axis)) / area;
-        let grid = Grid::new(Spacing { dx: da, dy: db, angles: 1 }, a0, na, b0, nb)?;
-        out.push((name, values, grid, names));
-    }
-    Ok(out)
-}
-
 /// Checks that the numbers `density.json` records are finite (JSON cannot hold others).
 fn check_finite(path: &Path, meta: &SpatialMetadata) -> Result<()> {
     for (field, v) in [
@@ -369,39 +298,7 @@ pub fn write_spatial(files: &mut AtomicFiles, dir: &Path, r: &SpatialResult, met
     }
     files.write(&dir.join("position.vti"), vti_text(&r.position.voxels, &arrays).as_bytes())?;
     #[cfg(feature = "plots")]
-    write_spatial_pictures(files, dir, r, &meta.spec, artefact_ratio(&meta.method))?;
-    Ok(())
-}
-
-#[cfg(feature = "plots")]
-/// `xy.png`, `xz.png`, `yz.png` and (with a full histogram) `orientation.png`.
-fn write_spatial_pictures(
-    files: &mut AtomicFiles,
-    dir: &Path,
-    r: &SpatialResult,
-    spec: &str,
-    artefact_ratio: f64,
-) -> Result<()> {
-    let lf = r.position.log_factor;
-    for (name, values, grid, names) in projections(r.position)? {
-        let title = format!("{spec}: position marginal projected on {name}");
-        let png = crate::render::heatmap(&values, &grid, lf, &title, names, "frames per length²", artefact_ratio);
-        files.write_picture(&dir.join(format!("{name}.png")), png)?;
-    }
-    if let Some(h) = r.full {
-        use crate::grid::{Grid, Spacing};
-        let grid = Grid::new(Spacing { dx: 2.5, dy: 2.5, angles: 1 }, -72, 144, -36, 73)?;
-        let png = crate::render::heatmap(
-            &axis_map(h),
-            &grid,
-            h.log_factor,
-            &format!("{spec}: tool-axis direction density"),
-            ("tool-axis azimuth (°)", "tool-axis elevation (°)"),
-            "frames per steradian",
-            artefact_ratio,
-        );
-        files.write_picture(&dir.join("orientation.png"), png)?;
-    }
+    super::pictures::write_spatial_pictures(files, dir, r, &meta.spec, &meta.method)?;
     Ok(())
 }
 
@@ -510,16 +407,19 @@ mod tests {
             .split_whitespace()
             .count();
         assert_eq!(numbers, h.voxels.len());
-        // The map integrates to the frame count (2.5° cells, cos-latitude area; pole rows half).
-        let map = axis_map(&h);
-        let area: f64 = map
-            .indexed_iter()
-            .map(|((_, b), v)| {
-                let w = if b == 0 || b == 72 { 0.0 } else { 1.0 };
-                w * v * (2.5f64.to_radians().powi(2)) * (-90.0 + 2.5 * b as f64).to_radians().cos()
-            })
-            .sum();
-        assert!((area / 512.0 - 1.0).abs() < 0.05, "{area}");
+        #[cfg(feature = "plots")]
+        {
+            // The map integrates to the frame count (2.5° cells, cos-latitude area; pole rows half).
+            let map = super::super::pictures::axis_map(&h);
+            let area: f64 = map
+                .indexed_iter()
+                .map(|((_, b), v)| {
+                    let w = if b == 0 || b == 72 { 0.0 } else { 1.0 };
+                    w * v * (2.5f64.to_radians().powi(2)) * (-90.0 + 2.5 * b as f64).to_radians().cos()
+                })
+                .sum();
+            assert!((area / 512.0 - 1.0).abs() < 0.05, "{area}");
+        }
         let json: serde_json::Value =
             serde_json::from_str(&std::fs::read_to_string(dir.path().join("density.json")).unwrap()).unwrap();
         assert_eq!(json["space"], "SE3");
@@ -528,42 +428,10 @@ mod tests {
         let (back, m) = read_spatial_position(dir.path(), 1 << 30).unwrap();
         assert_eq!(m, meta);
         assert!(back.relative_l1(&pos) < 1e-12);
-        for f in ["xy.png", "xz.png", "yz.png", "orientation.png", "reachability.npy"] {
+        #[cfg(feature = "plots")]
+        for f in ["xy.png", "xz.png", "yz.png", "orientation.png"] {
             assert!(dir.path().join(f).exists(), "{f}");
         }
-    }
-
-    /// Pixels of the negative values' red ramp (`render`'s colours: red well above green;
-    /// viridis never is).
-    #[cfg(feature = "plots")]
-    fn red_pixels(path: &Path) -> usize {
-        let img = image::open(path).unwrap().to_rgb8();
-        img.pixels().filter(|p| p.0[0] >= 150 && p.0[0] as i32 - p.0[1] as i32 >= 70 && p.0[2] <= 150).count()
-    }
-
-    /// A convolution result's stencil-sized negative values are drawn as empty; the same
-    /// values in a result of a method without that bound are drawn in red.
-    #[cfg(feature = "plots")]
-    #[test]
-    fn convolution_artefacts_are_drawn_empty() {
-        let chain = SpatialChain::repeat(twisted_truss(2, std::f64::consts::FRAC_PI_2), 3);
-        let h = enumerate(&chain, VoxelSpacing::cubic(0.05), OrientationGrid::new(0), &Default::default()).unwrap();
-        let mut pos = h.position();
-        let xy = pos.mass.sum_axis(ndarray::Axis(2));
-        let peak = xy.iter().fold(0.0f64, |m, v| m.max(*v));
-        let ((i, j), _) = xy.indexed_iter().find(|(_, v)| **v == 0.0).expect("an empty column in the box");
-        pos.mass[[i, j, 0]] = -2e-5 * peak;
-        let r = SpatialResult { position: &pos, full: None, orientation: h.orientation };
-        let count = |method: &str| {
-            let meta =
-                SpatialMetadata::of(&r, &chain.configurations(), method, serde_json::Value::Null, None, None, 0.0, "t");
-            let dir = tempfile::tempdir().unwrap();
-            let mut files = AtomicFiles::new();
-            write_spatial(&mut files, dir.path(), &r, &meta).unwrap();
-            files.commit().unwrap();
-            red_pixels(&dir.path().join("xy.png"))
-        };
-        assert_eq!(count("discrete"), 0);
-        assert!(count("sample") > 50, "the planar ratio (10⁻⁶) draws a −2·10⁻⁵ value in red");
+        assert!(dir.path().join("reachability.npy").exists());
     }
 }
