@@ -146,12 +146,14 @@ pub(super) fn draw_bins(
     grid: &Grid,
     scale: &ColourScale,
 ) -> DrawResult {
-    let (hx, hy) = (grid.spacing.dx / 2.0, grid.spacing.dy / 2.0);
+    // Bin edges from one formula per edge index, so neighbouring bins share their pixel edge
+    // exactly (centre ± half a bin rounds differently on the two sides and left 1-px seams).
+    let edge_x = |i: usize| (grid.i0 as f64 + i as f64 - 0.5) * grid.spacing.dx;
+    let edge_y = |j: usize| (grid.j0 as f64 + j as f64 - 0.5) * grid.spacing.dy;
     for ((i, j), v) in values.indexed_iter() {
         if let Some(c) = scale.colour(*v) {
-            let (x, y) = (grid.x_centre(i), grid.y_centre(j));
-            let (x0, y0) = plot.to_px(x - hx, y + hy);
-            let (x1, y1) = plot.to_px(x + hx, y - hy);
+            let (x0, y0) = plot.to_px(edge_x(i), edge_y(j + 1));
+            let (x1, y1) = plot.to_px(edge_x(i + 1), edge_y(j));
             root.draw(&Rectangle::new([(x0, y0), (x1, y1)], c.filled()))?;
         }
     }
@@ -164,9 +166,8 @@ pub(super) fn draw_bins(
         if *v == 0.0 {
             continue;
         }
-        let (x, y) = (grid.x_centre(i), grid.y_centre(j));
-        let (x0, y1) = plot.to_px(x - hx, y - hy); // left, bottom
-        let (x1, y0) = plot.to_px(x + hx, y + hy); // right, top
+        let (x0, y1) = plot.to_px(edge_x(i), edge_y(j)); // left, bottom
+        let (x1, y0) = plot.to_px(edge_x(i + 1), edge_y(j + 1)); // right, top
         let (ii, jj) = (i as isize, j as isize);
         for (outside, a, b) in [
             (empty(ii - 1, jj), (x0, y0), (x0, y1)),
