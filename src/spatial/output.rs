@@ -13,6 +13,8 @@
 //!   `reachability` when there is a full histogram) on the voxel centres.
 //! * `xy.png`, `xz.png`, `yz.png` — projections of the position marginal (frames per length²).
 //!
+//! The pictures are drawn by [`super::pictures`].
+//!
 //! Results with the full histogram (enumeration, Monte Carlo; the convolution's final product
 //! computes the position marginal only):
 //! * `histogram.npy` — the full histogram, sparse: `f64 (n, 3)`, one row per occupied bin in
@@ -30,8 +32,7 @@
 //! dependency tree for thirty lines.
 
 use super::histogram::{PositionMarginal, SpatialHistogram};
-use super::orientation::{OrientationGrid, healpix_pixel, offset};
-use super::se3::mat_vec;
+use super::orientation::OrientationGrid;
 use super::voxel::VoxelGrid;
 use crate::error::{Error, Result};
 use crate::output::AtomicFiles;
@@ -240,50 +241,6 @@ pub fn vti_text(g: &VoxelGrid, arrays: &[(&str, &Array3<f64>)]) -> String {
     s
 }
 
-/// The tool-axis density (frames per steradian, without the log factor) sampled at the centres
-/// of a 2.5° longitude × latitude map: shape `(144, 73)`, longitude `−180° + 2.5°·a`, latitude
-/// `−90° + 2.5°·b`. Each point takes the density of the HEALPix pixel holding its direction.
-pub fn axis_map(h: &SpatialHistogram) -> Array2<f64> {
-    let mass = h.axis_mass();
-    let o = h.orientation;
-    let per_sr = o.n_pixels() as f64 / (4.0 * std::f64::consts::PI);
-    let q = offset();
-    Array2::from_shape_fn((144, 73), |(a, b)| {
-        let lon = (-180.0 + 2.5 * a as f64).to_radians();
-        let lat = (-90.0 + 2.5 * b as f64).to_radians();
-        let d = [lat.cos() * lon.cos(), lat.cos() * lon.sin(), lat.sin()];
-        // Cells are those of Q·R: the pixel of the direction Q·d.
-        let m = mat_vec(&q, &d);
-        mass[healpix_pixel(o.nside(), m[2], m[1].atan2(m[0])) as usize] * per_sr
-    })
-}
-
-/// One projection picture: name, values, the planar grid of its two axes, axis names.
-#[cfg(feature = "plots")]
-type Projection = (&'static str, Array2<f64>, crate::grid::Grid, (&'static str, &'static str));
-
-/// The projections of a position marginal onto the coordinate planes, frames per length²
-/// (without the log factor).
-#[cfg(feature = "plots")]
-fn projections(p: &PositionMarginal) -> Result<Vec<Projection>> {
-    use crate::grid::{Grid, Spacing};
-    use ndarray::Axis;
-    let g = p.voxels;
-    let sp = g.spacing;
-    let mut out = Vec::new();
-    for (name, axis, (a0, na, da), (b0, nb, db), names) in [
-        ("xy", 2, (g.i0, g.nx, sp.dx), (g.j0, g.ny, sp.dy), ("x", "y")),
-        ("xz", 1, (g.i0, g.nx, sp.dx), (g.k0, g.nz, sp.dz), ("x", "z")),
-        ("yz", 0, (g.j0, g.ny, sp.dy), (g.k0, g.nz, sp.dz), ("y", "z")),
-    ] {
-        let area = [sp.dy * sp.dz, sp.dx * sp.dz, sp.dx * sp.dy][axis];
-        let values = p.mass.sum_axis(Axis(axis)) / area;
-        let grid = Grid::new(Spacing { dx: da, dy: db, angles: 1 }, a0, na, b0, nb)?;
-        out.push((name, values, grid, names));
-    }
-    Ok(out)
-}
-
 /// Checks that the numbers `density.json` records are finite (JSON cannot hold others).
 fn check_finite(path: &Path, meta: &SpatialMetadata) -> Result<()> {
     for (field, v) in [
@@ -341,32 +298,7 @@ pub fn write_spatial(files: &mut AtomicFiles, dir: &Path, r: &SpatialResult, met
     }
     files.write(&dir.join("position.vti"), vti_text(&r.position.voxels, &arrays).as_bytes())?;
     #[cfg(feature = "plots")]
-    write_spatial_pictures(files, dir, r, &meta.spec)?;
-    Ok(())
-}
-
-#[cfg(feature = "plots")]
-/// `xy.png`, `xz.png`, `yz.png` and (with a full histogram) `orientation.png`.
-fn write_spatial_pictures(files: &mut AtomicFiles, dir: &Path, r: &SpatialResult, spec: &str) -> Result<()> {
-    let lf = r.position.log_factor;
-    for (name, values, grid, names) in projections(r.position)? {
-        let title = format!("{spec}: position marginal projected on {name}");
-        let png = crate::render::heatmap(&values, &grid, lf, &title, names, "frames per length²");
-        files.write_picture(&dir.join(format!("{name}.png")), png)?;
-    }
-    if let Some(h) = r.full {
-        use crate::grid::{Grid, Spacing};
-        let grid = Grid::new(Spacing { dx: 2.5, dy: 2.5, angles: 1 }, -72, 144, -36, 73)?;
-        let png = crate::render::heatmap(
-            &axis_map(h),
-            &grid,
-            h.log_factor,
-            &format!("{spec}: tool-axis direction density"),
-            ("tool-axis azimuth (°)", "tool-axis elevation (°)"),
-            "frames per steradian",
-        );
-        files.write_picture(&dir.join("orientation.png"), png)?;
-    }
+    super::pictures::write_spatial_pictures(files, dir, r, &meta.spec, &meta.method)?;
     Ok(())
 }
 
@@ -475,16 +407,19 @@ mod tests {
             .split_whitespace()
             .count();
         assert_eq!(numbers, h.voxels.len());
-        // The map integrates to the frame count (2.5° cells, cos-latitude area; pole rows half).
-        let map = axis_map(&h);
-        let area: f64 = map
-            .indexed_iter()
-            .map(|((_, b), v)| {
-                let w = if b == 0 || b == 72 { 0.0 } else { 1.0 };
-                w * v * (2.5f64.to_radians().powi(2)) * (-90.0 + 2.5 * b as f64).to_radians().cos()
-            })
-            .sum();
-        assert!((area / 512.0 - 1.0).abs() < 0.05, "{area}");
+        #[cfg(feature = "plots")]
+        {
+            // The map integrates to the frame count (2.5° cells, cos-latitude area; pole rows half).
+            let map = super::super::pictures::axis_map(&h);
+            let area: f64 = map
+                .indexed_iter()
+                .map(|((_, b), v)| {
+                    let w = if b == 0 || b == 72 { 0.0 } else { 1.0 };
+                    w * v * (2.5f64.to_radians().powi(2)) * (-90.0 + 2.5 * b as f64).to_radians().cos()
+                })
+                .sum();
+            assert!((area / 512.0 - 1.0).abs() < 0.05, "{area}");
+        }
         let json: serde_json::Value =
             serde_json::from_str(&std::fs::read_to_string(dir.path().join("density.json")).unwrap()).unwrap();
         assert_eq!(json["space"], "SE3");
@@ -493,8 +428,10 @@ mod tests {
         let (back, m) = read_spatial_position(dir.path(), 1 << 30).unwrap();
         assert_eq!(m, meta);
         assert!(back.relative_l1(&pos) < 1e-12);
-        for f in ["xy.png", "xz.png", "yz.png", "orientation.png", "reachability.npy"] {
+        #[cfg(feature = "plots")]
+        for f in ["xy.png", "xz.png", "yz.png", "orientation.png"] {
             assert!(dir.path().join(f).exists(), "{f}");
         }
+        assert!(dir.path().join("reachability.npy").exists());
     }
 }
