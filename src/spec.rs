@@ -563,6 +563,34 @@ mod tests {
         Spec::parse(text, "t.toml", Path::new("."))
     }
 
+    /// Every limit of a value range or list at its boundary: the last accepted value and the
+    /// first refused one (cargo-mutants found `<` / `<=` and `>` / `>=` swaps here that no test
+    /// saw, docs/mutants.md).
+    #[test]
+    fn value_limits_hold_at_their_boundaries() {
+        let range = |states, min, max| RawRange { states, min, max };
+        // States: 1 and 1000000 accepted, 0 and 1000001 refused.
+        assert_eq!(range_values("m", "legs", range(1, 0.2, 0.2), true).unwrap(), vec![0.2]);
+        assert_eq!(range_values("m", "legs", range(1_000_000, 0.0, 1.0), true).unwrap().len(), 1_000_000);
+        assert!(range_values("m", "legs", range(0, 0.2, 0.3), true).is_err());
+        assert!(range_values("m", "legs", range(1_000_001, 0.2, 0.3), true).is_err());
+        // min = max accepted, min > max refused; a length of exactly 0 accepted, below refused.
+        assert_eq!(range_values("m", "legs", range(3, 0.5, 0.5), true).unwrap(), vec![0.5; 3]);
+        assert!(range_values("m", "legs", range(3, 0.5, 0.4), true).is_err());
+        assert_eq!(range_values("m", "legs", range(2, 0.0, 1.0), true).unwrap(), vec![0.0, 1.0]);
+        assert!(range_values("m", "legs", range(2, -1e-12, 1.0), true).is_err());
+        assert_eq!(range_values("m", "angles", range(2, -1.0, 1.0), false).unwrap(), vec![-1.0, 1.0]);
+        // Lists: exactly MAX_MODULE_STATES values accepted, one more refused; 0 is a length.
+        assert_eq!(
+            values("m", "e", RawValues::List(vec![0.0; MAX_MODULE_STATES]), true).unwrap().len(),
+            MAX_MODULE_STATES
+        );
+        assert!(values("m", "e", RawValues::List(vec![0.0; MAX_MODULE_STATES + 1]), true).is_err());
+        // Positive: the smallest positive value accepted, 0 refused.
+        assert_eq!(positive("grid", "dx", f64::MIN_POSITIVE).unwrap(), f64::MIN_POSITIVE);
+        assert!(positive("grid", "dx", 0.0).is_err());
+    }
+
     #[test]
     fn paper_spec() {
         let s = Spec::paper();
