@@ -57,7 +57,7 @@ pub(super) fn negligible_floor(values: &Array2<f64>, artefact_ratio: f64) -> f64
 }
 
 /// The most negative value's magnitude and its ratio to the peak magnitude (0 and 0 without
-/// negative values): what [`negligible_floor`] compares with the artefact ratio. Callers that
+/// negative values): what the heatmap's negligible-value floor compares with the artefact ratio. Callers that
 /// draw several marginals of one result decide with it whether the result's negative values
 /// are artefacts as a whole (the spatial projections).
 pub fn negative_extent(values: &Array2<f64>) -> (f64, f64) {
