@@ -94,7 +94,7 @@ fn main() {
     println!("d median {:.3e} p90 {:.3e} p99 {:.3e} max {:.3e}", q(0.5), q(0.9), q(0.99), q(1.0));
     let mut worst: Vec<usize> = (0..sols.len()).collect();
     worst.sort_by(|&i, &j| sols[j].distance.total_cmp(&sols[i].distance));
-    let wide = SolveOptions { beam: 256, completions: 256 * 64, ..o };
+    let wide = SolveOptions { beam: 256, completions: Some(256 * 64), ..o };
     let reach = Reach::new(&chain);
     let head = b - plan.exact_tail();
     for &i in worst.iter().take(3) {

@@ -69,7 +69,7 @@ fn main() {
         return;
     }
     if let Ok(c) = std::env::var("BEAM_K") {
-        o.completions = c.parse().unwrap();
+        o.completions = Some(c.parse().unwrap());
     }
     // warm
     let sols: Vec<_> = plan.solve_batch(&targets, &o).into_iter().map(|s| s.unwrap()).collect();

@@ -261,7 +261,8 @@ pub(crate) fn estimate(chain: &Chain, spacing: Spacing, c: &Computed, limits: &L
             // First order for point-like segments against the unrefined or the refined run;
             // against the coarser grid (smooth segments only) second: there the segments are
             // merged 27-fold and the second-order factor held on the chains measured.
-            let order = if point_like && companion != DiscreteCompanion::Coarser { POINT_LIKE_ORDER } else { BINNED_ORDER };
+            let order =
+                if point_like && companion != DiscreteCompanion::Coarser { POINT_LIKE_ORDER } else { BINNED_ORDER };
             let factor = discrete_factor(companion, refine, rt, c.exact_angles, order);
             let mut how = discrete_how(companion, kernel, factor);
             if order == POINT_LIKE_ORDER {

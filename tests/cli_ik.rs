@@ -53,6 +53,10 @@ fn plan_then_solve_one_target_and_a_batch() {
     let de: f64 = field(&exact, "distance").parse().unwrap();
     let db: f64 = field(&beam, "distance").parse().unwrap();
     assert!(db >= de - 1e-12 && field(&exact, "states").split(' ').count() == 5);
+    // The default completions (192 per head module) are explicit `--completions` values too.
+    let all = run(&["ik", spec, "--plan", plan, "--target", "0.0,0.9,0.0", "--completions", "576"]);
+    assert_eq!(field(&all, "distance"), field(&beam, "distance"));
+    assert!(fails(&["ik", spec, "--plan", plan, "--target", "0,0.5,0", "--completions", "0"]).contains("completions"));
     let png = dir.path().join("ik.png");
     run(&["ik", spec, "--plan", plan, "--target", "0.1,0.7,0.3", "--picture", png.to_str().unwrap()]);
     assert!(std::fs::metadata(&png).unwrap().len() > 1000);

@@ -712,14 +712,14 @@ fn table(acc: &Value, tm: &BTreeMap<String, f64>, loads: &Value, threads: usize)
         "Written by `cargo test --release --test ik_benchmark -- --ignored --nocapture timing` after the \
          `accuracy` phase (`tests/ik_benchmark.rs`; both phases are described there). Targets: \
          `benches/ik-targets/*.csv` (seeded, committed). ℓ = {L}, default beam width W = {}, completions \
-         C = {} and exact tail. Machine: x86_64, {threads} threads, shared with other sessions. Accuracy \
+         C = {} per head module (all children when that is more) and exact tail. Machine: x86_64, {threads} threads, shared with other sessions. Accuracy \
          phase (niced, beside other work) `uptime`: {} → {}.\n\n**Timing**: in sections (`WSD_IK_TIMING_PARTS`), \
          each its own run of the test binary; \"frozen\" marks a section run under the team's \
          `/tmp/freeze.sh`, which stops every other team process for the run (`WSD_IK_FROZEN=1`). \
          `uptime` before → after each section (load averages over 1, 5, 15 min; they lag, so a frozen \
          section starts with the load of the work it stopped): {}.\n",
         wsdensity::ik::plan::DEFAULT_BEAM,
-        wsdensity::ik::plan::DEFAULT_COMPLETIONS,
+        wsdensity::ik::plan::DEFAULT_COMPLETIONS_PER_HEAD_MODULE,
         acc["load_start"].as_str().unwrap_or("?"),
         acc["load_end"].as_str().unwrap_or("?"),
         timing_how(loads)

@@ -98,9 +98,11 @@ pub struct IkArgs {
     #[arg(long, default_value_t = wsdensity::ik::plan::DEFAULT_BEAM, value_name = "W")]
     pub beam: usize,
     /// Children of the beam's last head level completed exactly by the tail's k-d tree,
-    /// cheapest first (their queries are most of beam's time).
-    #[arg(long, default_value_t = wsdensity::ik::plan::DEFAULT_COMPLETIONS, value_name = "C")]
-    pub completions: usize,
+    /// cheapest first (their queries are most of beam's time). Default: 192 per head module
+    /// (B − M), at most all children: 768 on the paper's 8-module arm, all of them for long
+    /// heads, where completing only the cheapest 768 let the error grow with B (docs/ik.md).
+    #[arg(long, value_name = "C")]
+    pub completions: Option<usize>,
     /// Leave the angle free: d is the position error.
     #[arg(long)]
     pub position_only: bool,

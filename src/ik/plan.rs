@@ -27,9 +27,21 @@ pub const DEFAULT_MAX_TAIL_FRAMES: u64 = 1 << 24;
 /// 64 children) is searched whole by any W ≥ 8 and C ≥ 64.
 pub const DEFAULT_BEAM: usize = 48;
 
-/// The default number of last-level children the beam completes by a tail query (see
-/// [`DEFAULT_BEAM`]).
-pub const DEFAULT_COMPLETIONS: usize = 768;
+/// The default number of last-level children the beam completes by a tail query, per module
+/// of the head: `C = DEFAULT_COMPLETIONS_PER_HEAD_MODULE · (B − M)`, at most all the children
+/// ([`default_completions`]). On the paper's 8-module arm (head 4) that is the 768 measured at
+/// [`DEFAULT_BEAM`]; after a longer head the last level's cost order predicts the reachable `d`
+/// less well and the cheapest 768 children miss good heads, so the error grew with `B` (median
+/// gap to re-solving the last 6 modules 2.1e-5, 4.2e-5, 9.1e-5 at B = 16, 32, 64 paper modules
+/// with C = 768), while completing more children after a long head costs little (the bound of
+/// the best so far keeps the extra queries short). Measurements: docs/ik.md, "Long chains".
+pub const DEFAULT_COMPLETIONS_PER_HEAD_MODULE: usize = 192;
+
+/// The default completions for a head of `head` modules: [`DEFAULT_COMPLETIONS_PER_HEAD_MODULE`]
+/// per head module (the beam caps it at the children it has).
+pub fn default_completions(head: usize) -> usize {
+    DEFAULT_COMPLETIONS_PER_HEAD_MODULE.saturating_mul(head.max(1))
+}
 
 /// The default limit on the head configurations the exact solver visits.
 pub const DEFAULT_MAX_EXACT_QUERIES: f64 = 4_294_967_296.0;
@@ -93,8 +105,9 @@ pub struct SolveOptions {
     pub solver: Solver,
     /// Beam width `W`.
     pub beam: usize,
-    /// Children of the beam's last head level completed by an exact tail query, cheapest first.
-    pub completions: usize,
+    /// Children of the beam's last head level completed by an exact tail query, cheapest first;
+    /// `None`: [`default_completions`] of the plan's head.
+    pub completions: Option<usize>,
     /// Leave θ free (`d` = position error).
     pub position_only: bool,
     /// The exact solver refuses chains whose head has more configurations than this.
@@ -106,7 +119,7 @@ impl Default for SolveOptions {
         SolveOptions {
             solver: Solver::Beam,
             beam: DEFAULT_BEAM,
-            completions: DEFAULT_COMPLETIONS,
+            completions: None,
             position_only: false,
             max_exact_queries: DEFAULT_MAX_EXACT_QUERIES,
         }
@@ -266,6 +279,17 @@ impl Plan {
         self.exact_tail
     }
 
+    /// Modules in the head (`B − M`), the levels the beam searches.
+    pub fn head(&self) -> usize {
+        self.chain.len() - self.exact_tail
+    }
+
+    /// The completions a beam query with `opts` uses on this plan (`opts.completions`, else
+    /// [`default_completions`] of the head).
+    pub fn completions(&self, opts: &SolveOptions) -> usize {
+        opts.completions.unwrap_or_else(|| default_completions(self.head()))
+    }
+
     /// The chain's fingerprint ([`fingerprint`]).
     pub fn fingerprint(&self) -> u64 {
         self.fingerprint
@@ -333,10 +357,11 @@ impl Plan {
                 if opts.beam == 0 {
                     return Err(Error::invalid("IK", "beam", "must be at least 1, got 0"));
                 }
-                if opts.completions == 0 {
+                let completions = self.completions(opts);
+                if completions == 0 {
                     return Err(Error::invalid("IK", "completions", "must be at least 1, got 0"));
                 }
-                super::beam::solve(self, &t, po, opts.beam, opts.completions)?
+                super::beam::solve(self, &t, po, opts.beam, completions)?
             }
         };
         Ok(self.solution(states, &t, opts.position_only))

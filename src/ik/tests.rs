@@ -101,7 +101,7 @@ fn beam_wide_enough_is_exact_and_reachable_targets_are_hit() {
             .unwrap();
     let frames = chain.frames();
     for t in targets(&chain, 60, 3) {
-        let o = |completions| SolveOptions { beam: 512, completions, ..SolveOptions::default() };
+        let o = |c| SolveOptions { beam: 512, completions: Some(c), ..SolveOptions::default() };
         let beam = plan.solve(&t, &o(usize::MAX)).unwrap();
         assert!((beam.distance - brute(&chain, &t, 0.2, false)).abs() < 1e-12);
         // Completing a longer prefix of the same cost-ordered children never does worse (up to
@@ -122,6 +122,31 @@ fn beam_wide_enough_is_exact_and_reachable_targets_are_hit() {
 }
 
 #[test]
+fn default_completions_grow_with_the_head() {
+    // 192 per head module: the paper arm's head of 4 gets the 768 measured there.
+    assert_eq!(plan::default_completions(4), 768);
+    assert_eq!(plan::default_completions(12), 12 * plan::DEFAULT_COMPLETIONS_PER_HEAD_MODULE);
+    let chain = truss_chain(5);
+    let plan =
+        Plan::build(&chain, &PlanOptions { angle_weight: Some(0.2), exact_tail: Some(2), ..PlanOptions::default() })
+            .unwrap();
+    assert_eq!(plan.head(), 3);
+    assert_eq!(plan.completions(&SolveOptions::default()), 576);
+    assert_eq!(plan.completions(&SolveOptions { completions: Some(5), ..SolveOptions::default() }), 5);
+    // A narrow beam (W = 2: 16 children at the last head level) so that few completions differ.
+    let narrow = |c| SolveOptions { beam: 2, completions: c, ..SolveOptions::default() };
+    let mut fewer_is_worse = 0;
+    for t in targets(&chain, 40, 5) {
+        let d = plan.solve(&t, &narrow(None)).unwrap().distance;
+        assert_eq!(d, plan.solve(&t, &narrow(Some(576))).unwrap().distance);
+        let one = plan.solve(&t, &narrow(Some(1))).unwrap().distance;
+        assert!(d <= one + 1e-12);
+        fewer_is_worse += usize::from(d < one - 1e-12);
+    }
+    assert!(fewer_is_worse > 0, "one completion was as good as the default on every target");
+}
+
+#[test]
 fn bad_queries_are_refused() {
     let chain = truss_chain(3);
     let plan = Plan::build(&chain, &PlanOptions { exact_tail: Some(1), ..PlanOptions::default() }).unwrap();
@@ -137,7 +162,7 @@ fn bad_queries_are_refused() {
         .unwrap_err();
     assert!(e.to_string().contains("64 configurations") && e.to_string().contains("--solver beam"), "{e}");
     assert!(plan.solve(&Pose::new(0.0, 0.5, 0.0), &SolveOptions { beam: 0, ..SolveOptions::default() }).is_err());
-    let e = plan.solve(&Pose::new(0.0, 0.5, 0.0), &SolveOptions { completions: 0, ..SolveOptions::default() });
+    let e = plan.solve(&Pose::new(0.0, 0.5, 0.0), &SolveOptions { completions: Some(0), ..SolveOptions::default() });
     assert!(e.unwrap_err().to_string().contains("completions"));
     assert!(Plan::build(&chain, &PlanOptions { exact_tail: Some(4), ..PlanOptions::default() }).is_err());
     assert!(Plan::build(&chain, &PlanOptions { angle_weight: Some(-1.0), ..PlanOptions::default() }).is_err());
