@@ -551,6 +551,43 @@ mod tests {
         Chain::repeat(Module::truss("vgt", 0.2, &l, &l, &l, false).unwrap(), n)
     }
 
+    /// The names and one-line descriptions reports and `density.json` show, in full (the CLI
+    /// tests read them, but cargo-mutants' lib-only run of this file replaced them with "" and
+    /// "xyzzy" unseen, docs/mutants.md).
+    #[test]
+    fn methods_name_and_describe_themselves() {
+        let d = |segment, refine, refine_theta, kernel| Method::Discrete { segment, refine, refine_theta, kernel };
+        assert_eq!(Method::Enumerate.name(), "enumerate");
+        assert_eq!(Method::Enumerate.describe(), "exact enumeration");
+        let mc = Method::Sample { samples: 1000, seed: 7 };
+        assert_eq!((mc.name(), mc.describe().as_str()), ("sample", "Monte Carlo, 1000 samples, seed 7"));
+        let m = d(Some(4), 2, Some(3), Kernel::MomentCorrected);
+        assert_eq!(m.name(), "discrete");
+        assert_eq!(
+            m.describe(),
+            "discrete convolution, 4-module segments, refine R = 2 (θ: 3), moment-corrected kernel"
+        );
+        assert_eq!(
+            d(None, 1, None, Kernel::Bilinear).describe(),
+            "discrete convolution, default-length segments, refine R = 1, bilinear kernel"
+        );
+        let h = Method::Hermite {
+            segment: Some(4),
+            order: 40,
+            scale: Scale::Fixed(0.25),
+            truncate: Some(20),
+            truncation: Truncation::Plain,
+            exact_frames: true,
+        };
+        assert_eq!(h.name(), "hermite");
+        assert_eq!(
+            h.describe(),
+            "Hermite–Fourier series, 4-module segments, N = 40, L = 0.25, reduced to 20 (Plain), fit to exact frames"
+        );
+        assert_eq!(scale_text(Scale::Auto), "auto");
+        assert_eq!(scale_text(Scale::AutoFor { factors: 2 }), "auto for 2 factors");
+    }
+
     #[test]
     fn odd_theta_refinement_helps_spiky_densities() {
         // A binary truss chain (8 modules, 2^24 frames): its density is spiky in θ. Splitting
