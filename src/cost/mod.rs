@@ -110,9 +110,9 @@ impl Calibration {
         efficiency_direct: 0.78,
     };
 
-    /// Times each kernel on a small problem (about a second in all) and returns seconds per
-    /// unit on one core. The FFT, multiply-add and splat units are timed through the discrete
-    /// convolution itself, whose work [`Work`] counts exactly for the chosen inputs.
+    /// Times each kernel on a small problem and fits each convolution pipeline's
+    /// [`PipelinePrices`] to reference runs (about ten seconds in all, `cost/calibrate.rs`);
+    /// returns seconds per unit on one core and the measured parallel efficiencies.
     pub fn measure() -> Calibration {
         calibrate::measure()
     }
