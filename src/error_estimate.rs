@@ -247,16 +247,17 @@ pub(crate) fn estimate(chain: &Chain, spacing: Spacing, c: &Computed, limits: &L
         Method::Discrete { segment, refine, refine_theta, kernel } => {
             let rt = crate::workspace::theta_factor(refine, refine_theta);
             let point_like = !c.exact_angles && binned_order(&c.segments) == POINT_LIKE_ORDER;
-            let refined_ok = point_like && refine == 1 && rt == 1 && {
-                let (r, rr) = REFINED_COMPANION;
-                let threads = rayon::current_num_threads();
-                let cal = crate::cost::Calibration::MEASURED;
-                let seconds = |refine, rt| {
-                    let m = Method::Discrete { segment, refine, refine_theta: Some(rt), kernel };
-                    crate::cost::run_seconds(chain, spacing, m, threads, &cal)
-                };
-                refined_affordable(seconds(1, 1)?, seconds(r, rr)?)
-            };
+            let refined_ok = point_like
+                && refine == 1
+                && rt == 1
+                && crate::cost::refined_companion_fits(
+                    chain,
+                    spacing,
+                    segment,
+                    kernel,
+                    rayon::current_num_threads(),
+                    &crate::cost::Calibration::MEASURED,
+                )?;
             let companion = discrete_companion(refine, rt, refined_ok);
             // First order for point-like segments against the unrefined or the refined run;
             // against the coarser grid (smooth segments only) second: there the segments are

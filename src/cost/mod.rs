@@ -353,12 +353,28 @@ fn point_like(chain: &Chain, spacing: Spacing, segment: usize, probes: &mut Prob
     Ok(false)
 }
 
-/// Predicted seconds of `method` alone, without its error estimate's companion run.
+/// Whether the error estimate's refined companion ([`crate::error_estimate::REFINED_COMPANION`])
+/// of an R = 1 discrete run of `chain` is affordable ([`crate::error_estimate::refined_affordable`]):
+/// both runs predicted, sharing one set of occupancy probes.
 ///
 /// # Errors
 /// As [`predict`].
-pub fn run_seconds(chain: &Chain, spacing: Spacing, method: Method, threads: usize, cal: &Calibration) -> Result<f64> {
-    Ok(main_work(chain, spacing, method, &mut Probes::default())?.1.seconds(cal, threads))
+pub fn refined_companion_fits(
+    chain: &Chain,
+    spacing: Spacing,
+    segment: Option<usize>,
+    kernel: Kernel,
+    threads: usize,
+    cal: &Calibration,
+) -> Result<bool> {
+    let mut probes = Probes::default();
+    let (r, rt) = crate::error_estimate::REFINED_COMPANION;
+    let mut seconds = |refine, refine_theta| -> Result<f64> {
+        let m = Method::Discrete { segment, refine, refine_theta: Some(refine_theta), kernel };
+        Ok(main_work(chain, spacing, m, &mut probes)?.1.seconds(cal, threads))
+    };
+    let main = seconds(1, 1)?;
+    Ok(crate::error_estimate::refined_affordable(main, seconds(r, rt)?))
 }
 
 /// The method with its defaults resolved and its counted work, without the error estimate.

@@ -428,38 +428,28 @@ impl GaussSplat {
 /// moment-corrected recipe) was worse, 5.46 %: the frames of one pair are far from a smooth
 /// density at the voxel scale, and the Gaussian integral over each voxel follows them better.
 struct CovarianceSplat {
-    inv: [f64; 3],
-    first: [f64; 3],
-    n: [i64; 3],
-    ny: usize,
-    nz: usize,
+    /// The diagonal part, and the grid constants both use.
     gauss: GaussSplat,
 }
 
 impl CovarianceSplat {
     fn new(g: &VoxelGrid) -> CovarianceSplat {
-        CovarianceSplat {
-            inv: [1.0 / g.spacing.dx, 1.0 / g.spacing.dy, 1.0 / g.spacing.dz],
-            first: [g.i0 as f64, g.j0 as f64, g.k0 as f64],
-            n: [g.nx as i64, g.ny as i64, g.nz as i64],
-            ny: g.ny,
-            nz: g.nz,
-            gauss: GaussSplat::new(g),
-        }
+        CovarianceSplat { gauss: GaussSplat::new(g) }
     }
 
     #[inline(always)]
     fn flat(&self, i: [i64; 3]) -> usize {
-        let c = |a: usize| i[a].clamp(0, self.n[a] - 1) as usize;
-        (c(0) * self.ny + c(1)) * self.nz + c(2)
+        let c = |a: usize| i[a].clamp(0, self.gauss.n[a] - 1) as usize;
+        (c(0) * self.gauss.ny + c(1)) * self.gauss.nz + c(2)
     }
 
     #[inline(always)]
     fn add(&self, mu: [f64; 3], cov: &[[f64; 3]; 3], m: f64, out: &mut [f64]) {
         self.gauss.add(mu, [cov[0][0], cov[1][1], cov[2][2]], m, out);
-        let c: [i64; 3] = std::array::from_fn(|a| (mu[a] * self.inv[a] - self.first[a] + 0.5).floor() as i64);
+        let c: [i64; 3] =
+            std::array::from_fn(|a| (mu[a] * self.gauss.inv[a] - self.gauss.first[a] + 0.5).floor() as i64);
         for (a, b) in [(0usize, 1usize), (0, 2), (1, 2)] {
-            let k = 0.25 * m * cov[a][b] * self.inv[a] * self.inv[b];
+            let k = 0.25 * m * cov[a][b] * self.gauss.inv[a] * self.gauss.inv[b];
             if k == 0.0 {
                 continue;
             }
