@@ -31,28 +31,52 @@ pub fn parallel_counts<C: Counter, F>(tasks: u64, bins: usize, work: F) -> Vec<u
 where
     F: Fn(u64, &mut [C]) + Sync,
 {
-    // At most one histogram per worker: rayon does not split the task range below an even
-    // share, so large histograms are allocated, zeroed and summed `threads` times, not once per
-    // split (tasks cost the same, so the static shares balance).
+    sum_counts(&worker_counts(tasks, bins, work), bins, |c| c)
+}
+
+/// [`parallel_counts`] scaled: `scale · count` of every bin as `f64` (the density of the
+/// counts), without the intermediate `u64` array (for the segments of a convolution, whose
+/// exact counts are not kept).
+pub fn parallel_counts_scaled<C: Counter, F>(tasks: u64, bins: usize, scale: f64, work: F) -> Vec<f64>
+where
+    F: Fn(u64, &mut [C]) + Sync,
+{
+    sum_counts(&worker_counts(tasks, bins, work), bins, |c| c as f64 * scale)
+}
+
+/// The per-worker histograms of [`parallel_counts`], at most one a worker: rayon does not split
+/// the task range below an even share, so large histograms are allocated and zeroed `threads`
+/// times, not once per split (tasks cost the same, so the static shares balance).
+fn worker_counts<C: Counter, F>(tasks: u64, bins: usize, work: F) -> Vec<Vec<C>>
+where
+    F: Fn(u64, &mut [C]) + Sync,
+{
     let share = tasks.div_ceil(rayon::current_num_threads().max(1) as u64).max(1) as usize;
     (0..tasks as usize)
         .into_par_iter()
         .with_min_len(share)
         .fold(
-            || vec![C::default(); bins],
+            || crate::zeroed::written_zeros(bins, C::default()),
             |mut hist, t| {
                 work(t as u64, &mut hist);
                 hist
             },
         )
-        .map(|h| h.into_iter().map(Into::into).collect::<Vec<u64>>())
-        .reduce(
-            || vec![0u64; bins],
-            |mut a, b| {
-                a.iter_mut().zip(&b).for_each(|(x, y)| *x += y);
-                a
-            },
-        )
+        .collect()
+}
+
+/// `f(Σ_w parts[w][k])` for every bin `k < bins`, in parallel over blocks of bins, into one
+/// fresh array (the sum of each bin is exact in `u64` before `f`; no parts: every bin `f(0)`).
+fn sum_counts<C: Counter, T: Send + Copy>(parts: &[Vec<C>], bins: usize, f: impl Fn(u64) -> T + Sync) -> Vec<T> {
+    let mut out = vec![f(0); bins];
+    const BLOCK: usize = 1 << 14;
+    out.par_chunks_mut(BLOCK).enumerate().for_each(|(b, chunk)| {
+        let base = b * BLOCK;
+        for (k, o) in chunk.iter_mut().enumerate() {
+            *o = f(parts.iter().map(|p| p[base + k].into()).sum());
+        }
+    });
+    out
 }
 
 /// Splits `0..weights.len()` into at most about `parts` contiguous ranges of near-equal weight
@@ -87,7 +111,7 @@ pub fn sum_parts(
     let parts: Vec<Vec<f64>> = ranges
         .into_par_iter()
         .map(|r| {
-            let mut out = vec![0.0; len];
+            let mut out = crate::zeroed::written_zeros(len, 0.0);
             work(r, &mut out);
             out
         })

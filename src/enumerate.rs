@@ -8,7 +8,7 @@
 //! counts are exact integers whatever the thread count.
 
 use crate::binning::Binner;
-use crate::counter::{Counter, parallel_counts};
+use crate::counter::{Counter, parallel_counts, parallel_counts_scaled};
 use crate::error::{Error, Result};
 use crate::grid::{Grid, Spacing};
 use crate::histogram::Histogram;
@@ -109,9 +109,76 @@ pub fn enumerate(chain: &Chain, spacing: Spacing, opts: &EnumerateOptions) -> Re
     Ok(Histogram::from_counts(grid, counts))
 }
 
-/// Exact counts of every end frame of `chain` on `grid` (which must hold every frame; frames
-/// outside are clamped to the border bins).
-pub fn enumerate_counts(chain: &Chain, grid: &Grid, progress: Option<&Progress>) -> Vec<u64> {
+/// Exact enumeration as a convolution segment: the values are `count / N` (summing to one, `N`
+/// the configuration count), the scale `ln(N / ΔV)` is in the log factor, and no integer
+/// counts are kept. The same density as [`crate::convolution::normalised`]`(`[`enumerate`]`)`
+/// to rounding, without the `u64` count array and its `f64` copy: a segment on a refined grid
+/// can have 10^7 bins, and those arrays were a fifth of a refined convolution's time.
+///
+/// A segment with far fewer frames than bins ([`SPARSE_FRAMES_PER_BIN`]) has its frames' bins
+/// listed and added into the values directly, with no per-worker count arrays at all.
+///
+/// ```
+/// use wsdensity::enumerate::{EnumerateOptions, enumerate, enumerate_normalised};
+/// use wsdensity::grid::Spacing;
+/// use wsdensity::manipulator::{Chain, Module, linspace};
+///
+/// let l = linspace(3, 0.15, 0.25);
+/// let chain = Chain::repeat(Module::truss("vgt", 0.2, &l, &l, &l, false).unwrap(), 2);
+/// let spacing = Spacing { dx: 0.05, dy: 0.05, angles: 36 };
+/// let opts = EnumerateOptions::default();
+/// let (n, e) = (enumerate_normalised(&chain, spacing, &opts).unwrap(), enumerate(&chain, spacing, &opts).unwrap());
+/// assert!((n.values.sum() - 1.0).abs() < 1e-12);
+/// assert!((n.log_mass() - e.log_mass()).abs() < 1e-12);
+/// ```
+///
+/// # Errors
+/// As [`enumerate`].
+///
+/// # Panics
+/// Never: one value is made for every bin of the grid (the `expect` restates that).
+pub fn enumerate_normalised(chain: &Chain, spacing: Spacing, opts: &EnumerateOptions) -> Result<Histogram> {
+    check_enumerable(chain, opts.max_configurations)?;
+    let grid = chain.grid(spacing)?;
+    let threads = rayon::current_num_threads() as u64;
+    grid.check_memory(threads + 2, opts.memory_limit, "exact enumeration")?;
+    let (prefixes, leaves) = blocks(chain);
+    let total = prefixes.len() as f64 * leaves.x.len() as f64;
+    let binner = Binner::new(&grid);
+    if let Some(p) = opts.progress {
+        p.start(total as u64);
+    }
+    let scale = 1.0 / total;
+    let values = if total * SPARSE_FRAMES_PER_BIN <= grid.len() as f64 {
+        let mut values = crate::zeroed::written_zeros(grid.len(), 0.0);
+        let mut idx = vec![0u32; leaves.x.len()];
+        for p in &prefixes {
+            leaf_indices_dispatch(p, &leaves, &binner, &mut idx);
+            for &k in &idx {
+                values[k as usize] += scale;
+            }
+        }
+        tick(opts.progress, total as u64);
+        values
+    } else if total < u32::MAX as f64 {
+        bin_all_scaled::<u32>(&prefixes, &leaves, &binner, grid.len(), scale, opts.progress)
+    } else {
+        bin_all_scaled::<u64>(&prefixes, &leaves, &binner, grid.len(), scale, opts.progress)
+    };
+    if cancelled(opts.progress) {
+        return Err(Error::Cancelled);
+    }
+    let values = ndarray::Array3::from_shape_vec(grid.shape(), values).expect("one value a bin");
+    Ok(Histogram { grid, values, log_factor: (total / grid.bin_volume()).ln(), counts: None })
+}
+
+/// [`enumerate_normalised`] adds frames one by one into the values, without count arrays, when
+/// the segment has at most this many frames a bin (its frames are then few enough that the
+/// single pass costs less than zeroing and summing a count array per worker).
+pub const SPARSE_FRAMES_PER_BIN: f64 = 0.25;
+
+/// The prefixes and the (scattered) leaf block of `chain`, as [`enumerate_counts`] bins them.
+fn blocks(chain: &Chain) -> (Vec<Frame>, Leaves) {
     let split = split_point(chain);
     let prefixes = chain.slice(0..split).frames();
     let mut leaf_frames = chain.slice(split..chain.len()).frames();
@@ -121,8 +188,15 @@ pub fn enumerate_counts(chain: &Chain, grid: &Grid, progress: Option<&Progress>)
         y: leaf_frames.iter().map(|f| f.y).collect(),
         t: leaf_frames.iter().map(|f| f.theta).collect(),
     };
+    (prefixes, leaves)
+}
+
+/// Exact counts of every end frame of `chain` on `grid` (which must hold every frame; frames
+/// outside are clamped to the border bins).
+pub fn enumerate_counts(chain: &Chain, grid: &Grid, progress: Option<&Progress>) -> Vec<u64> {
+    let (prefixes, leaves) = blocks(chain);
     let binner = Binner::new(grid);
-    let total = prefixes.len() as u64 * leaf_frames.len() as u64;
+    let total = prefixes.len() as u64 * leaves.x.len() as u64;
     if let Some(p) = progress {
         p.start(total);
     }
@@ -166,25 +240,58 @@ fn bin_all<C: Counter>(
     bins: usize,
     progress: Option<&Progress>,
 ) -> Vec<u64> {
-    let n_leaf = leaves.x.len();
-    // Enough chunks to balance two or more cores, each at least ~1M frames.
-    let chunk = (1usize << 20).div_ceil(n_leaf).max(1);
-    let tasks = prefixes.len().div_ceil(chunk) as u64;
+    let (tasks, chunk) = tasks(prefixes.len(), leaves.x.len());
     parallel_counts::<C, _>(tasks, bins, |task, hist: &mut [C]| {
-        if cancelled(progress) {
-            return;
-        }
-        let start = task as usize * chunk;
-        let part = &prefixes[start..(start + chunk).min(prefixes.len())];
-        let mut idx = vec![0u32; n_leaf];
-        for p in part {
-            leaf_indices_dispatch(p, leaves, binner, &mut idx);
-            for &k in &idx {
-                hist[k as usize].add(1);
-            }
-        }
-        tick(progress, (part.len() * n_leaf) as u64);
+        bin_task(task, chunk, prefixes, leaves, binner, progress, hist)
     })
+}
+
+/// [`bin_all`] as densities `scale · count` ([`parallel_counts_scaled`]).
+fn bin_all_scaled<C: Counter>(
+    prefixes: &[Frame],
+    leaves: &Leaves,
+    binner: &Binner,
+    bins: usize,
+    scale: f64,
+    progress: Option<&Progress>,
+) -> Vec<f64> {
+    let (tasks, chunk) = tasks(prefixes.len(), leaves.x.len());
+    parallel_counts_scaled::<C, _>(tasks, bins, scale, |task, hist: &mut [C]| {
+        bin_task(task, chunk, prefixes, leaves, binner, progress, hist)
+    })
+}
+
+/// The tasks of [`bin_all`] and the prefixes in each: enough to balance two or more cores, each
+/// at least ~1M frames.
+fn tasks(prefixes: usize, leaves: usize) -> (u64, usize) {
+    let chunk = (1usize << 20).div_ceil(leaves).max(1);
+    (prefixes.div_ceil(chunk) as u64, chunk)
+}
+
+/// Bins the frames of task `task` (prefixes `task·chunk ..`, every leaf) into `hist`.
+fn bin_task<C: Counter>(
+    task: u64,
+    chunk: usize,
+    prefixes: &[Frame],
+    leaves: &Leaves,
+    binner: &Binner,
+    progress: Option<&Progress>,
+    hist: &mut [C],
+) {
+    if cancelled(progress) {
+        return;
+    }
+    let n_leaf = leaves.x.len();
+    let start = task as usize * chunk;
+    let part = &prefixes[start..(start + chunk).min(prefixes.len())];
+    let mut idx = vec![0u32; n_leaf];
+    for p in part {
+        leaf_indices_dispatch(p, leaves, binner, &mut idx);
+        for &k in &idx {
+            hist[k as usize].add(1);
+        }
+    }
+    tick(progress, (part.len() * n_leaf) as u64);
 }
 
 /// [`leaf_indices`] compiled for AVX2 where the processor has it (same arithmetic, no FMA

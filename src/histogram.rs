@@ -60,6 +60,18 @@ impl Histogram {
         }
     }
 
+    /// The sum of the values, in parallel over blocks added in order (so the same on any
+    /// number of threads); `values.sum()` in one thread for any layout but the standard one.
+    pub fn values_sum(&self) -> f64 {
+        use rayon::prelude::*;
+        match self.values.as_slice() {
+            Some(flat) => {
+                flat.par_chunks(1 << 16).map(|c| ndarray::ArrayView1::from(c).sum()).collect::<Vec<_>>().iter().sum()
+            }
+            None => self.values.sum(),
+        }
+    }
+
     /// `Σ values · bin volume` (the mass without the log factor).
     pub fn value_mass(&self) -> f64 {
         self.values.sum() * self.grid.bin_volume()

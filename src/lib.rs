@@ -64,5 +64,6 @@ pub mod segment;
 pub mod spatial;
 pub mod spec;
 pub mod workspace;
+pub mod zeroed;
 
 pub use error::{Error, Result};

@@ -8,6 +8,8 @@
 //! density commute, so the order in which the squares are multiplied in does not matter
 //! mathematically; this routine always multiplies `result * square` (result on the base side).
 
+use std::borrow::Cow;
+
 /// `x^b` under the product `mul` by binary powers: calls `mul(result, square)` for every set
 /// bit of `b` after the lowest and `mul(square, square)` for every bit below the highest,
 /// [`power_steps`]`(b)` calls in all. Stops at the first error `mul` returns.
@@ -29,23 +31,53 @@
 /// # Panics
 /// When `b == 0` (the identity of a convolution, a delta, is not a density of the same kind):
 /// callers check it and return their own error.
-pub fn binary_power<T: Clone, E>(x: &T, b: u64, mut mul: impl FnMut(&T, &T) -> Result<T, E>) -> Result<T, E> {
+pub fn binary_power<T: Clone, E>(x: &T, b: u64, mul: impl FnMut(&T, &T) -> Result<T, E>) -> Result<T, E> {
+    binary_power_cow(x, b, mul).map(Cow::into_owned)
+}
+
+/// [`binary_power`] without copies: the same products in the same order, but `x` is borrowed
+/// (returned borrowed when `b` is 1) and the last square is moved into the result when it is
+/// the result (a power of two), so a histogram of 10^7 bins is not duplicated for nothing.
+///
+/// ```
+/// use std::borrow::Cow;
+/// use wsdensity::powers::{binary_power, binary_power_cow};
+/// let mul = |a: &u64, b: &u64| -> Result<u64, ()> { Ok(a * b) };
+/// for b in 1..20 {
+///     assert_eq!(binary_power_cow(&3u64, b, mul).map(Cow::into_owned), binary_power(&3u64, b, mul));
+/// }
+/// assert!(matches!(binary_power_cow(&3u64, 1, mul), Ok(Cow::Borrowed(_))));
+/// ```
+///
+/// # Errors
+/// The first error of `mul`.
+///
+/// # Panics
+/// When `b == 0`, as [`binary_power`].
+pub fn binary_power_cow<T: Clone, E>(
+    x: &T,
+    b: u64,
+    mut mul: impl FnMut(&T, &T) -> Result<T, E>,
+) -> Result<Cow<'_, T>, E> {
     assert!(b >= 1, "expected a power of at least 1, got 0");
-    let mut square = x.clone();
-    let mut result: Option<T> = None;
+    let mut square = Cow::Borrowed(x);
+    let mut result: Option<Cow<'_, T>> = None;
     let mut e = b;
     loop {
-        if e & 1 == 1 {
+        let bit = e & 1 == 1;
+        e >>= 1;
+        if bit {
             result = Some(match result {
+                // The highest bit: the square itself is the result.
+                None if e == 0 => return Ok(square),
                 None => square.clone(),
-                Some(r) => mul(&r, &square)?,
+                Some(r) => Cow::Owned(mul(&r, &square)?),
             });
         }
-        e >>= 1;
         if e == 0 {
             break;
         }
-        square = mul(&square, &square)?;
+        square = Cow::Owned(mul(&square, &square)?);
     }
     Ok(result.expect("b >= 1 has a set bit"))
 }

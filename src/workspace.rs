@@ -457,7 +457,7 @@ pub(crate) fn by_discrete_convolution(
     let mut parts = Vec::new();
     let mut convolutions = 0;
     for run in runs {
-        let h = enumerate(&run.segment, fine, &limits.into())?;
+        let h = crate::enumerate::enumerate_normalised(&run.segment, fine, &limits.into())?;
         convolutions += power_steps(run.count);
         parts.push((h, run.count));
     }

@@ -4,7 +4,9 @@ use super::{Options, convolve, discrete::memory_needed, output_grid};
 use crate::error::{Error, Result};
 use crate::grid::Grid;
 use crate::histogram::Histogram;
-use crate::powers::binary_power;
+use crate::powers::{binary_power, binary_power_cow};
+use rayon::prelude::*;
+use std::borrow::Cow;
 
 /// The same density with values summing to one and the scale moved into the log factor
 /// (unchanged when the values sum to zero or less).
@@ -16,11 +18,21 @@ pub fn normalised(h: &Histogram) -> Histogram {
     Histogram { grid: h.grid, values: h.values.mapv(|v| v / s), log_factor: h.log_factor + s.ln(), counts: None }
 }
 
+/// [`normalised`], borrowing `h` when it already is (values summing to one to rounding, as
+/// [`crate::enumerate::enumerate_normalised`] makes the segments of a convolution).
+fn normalised_cow(h: &Histogram) -> Cow<'_, Histogram> {
+    let s: f64 = h.values.sum();
+    if (s - 1.0).abs() <= 1e-12 { Cow::Borrowed(h) } else { Cow::Owned(normalised(h)) }
+}
+
 /// [`normalised`] in place (no copy of a grid that may hold 10^7–10^8 bins).
 fn normalise_owned(mut h: Histogram) -> Histogram {
-    let s: f64 = h.values.sum();
+    let s: f64 = h.values_sum();
     if s > 0.0 && s.is_finite() {
-        h.values.mapv_inplace(|v| v / s);
+        match h.values.as_slice_mut() {
+            Some(flat) => flat.par_chunks_mut(1 << 16).for_each(|c| c.iter_mut().for_each(|v| *v /= s)),
+            None => h.values.mapv_inplace(|v| v / s),
+        }
         h.log_factor += s.ln();
         h.counts = None;
     }
@@ -64,7 +76,7 @@ pub fn power(h: &Histogram, b: usize, opts: &Options) -> Result<Histogram> {
         check(&g, opts, "power")?;
         Ok(g)
     })?;
-    binary_power(&normalised(h), b as u64, |x, y| Ok(normalise_owned(convolve(x, y, opts)?)))
+    binary_power(&normalised_cow(h), b as u64, |x, y| Ok(normalise_owned(convolve(x, y, opts)?)))
 }
 
 /// The density of the segments in order, base first: `((h1 * h2) * h3) * …`, normalised after
@@ -145,14 +157,15 @@ pub fn runs_coarsened(runs: &[(Histogram, usize)], r: usize, opts: &Options) -> 
             Ok(normalise_owned(convolve(x, y, opts)?))
         }
     };
-    let mut result: Option<Histogram> = None;
-    for (h, count) in runs {
-        let p = binary_power(&normalised(h), *count as u64, &mut mul)?;
+    let mut result: Option<Cow<'_, Histogram>> = None;
+    let bases: Vec<Cow<'_, Histogram>> = runs.iter().map(|(h, _)| normalised_cow(h)).collect();
+    for ((_, count), h) in runs.iter().zip(&bases) {
+        let p = binary_power_cow(h.as_ref(), *count as u64, &mut mul)?;
         result = Some(match result {
             None => p,
-            Some(a) => mul(&a, &p)?,
+            Some(a) => Cow::Owned(mul(&a, &p)?),
         });
     }
     let result = result.expect("at least one run");
-    if total == 0 && r != 1 { super::coarsen_axes(&result, 1, 1, r) } else { Ok(result) }
+    if total == 0 && r != 1 { super::coarsen_axes(&result, 1, 1, r) } else { Ok(result.into_owned()) }
 }

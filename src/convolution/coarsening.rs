@@ -14,6 +14,7 @@ use crate::error::{Error, Result};
 use crate::grid::{Grid, Spacing};
 use crate::histogram::Histogram;
 use ndarray::{Array3, Axis};
+use rayon::prelude::*;
 
 /// The coarse bin of fine bin `f` for ratio `r`, and whether `f` straddles the edge between
 /// coarse bins `c − 1` and `c`.
@@ -78,6 +79,60 @@ fn coarsen_axis(values: &Array3<f64>, axis: usize, f0: i64, r: i64, c0: i64, nc:
     out
 }
 
+/// [`coarsen_axis`] for the x or y axis of standard-layout values seen as `[outer][n][inner]`
+/// (`n` fine bins along the axis, `inner` contiguous values per bin): every coarse bin's
+/// `inner` values gathered from the fine bins that reach it, whole rows at a time, in parallel
+/// over coarse bins. The additions into each value are those of [`coarsen_line`] in the same
+/// order (fine bins ascending), so the result is bit for bit the same; the lanes of
+/// [`coarsen_axis`] stride through memory and were a tenth of a refined run.
+#[allow(clippy::too_many_arguments)] // the geometry of one axis
+fn coarsen_rows(fine: &[f64], outer: usize, n: usize, inner: usize, f0: i64, r: i64, c0: i64, nc: usize) -> Vec<f64> {
+    let scale = 1.0 / r as f64;
+    let mut out = crate::zeroed::written_zeros(outer * nc * inner, 0.0);
+    if inner == 0 || nc == 0 {
+        return out;
+    }
+    let row = |o: usize, m: i64| -> Option<&[f64]> {
+        (0..n as i64).contains(&m).then(|| &fine[(o * n + m as usize) * inner..][..inner])
+    };
+    out.par_chunks_mut(inner).enumerate().for_each(|(q, dst)| {
+        let (o, c) = (q / nc, c0 + (q % nc) as i64);
+        // Fine bins reaching coarse bin c: their centres lie within one coarse bin of it.
+        let lo = (c - 1) * r - f0;
+        let hi = (c + 1) * r - f0;
+        for m in lo.max(0)..=hi.min(n as i64 - 1) {
+            let (t, straddles) = target(f0 + m, r);
+            let v = row(o, m).expect("m in range");
+            if !straddles {
+                if t == c {
+                    dst.iter_mut().zip(v).for_each(|(d, v)| *d += v * scale);
+                }
+                continue;
+            }
+            // Straddling bin between coarse t − 1 and t: the left part to t − 1, the right to t.
+            let sign = if t == c {
+                1.0
+            } else if t - 1 == c {
+                -1.0
+            } else {
+                continue;
+            };
+            let zero = [0.0];
+            let (prev, next) = (row(o, m - 1), row(o, m + 1));
+            for (k, (d, &v)) in dst.iter_mut().zip(v).enumerate() {
+                if v == 0.0 {
+                    continue;
+                }
+                let a = next.map_or(zero[0], |x| x[k]);
+                let b = prev.map_or(zero[0], |x| x[k]);
+                let h = ((a - b) / 16.0).clamp(-0.5 * v.abs(), 0.5 * v.abs());
+                *d += (0.5 * v + sign * h) * scale;
+            }
+        }
+    });
+    out
+}
+
 /// [`coarsen_axes`] with the same ratio `r` on all three axes (the inverse of
 /// [`Spacing::refined`]).
 ///
@@ -94,6 +149,10 @@ pub fn coarsen(h: &Histogram, r: usize) -> Result<Histogram> {
 ///
 /// # Errors
 /// [`Error::InvalidValue`] when a ratio is 0 or `rθ` does not divide `Nθ`.
+///
+/// # Panics
+/// Never: the values are made standard layout first and the coarse shape is the one the
+/// coarse grid was built with (the `expect`s restate that).
 pub fn coarsen_axes(h: &Histogram, rx: usize, ry: usize, rt: usize) -> Result<Histogram> {
     let g = h.grid;
     let n = g.n_theta();
@@ -116,9 +175,14 @@ pub fn coarsen_axes(h: &Histogram, rx: usize, ry: usize, rt: usize) -> Result<Hi
     let nc = n / rt;
     let spacing = Spacing { dx: g.spacing.dx * rx as f64, dy: g.spacing.dy * ry as f64, angles: nc };
     let grid = Grid::new(spacing, ci0, cnx, cj0, cny)?;
-    let v = coarsen_axis(&h.values, 0, g.i0, rxi, ci0, cnx, false);
-    let v = coarsen_axis(&v, 1, g.j0, ryi, cj0, cny, false);
-    let v = coarsen_axis(&v, 2, 0, rti, 0, nc, true);
+    // x and y by whole rows (ratio 1 is the identity), θ (periodic, contiguous) by lines.
+    let std = h.values.as_standard_layout();
+    let fine = std.as_slice().expect("standard layout");
+    let (nx, ny) = (g.nx, g.ny);
+    let v = if rx == 1 { fine.to_vec() } else { coarsen_rows(fine, 1, nx, ny * n, g.i0, rxi, ci0, cnx) };
+    let v = if ry == 1 { v } else { coarsen_rows(&v, cnx, ny, n, g.j0, ryi, cj0, cny) };
+    let v = Array3::from_shape_vec((cnx, cny, n), v).expect("coarse shape");
+    let v = if rt == 1 { v } else { coarsen_axis(&v, 2, 0, rti, 0, nc, true) };
     Ok(Histogram { grid, values: v, log_factor: h.log_factor, counts: None })
 }
 
@@ -138,6 +202,38 @@ mod tests {
         assert_eq!(target(0, 2), (0, false));
         assert_eq!(target(2, 2), (1, false));
         assert_eq!(target(-1, 2), (0, true));
+    }
+
+    /// The row-wise gather of x and y equals the line-wise coarsening bit for bit, for odd and
+    /// even ratios, at any grid offset, with empty bins and bins whose neighbours are missing.
+    #[test]
+    fn rows_match_lines_bit_for_bit() {
+        let shape = (11, 9, 4);
+        let mut fine = Array3::<f64>::zeros(shape);
+        for (n, v) in fine.iter_mut().enumerate() {
+            // Zeros, negatives and a spread of magnitudes.
+            let h = (n as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15) >> 40;
+            *v = if h % 5 == 0 { 0.0 } else { (h % 1000) as f64 / 37.0 - 6.0 };
+        }
+        let flat = fine.as_slice().unwrap();
+        for r in 1..=4i64 {
+            for f0 in [-7i64, -2, 0, 3] {
+                let range = |len: usize| {
+                    let (a, sa) = target(f0, r);
+                    let (b, _) = target(f0 + len as i64 - 1, r);
+                    let a = if sa { a - 1 } else { a };
+                    (a, (b - a + 1) as usize)
+                };
+                let (c0, nc) = range(shape.0);
+                let lines = coarsen_axis(&fine, 0, f0, r, c0, nc, false);
+                let rows = coarsen_rows(flat, 1, shape.0, shape.1 * shape.2, f0, r, c0, nc);
+                assert!(lines.iter().zip(&rows).all(|(a, b)| a.to_bits() == b.to_bits()), "x: r = {r}, f0 = {f0}");
+                let (c0, nc) = range(shape.1);
+                let lines = coarsen_axis(&fine, 1, f0, r, c0, nc, false);
+                let rows = coarsen_rows(flat, shape.0, shape.1, shape.2, f0, r, c0, nc);
+                assert!(lines.iter().zip(&rows).all(|(a, b)| a.to_bits() == b.to_bits()), "y: r = {r}, f0 = {f0}");
+            }
+        }
     }
 
     #[test]

@@ -326,7 +326,7 @@ impl Lane {
     /// pairs by [`Lane::splat`]).
     fn reset(&mut self, out_len: usize) {
         self.acc.fill(C64::default());
-        self.out = vec![0.0; out_len];
+        self.out = crate::zeroed::written_zeros(out_len, 0.0);
         self.tau = 0.0;
         self.any_fft = false;
         self.any_space = false;
@@ -712,14 +712,17 @@ pub(crate) fn convolve_raw_paths(
     };
     grid.spacing.angles = nc;
     let (slices, tau): (Vec<Vec<f64>>, Vec<f64>) = slices.into_iter().unzip();
-    let mut values = Array3::<f64>::zeros(grid.shape());
-    for (m, s) in slices.iter().enumerate() {
-        for i in 0..nx {
-            for j in 0..ny {
-                values[[i, j, m]] = s[i * ny + j];
-            }
+    // Interleaved into (x, y, θ) with θ fastest: written in memory order, one x row per task
+    // (written angle by angle, the stores strided the whole array; a tenth of a refined run).
+    let mut flat = vec![0.0; nx * ny * nc];
+    flat.par_chunks_mut(ny * nc).enumerate().for_each(|(i, plane)| {
+        for (j, dst) in plane.chunks_exact_mut(nc).enumerate() {
+            let q = i * ny + j;
+            dst.iter_mut().zip(&slices).for_each(|(d, s)| *d = s[q]);
         }
-    }
+    });
+    drop(slices);
+    let values = Array3::from_shape_vec(grid.shape(), flat).expect("one value a bin");
     let (px, py) = plan.fft_size();
     let c = 8.0 * f64::EPSILON * ((px * py) as f64).log2().max(1.0) * vol_out;
     let tau = tau.into_iter().map(|t| t * c).collect();
@@ -728,22 +731,48 @@ pub(crate) fn convolve_raw_paths(
 
 /// Sets values with `|v| < τ_n` to zero (per output angle `n`).
 pub(crate) fn clamp_round_off(h: &mut Histogram, tau: &[f64]) -> RoundOff {
-    let mut removed = 0.0;
-    let mut bins = 0;
-    let total: f64 = h.values.sum();
-    for ((_, _, m), v) in h.values.indexed_iter_mut() {
-        if *v != 0.0 && v.abs() < tau[m] {
-            removed += v.abs();
-            bins += 1;
-            *v = 0.0;
+    let n = tau.len();
+    let clamp = |row: &mut [f64], (total, removed, bins): (f64, f64, usize)| {
+        let (mut t, mut r, mut b) = (total, removed, bins);
+        for (v, &tm) in row.iter_mut().zip(tau) {
+            t += *v;
+            if *v != 0.0 && v.abs() < tm {
+                r += v.abs();
+                b += 1;
+                *v = 0.0;
+            }
         }
-    }
+        (t, r, b)
+    };
+    let (total, removed, bins) = match h.values.as_slice_mut() {
+        // Blocks of rows in parallel, their sums added in order (independent of the threads).
+        Some(flat) if n > 0 => flat
+            .par_chunks_mut(n * PASS_ROWS)
+            .map(|block| block.chunks_exact_mut(n).fold((0.0, 0.0, 0), |acc, row| clamp(row, acc)))
+            .collect::<Vec<_>>()
+            .into_iter()
+            .fold((0.0, 0.0, 0), |a, b| (a.0 + b.0, a.1 + b.1, a.2 + b.2)),
+        // Any other layout: value by value, the same test.
+        _ => h.values.indexed_iter_mut().fold((0.0, 0.0, 0), |(t, r, b), ((_, _, m), v)| {
+            let t = t + *v;
+            if *v != 0.0 && v.abs() < tau[m] {
+                let r = r + v.abs();
+                *v = 0.0;
+                (t, r, b + 1)
+            } else {
+                (t, r, b)
+            }
+        }),
+    };
     RoundOff {
         bound: tau.iter().copied().fold(0.0, f64::max),
         clamped_mass: if total != 0.0 { removed / total.abs() } else { 0.0 },
         clamped_bins: bins,
     }
 }
+
+/// Rows of θ values (one `(x, y)` bin each) a task of a parallel pass over a result takes.
+pub(crate) const PASS_ROWS: usize = 4096;
 
 #[cfg(test)]
 mod tests {

@@ -57,6 +57,36 @@ pub fn check_segments<'a>(segments: impl IntoIterator<Item = &'a Chain>, spacing
     Ok(())
 }
 
+/// The value mass, the mass of the negative values and the mean squared reach `E|t|²` (as
+/// [`Moments::of_histogram`]`(h).second`) of `h`, in one pass over the values, in parallel
+/// over x rows whose sums are added in order (the three were five passes, a tenth of a
+/// refined run).
+fn mass_negative_second(h: &Histogram) -> (f64, f64, f64) {
+    use rayon::prelude::*;
+    let g = &h.grid;
+    let values = h.values.as_standard_layout();
+    let flat = values.as_slice().expect("standard layout");
+    let plane = g.ny * g.n_theta();
+    let parts: Vec<(f64, f64, f64)> = if plane == 0 {
+        Vec::new()
+    } else {
+        flat.par_chunks(plane)
+            .enumerate()
+            .map(|(i, p)| {
+                let x = g.x_centre(i);
+                p.chunks_exact(g.n_theta()).enumerate().fold((0.0, 0.0, 0.0), |(t, n, s), (j, row)| {
+                    let y = g.y_centre(j);
+                    let (rt, rn) = row.iter().fold((0.0, 0.0), |(a, b), &v| (a + v, b + v.min(0.0)));
+                    (t + rt, n + rn, s + rt * (x * x + y * y))
+                })
+            })
+            .collect()
+    };
+    let (tot, neg, second) = parts.iter().fold((0.0, 0.0, 0.0), |a, b| (a.0 + b.0, a.1 + b.1, a.2 + b.2));
+    let vol = g.bin_volume();
+    (tot * vol, -neg * vol, second / tot)
+}
+
 /// Refuses a discrete-convolution result whose negative mass or spread shows that the grid is
 /// too coarse for the chain: `exact` are the chain's exact moments, `convolutions` the number
 /// of convolutions performed.
@@ -70,8 +100,7 @@ pub fn check_result(h: &Histogram, exact: &Moments, convolutions: usize) -> Resu
          --refine, or --method sample or hermite",
         s.dx, s.dy
     );
-    let net = h.value_mass();
-    let neg = h.negative_value_mass();
+    let (net, neg, got) = mass_negative_second(h);
     if !(net > 0.0 && net.is_finite()) || neg > MAX_NEGATIVE_MASS * net {
         return Err(Error::invalid(
             "discrete convolution",
@@ -83,7 +112,6 @@ pub fn check_result(h: &Histogram, exact: &Moments, convolutions: usize) -> Resu
             ),
         ));
     }
-    let got = Moments::of_histogram(h).second;
     let blur = (s.dx * s.dx + s.dy * s.dy) / 12.0 * (convolutions as f64 + 1.0);
     let want = exact.second;
     let within = (got - want).abs() <= MAX_SECOND_MOMENT_ERROR * want + blur; // false for NaN

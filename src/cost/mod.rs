@@ -573,27 +573,28 @@ impl Probes {
         }
         let frames = self.frames.entry(key_f).or_insert_with(|| probe_frames(factor));
         let configurations: f64 = factor.iter().map(|m| m.len() as f64).product();
-        let mut bins: HashMap<(i64, i64, usize), u32> = HashMap::new();
-        let mut angles: HashMap<usize, u32> = HashMap::new();
-        for f in frames.iter() {
-            let k = angle_index(f.theta, spacing.angles);
-            *bins.entry((bin_index(f.x, spacing.dx), bin_index(f.y, spacing.dy), k)).or_default() += 1;
-            *angles.entry(k).or_default() += 1;
-        }
+        // Counted by sorting, not hashing: the probes run on every prediction (a default
+        // `workspace` predicts a dozen settings before it starts), and a SipHash map of the
+        // probe frames' bins was most of that time.
+        let mut keys: Vec<(i64, i64, usize)> = frames
+            .iter()
+            .map(|f| (bin_index(f.x, spacing.dx), bin_index(f.y, spacing.dy), angle_index(f.theta, spacing.angles)))
+            .collect();
+        keys.sort_unstable();
+        let bins = run_lengths(&keys);
+        let mut angle_keys: Vec<usize> = keys.iter().map(|k| k.2).collect();
+        angle_keys.sort_unstable();
+        let angle_counts = run_lengths(&angle_keys);
         let exhaustive = frames.len() as f64 >= configurations;
-        let mut est_bins = chao1(bins.values(), exhaustive, configurations.min(grid.len() as f64));
+        let mut est_bins = chao1(bins.iter(), exhaustive, configurations.min(grid.len() as f64));
         if spread {
             let seen = bins.len() as f64;
-            let mut wide = std::collections::HashSet::new();
-            for (i, j, k) in bins.keys() {
-                for (di, dj) in [(-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 0), (0, 1), (1, -1), (1, 0), (1, 1)] {
-                    wide.insert((i + di, j + dj, *k));
-                }
-            }
-            est_bins = (est_bins / seen.max(1.0) * wide.len() as f64).min(grid.len() as f64 * 2.0);
+            keys.dedup();
+            let wide = dilated_count(&keys);
+            est_bins = (est_bins / seen.max(1.0) * wide as f64).min(grid.len() as f64 * 2.0);
         }
         let angles = occupied_angles(factor, spacing.angles)
-            .unwrap_or_else(|| chao1(angles.values(), exhaustive, spacing.angles as f64));
+            .unwrap_or_else(|| chao1(angle_counts.iter(), exhaustive, spacing.angles as f64));
         let o = Occupancy { bins: est_bins, angles };
         self.occupancy.insert(key, o);
         o
@@ -642,6 +643,47 @@ fn chao1<'a>(counts: impl Iterator<Item = &'a u32>, exhaustive: bool, cap: f64) 
         return d;
     }
     (d + f1 * (f1 - 1.0f64).max(0.0) / (2.0 * (f2 + 1.0))).min(cap).max(d)
+}
+
+/// The length of every run of equal values in sorted `v` (the multiplicity of each distinct
+/// value, in order).
+fn run_lengths<T: PartialEq>(v: &[T]) -> Vec<u32> {
+    v.chunk_by(|a, b| a == b).map(|run| run.len() as u32).collect()
+}
+
+/// The number of distinct bins within one bin in x and y (the 3 × 3 neighbourhood, same angle)
+/// of the distinct bins `keys` `(i, j, k)`: per angle, the neighbourhoods marked in a bit set
+/// over the angle's bounding box (a sort of the nine neighbours of every key took most of a
+/// prediction's time). An angle whose box would exceed 2^24 bits is counted by sorting.
+fn dilated_count(keys: &[(i64, i64, usize)]) -> usize {
+    const NEIGHBOURS: [(i64, i64); 9] = [(-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 0), (0, 1), (1, -1), (1, 0), (1, 1)];
+    let mut by_angle = keys.to_vec();
+    by_angle.sort_unstable_by_key(|&(i, j, k)| (k, i, j));
+    let mut bits: Vec<u64> = Vec::new();
+    let mut total = 0;
+    for run in by_angle.chunk_by(|a, b| a.2 == b.2) {
+        let (i0, i1) = run.iter().fold((i64::MAX, i64::MIN), |(lo, hi), k| (lo.min(k.0), hi.max(k.0)));
+        let (j0, j1) = run.iter().fold((i64::MAX, i64::MIN), |(lo, hi), k| (lo.min(k.1), hi.max(k.1)));
+        let (w, h) = ((i1 - i0 + 3) as u64, (j1 - j0 + 3) as u64);
+        if w.saturating_mul(h) > 1 << 24 {
+            let mut wide: Vec<(i64, i64)> =
+                run.iter().flat_map(|&(i, j, _)| NEIGHBOURS.map(|(di, dj)| (i + di, j + dj))).collect();
+            wide.sort_unstable();
+            wide.dedup();
+            total += wide.len();
+            continue;
+        }
+        bits.clear();
+        bits.resize((w * h).div_ceil(64) as usize, 0);
+        for &(i, j, _) in run {
+            for (di, dj) in NEIGHBOURS {
+                let n = ((i + di - i0 + 1) as u64 * h + (j + dj - j0 + 1) as u64) as usize;
+                bits[n / 64] |= 1 << (n % 64);
+            }
+        }
+        total += bits.iter().map(|b| b.count_ones() as usize).sum::<usize>();
+    }
+    total
 }
 
 /// Identity of a factor (its modules by address, in order).
