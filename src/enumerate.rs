@@ -342,6 +342,30 @@ mod tests {
         c
     }
 
+    /// Both paths of [`enumerate_normalised`] (frames listed one by one for a sparse segment,
+    /// per-worker counts for a dense one) give `normalised(enumerate(..))` bin for bin.
+    #[test]
+    fn normalised_enumeration_matches_enumeration_on_both_paths() {
+        let r = Module::revolute("r", 0.13, &linspace(7, -1.2, 1.2)).unwrap();
+        let chain = Chain::new(vec![Arc::new(paper_module(3)), Arc::new(r), Arc::new(paper_module(4))]);
+        // 27 · 7 · 64 = 12096 frames: on the fine grid far fewer than bins, on the coarse more.
+        for (spacing, sparse) in
+            [(Spacing { dx: 0.01, dy: 0.01, angles: 72 }, true), (Spacing { dx: 0.2, dy: 0.2, angles: 8 }, false)]
+        {
+            let opts = EnumerateOptions::default();
+            let n = enumerate_normalised(&chain, spacing, &opts).unwrap();
+            let e = crate::convolution::normalised(&enumerate(&chain, spacing, &opts).unwrap());
+            let frames = chain.configurations().as_f64();
+            assert_eq!(frames * SPARSE_FRAMES_PER_BIN <= n.grid.len() as f64, sparse, "{spacing:?}");
+            assert_eq!(n.grid, e.grid);
+            assert!(n.counts.is_none());
+            assert!((n.log_factor - e.log_factor).abs() < 1e-12, "{} vs {}", n.log_factor, e.log_factor);
+            for (a, b) in n.values.iter().zip(&e.values) {
+                assert!((a - b).abs() <= 1e-12 * b.abs().max(1.0 / frames), "{a} vs {b}");
+            }
+        }
+    }
+
     #[test]
     fn matches_direct_binning_and_sums_to_count() {
         let r = Module::revolute("r", 0.13, &linspace(7, -1.2, 1.2)).unwrap();

@@ -127,3 +127,34 @@ pub fn check_result(h: &Histogram, exact: &Moments, convolutions: usize) -> Resu
     }
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::grid::{Grid, Spacing};
+
+    /// The one-pass mass, negative mass and `E|t|²` equal the histogram's own measures (and
+    /// the moments' second moment) on a grid off the origin with negative values, in the
+    /// standard layout and in another one.
+    #[test]
+    fn one_pass_matches_the_separate_measures() {
+        let g = Grid { spacing: Spacing { dx: 0.05, dy: 0.04, angles: 12 }, i0: -5, nx: 9, j0: 2, ny: 7 };
+        let mut h = Histogram::zeros(g);
+        for (n, v) in h.values.iter_mut().enumerate() {
+            let k = (n as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15) >> 50;
+            *v = (k % 17) as f64 - 4.0;
+        }
+        let check = |h: &Histogram| {
+            let (net, neg, second) = mass_negative_second(h);
+            assert!((net - h.value_mass()).abs() < 1e-12 * h.value_mass().abs());
+            assert!((neg - h.negative_value_mass()).abs() < 1e-12 * h.negative_value_mass());
+            let want = Moments::of_histogram(h).second;
+            assert!((second - want).abs() < 1e-12 * want.abs(), "{second} vs {want}");
+        };
+        check(&h);
+        // The same values in θ-major memory order.
+        let mut t = ndarray::Array3::<f64>::zeros(ndarray::ShapeBuilder::f((g.nx, g.ny, g.n_theta())));
+        t.assign(&h.values);
+        check(&Histogram { values: t, ..h.clone() });
+    }
+}

@@ -883,6 +883,29 @@ mod tests {
         Chain::repeat(Module::truss("vgt", 0.2, &l, &l, &l, false).unwrap(), n)
     }
 
+    /// The bit-set count of the 3 × 3 neighbourhoods equals a sort of all nine neighbours of
+    /// every key, with angles whose box is small and one whose box is too large for bits.
+    #[test]
+    fn dilated_count_matches_sorting_the_neighbours() {
+        let mut keys: Vec<(i64, i64, usize)> = (0..3000u64)
+            .map(|n| {
+                let h = (n + 1).wrapping_mul(0x9e37_79b9_7f4a_7c15);
+                ((h >> 40) as i64 % 60 - 30, (h >> 20) as i64 % 50 - 7, (h % 5) as usize)
+            })
+            .collect();
+        keys.extend([(-5_000_000, 0, 7), (5_000_000, 3, 7), (0, 0, 7)]);
+        keys.sort_unstable();
+        keys.dedup();
+        let mut wide: Vec<(i64, i64, usize)> = keys
+            .iter()
+            .flat_map(|&(i, j, k)| (-1..=1).flat_map(move |di| (-1..=1).map(move |dj| (i + di, j + dj, k))))
+            .collect();
+        wide.sort_unstable();
+        wide.dedup();
+        assert_eq!(dilated_count(&keys), wide.len());
+        assert_eq!(dilated_count(&[]), 0);
+    }
+
     #[test]
     fn occupancy_of_a_small_factor_is_exact() {
         // 64 frames: the probe enumerates them, so the estimate is the true count.
