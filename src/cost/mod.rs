@@ -94,20 +94,20 @@ impl Calibration {
     /// every other process stopped), rounded to three figures; `docs/BENCHMARKS-cost.md`
     /// prints a fresh calibration beside them.
     pub const MEASURED: Calibration = Calibration {
-        frame: 1.68e-9,
-        sample: 1.24e-8,
-        fft: 3.43e-10,
-        mac: 9.61e-10,
-        splat_bilinear: 1.09e-8,
-        splat_moment: 2.13e-8,
-        bin: 9.31e-10,
-        alloc: 2.52e-9,
-        binned: PipelinePrices { scale: 0.894, bin: 2.75e-10, alloc: 8.75e-9 },
-        exact: PipelinePrices { scale: 1.34, bin: 0.0, alloc: 0.0 },
-        hermite: 1.69e-8,
-        scale_hermite: 2.11,
+        frame: 1.65e-9,
+        sample: 1.25e-8,
+        fft: 3.40e-10,
+        mac: 9.25e-10,
+        splat_bilinear: 7.92e-9,
+        splat_moment: 1.98e-8,
+        bin: 4.74e-10,
+        alloc: 3.01e-9,
+        binned: PipelinePrices { scale: 0.880, bin: 2.43e-10, alloc: 2.83e-9 },
+        exact: PipelinePrices { scale: 1.23, bin: 0.0, alloc: 0.0 },
+        hermite: 1.53e-8,
+        scale_hermite: 2.27,
         efficiency: 1.0,
-        efficiency_direct: 0.78,
+        efficiency_direct: 0.97,
     };
 
     /// Times each kernel on a small problem and fits each convolution pipeline's
