@@ -553,6 +553,8 @@ type Factor = Vec<Arc<crate::manipulator::Module>>;
 struct Probes {
     frames: HashMap<usize, Vec<Frame>>,
     occupancy: HashMap<(usize, u64, u64, usize), Occupancy>,
+    /// Each factor's distinct end angles (`None`: too many), computed once for all spacings.
+    angle_sets: HashMap<usize, Option<Vec<f64>>>,
 }
 
 /// Estimated non-empty bins and occupied angle bins of a factor on a fine grid.
@@ -593,7 +595,11 @@ impl Probes {
             let wide = dilated_count(&keys);
             est_bins = (est_bins / seen.max(1.0) * wide as f64).min(grid.len() as f64 * 2.0);
         }
-        let angles = occupied_angles(factor, spacing.angles)
+        let set = self
+            .angle_sets
+            .entry(key_f)
+            .or_insert_with(|| convolution::exact_angles::distinct_angles(&Chain::new(factor.clone()), 4096));
+        let angles = occupied_angles(factor, set.as_deref(), spacing.angles)
             .unwrap_or_else(|| chao1(angle_counts.iter(), exhaustive, spacing.angles as f64));
         let o = Occupancy { bins: est_bins, angles };
         self.occupancy.insert(key, o);
@@ -602,12 +608,12 @@ impl Probes {
 }
 
 /// The angle bins (of `n`) a factor's end angles occupy: exactly from its distinct angles when
-/// they are few (at most 4096), else every bin between the sums of the modules' least and
-/// greatest angles (exact for the dense angle sets of many-state modules). `None` when a
-/// module's angles are not confined to less than a half turn (no meaningful span).
-fn occupied_angles(factor: &Factor, n: usize) -> Option<f64> {
-    let chain = Chain::new(factor.clone());
-    if let Some(set) = convolution::exact_angles::distinct_angles(&chain, 4096) {
+/// they are few (`distinct`, at most 4096, computed once a factor by the caller), else every bin
+/// between the sums of the modules' least and greatest angles (exact for the dense angle sets
+/// of many-state modules). `None` when a module's angles are not confined to less than a half
+/// turn (no meaningful span).
+fn occupied_angles(factor: &Factor, distinct: Option<&[f64]>, n: usize) -> Option<f64> {
+    if let Some(set) = distinct {
         let mut bins: Vec<usize> = set.iter().map(|a| angle_index(*a, n)).collect();
         bins.sort_unstable();
         bins.dedup();
