@@ -7,7 +7,8 @@
 //!
 //! `SPEC`: a spec file, `paper` (the Section 4 arm) or `paperN` (N paper modules); `SOLVER`:
 //! `beam`, `exact`, `greedy` or `greedy-first-state` (`ik::greedy::Empty::First`); `W` the beam
-//! width (`BEAM_K=C` in the environment sets the completions); `REPS` timed batch passes after
+//! width (`BEAM_K=C` in the environment sets the completions, `BEAM_SPREAD=ε` the
+//! spread); `REPS` timed batch passes after
 //! a warm one (wall and process CPU time a query); `EXACT.csv` a `wsdensity ik --solver exact`
 //! output over the first rows of the same targets, for the gap to the optimum; `N` the first
 //! targets only.
@@ -70,6 +71,9 @@ fn main() {
     }
     if let Ok(c) = std::env::var("BEAM_K") {
         o.completions = Some(c.parse().unwrap());
+    }
+    if let Ok(c) = std::env::var("BEAM_SPREAD") {
+        o.spread = Some(c.parse().unwrap());
     }
     // warm
     let sols: Vec<_> = plan.solve_batch(&targets, &o).into_iter().map(|s| s.unwrap()).collect();

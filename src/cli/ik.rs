@@ -103,6 +103,10 @@ pub struct IkArgs {
     /// heads, where completing only the cheapest 768 let the error grow with B (docs/ik.md).
     #[arg(long, value_name = "C")]
     pub completions: Option<usize>,
+    /// Least distance d between the residual targets of two beam entries, so that the beam
+    /// does not fill with near-copies of one partial configuration (docs/ik.md, "Long chains").
+    #[arg(long, value_name = "D")]
+    pub spread: Option<f64>,
     /// Leave the angle free: d is the position error.
     #[arg(long)]
     pub position_only: bool,
@@ -288,6 +292,7 @@ pub fn ik(rep: &Reporter, a: &IkArgs) -> anyhow::Result<()> {
         solver: a.solver.into(),
         beam: a.beam,
         completions: a.completions,
+        spread: a.spread,
         position_only: a.position_only,
         max_exact_queries: a.max_exact_queries,
     };

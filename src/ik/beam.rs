@@ -47,6 +47,65 @@ pub(crate) fn step_residual(f: &Frame, r: &Pose) -> Pose {
     Pose { x: f.c * dx + f.s * dy, y: -f.s * dx + f.c * dy, theta }
 }
 
+/// How the beam searches ([`solve`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Settings {
+    /// Beam width `W`: partial configurations kept a level.
+    pub width: usize,
+    /// Children of the last head level completed by an exact tail query, cheapest first.
+    pub completions: usize,
+    /// Least distance `d` between the residual targets of two kept entries (0: none).
+    pub spread: f64,
+}
+
+/// `d²` between two residual targets, `ℓ` the angle weight (θ periodic; both in `[−π, π)`).
+#[inline]
+fn residual_distance2(a: &Pose, b: &Pose, l: f64) -> f64 {
+    let t = (a.theta - b.theta).abs();
+    let t = if t > PI { TAU - t } else { t };
+    let (dx, dy) = (a.x - b.x, a.y - b.y);
+    dx * dx + dy * dy + (l * t) * (l * t)
+}
+
+/// Keeps the `width` cheapest children whose residuals lie at least `spread` from every cheaper
+/// kept child's (`ℓ` the angle weight), in cost order; fewer when not that many are so spread.
+fn keep_spread(children: &mut Vec<(f64, u32, u32, Pose)>, width: usize, spread: f64, l: f64) {
+    let s2 = spread * spread;
+    let cmp = |a: &(f64, u32, u32, Pose), b: &(f64, u32, u32, Pose)| a.0.total_cmp(&b.0);
+    // Most levels fill the beam from the cheapest few widths: sort those first, the rest only
+    // when they do not.
+    let pool = (4 * width).min(children.len());
+    if pool < children.len() {
+        children.select_nth_unstable_by(pool - 1, cmp);
+    }
+    children[..pool].sort_unstable_by(cmp);
+    let mut kept = 0;
+    let mut i = 0;
+    while i < children.len() && kept < width {
+        if i == pool {
+            children[pool..].sort_unstable_by(cmp);
+        }
+        let r = children[i].3;
+        if children[..kept].iter().all(|c| residual_distance2(&c.3, &r, l) >= s2) {
+            children.swap(kept, i);
+            kept += 1;
+        }
+        i += 1;
+    }
+    children.truncate(kept);
+}
+
+/// What one beam query went through ([`trace`]; diagnostics, docs/ik.md "Long chains").
+#[derive(Debug, Clone, Default)]
+pub struct Trace {
+    /// The beam after each head level but the last: per entry its residual target, its states
+    /// and its cost.
+    pub levels: Vec<Vec<(Pose, Vec<usize>, f64)>>,
+    /// Every child of the last head level in cost order: its cost, residual target, parent
+    /// index in the last beam, and the distance of its best completion (an unbounded query).
+    pub last: Vec<(f64, Pose, usize, f64)>,
+}
+
 /// The beam's configuration for `target` with width `width`, completing the `completions`
 /// cheapest children of the last head level by the exact tail.
 ///
@@ -55,7 +114,29 @@ pub(crate) fn step_residual(f: &Frame, r: &Pose) -> Pose {
 ///
 /// # Panics
 /// Never: the first query of a step is unbounded, so it always finds a frame.
-pub fn solve(plan: &Plan, target: &Pose, position_only: bool, width: usize, completions: usize) -> Result<Vec<usize>> {
+pub fn solve(plan: &Plan, target: &Pose, position_only: bool, settings: &Settings) -> Result<Vec<usize>> {
+    run(plan, target, position_only, settings, None)
+}
+
+/// [`solve`], recording every level's beam and every last-level child's best completion.
+///
+/// # Errors
+/// As [`solve`].
+pub fn trace(plan: &Plan, target: &Pose, position_only: bool, settings: &Settings) -> Result<(Vec<usize>, Trace)> {
+    let mut t = Trace::default();
+    let s = run(plan, target, position_only, settings, Some(&mut t))?;
+    Ok((s, t))
+}
+
+fn run(
+    plan: &Plan,
+    target: &Pose,
+    position_only: bool,
+    settings: &Settings,
+    mut trace: Option<&mut Trace>,
+) -> Result<Vec<usize>> {
+    let Settings { width, completions, spread } = *settings;
+    let l = if position_only { 0.0 } else { plan.angle_weight };
     let b = plan.chain.len();
     let h = b - plan.exact_tail;
     let tree = plan.tail_tree(position_only)?;
@@ -79,6 +160,12 @@ pub fn solve(plan: &Plan, target: &Pose, position_only: bool, width: usize, comp
         if last {
             // The exact tail completes every child, cheapest first (a tight bound early).
             children.sort_by(|a, b| a.0.total_cmp(&b.0));
+            if let Some(t) = trace.as_deref_mut() {
+                t.last = children
+                    .iter()
+                    .map(|(c, p, _, r)| (*c, *r, *p as usize, tree.nearest(r).distance2.sqrt()))
+                    .collect();
+            }
             let mut best = f64::INFINITY;
             let mut chosen: Option<(u32, u32, u64)> = None;
             for (_, p, s, r) in children.iter().take(completions) {
@@ -98,9 +185,23 @@ pub fn solve(plan: &Plan, target: &Pose, position_only: bool, width: usize, comp
             states.extend(tree.states(idx));
             return Ok(states);
         }
-        if children.len() > width {
+        if spread > 0.0 {
+            keep_spread(&mut children, width, spread, l);
+        } else if children.len() > width {
             children.select_nth_unstable_by(width - 1, |a, b| a.0.total_cmp(&b.0));
             children.truncate(width);
+        }
+        if let Some(t) = trace.as_deref_mut() {
+            t.levels.push(
+                children
+                    .iter()
+                    .map(|(c, p, s, r)| {
+                        let mut st = beam[*p as usize].states.clone();
+                        st.push(*s as usize);
+                        (*r, st, *c)
+                    })
+                    .collect(),
+            );
         }
         beam = children
             .into_iter()

@@ -43,6 +43,9 @@ pub fn default_completions(head: usize) -> usize {
     DEFAULT_COMPLETIONS_PER_HEAD_MODULE.saturating_mul(head.max(1))
 }
 
+/// The default least distance between the residual targets of two beam entries.
+pub const DEFAULT_SPREAD: f64 = 0.0;
+
 /// The default limit on the head configurations the exact solver visits.
 pub const DEFAULT_MAX_EXACT_QUERIES: f64 = 4_294_967_296.0;
 
@@ -108,6 +111,9 @@ pub struct SolveOptions {
     /// Children of the beam's last head level completed by an exact tail query, cheapest first;
     /// `None`: [`default_completions`] of the plan's head.
     pub completions: Option<usize>,
+    /// Least distance `d` between the residual targets of two beam entries; `None`:
+    /// [`DEFAULT_SPREAD`].
+    pub spread: Option<f64>,
     /// Leave θ free (`d` = position error).
     pub position_only: bool,
     /// The exact solver refuses chains whose head has more configurations than this.
@@ -120,6 +126,7 @@ impl Default for SolveOptions {
             solver: Solver::Beam,
             beam: DEFAULT_BEAM,
             completions: None,
+            spread: None,
             position_only: false,
             max_exact_queries: DEFAULT_MAX_EXACT_QUERIES,
         }
@@ -361,7 +368,8 @@ impl Plan {
                 if completions == 0 {
                     return Err(Error::invalid("IK", "completions", "must be at least 1, got 0"));
                 }
-                super::beam::solve(self, &t, po, opts.beam, completions)?
+                let spread = opts.spread.unwrap_or(DEFAULT_SPREAD);
+                super::beam::solve(self, &t, po, &super::beam::Settings { width: opts.beam, completions, spread })?
             }
         };
         Ok(self.solution(states, &t, opts.position_only))
