@@ -33,6 +33,7 @@ fn paper(b: usize) -> Chain {
 /// One target's figures.
 struct Row {
     d: f64,
+    c9: usize,
     c3: usize,
     c2: usize,
     np: usize,
@@ -74,12 +75,29 @@ fn main() {
             Pose::new(v[0], v[1], v[2])
         })
         .collect();
-    let spread = std::env::var("BEAM_SPREAD").map(|s| s.parse().unwrap()).unwrap_or(0.0);
-    let o = SolveOptions { spread: Some(spread), ..SolveOptions::default() };
+    // BEAM_SPREAD=D in the environment: the spread (default: the plan's).
+    let o = SolveOptions {
+        spread: std::env::var("BEAM_SPREAD").ok().map(|s| s.parse().unwrap()),
+        ..SolveOptions::default()
+    };
+    let spread = plan.spread(&o);
     let (w, c) = (o.beam, plan.completions(&o));
     let settings = beam::Settings { width: w, completions: c, spread };
     let l = plan.angle_weight();
     let h = plan.head();
+    // Pairs of the module's states that commute (s·t = t·s up to round-off): two modules in
+    // such states reach the same frame in either order.
+    let states = &chain.modules[0].states;
+    let mut commuting = 0;
+    for (i, u) in states.iter().enumerate() {
+        for v in &states[i + 1..] {
+            if u.compose(v).distance(&v.compose(u)) < 1e-12 {
+                commuting += 1;
+            }
+        }
+    }
+    let translations = states.iter().filter(|s| s.theta.abs() < 1e-12).count();
+    println!("module: {} states, {translations} pure translations, {commuting} commuting pairs", states.len());
     let rows: Vec<_> = targets
         .par_iter()
         .map(|t| {
@@ -87,6 +105,7 @@ fn main() {
             let d = plan.evaluate(&s, t, false).1.distance;
             let lastbeam = tr.levels.last().unwrap();
             let res: Vec<Pose> = lastbeam.iter().map(|e| e.0).collect();
+            let c9 = clusters(&res, 1e-9, l);
             let c3 = clusters(&res, 1e-3, l);
             let c2 = clusters(&res, 1e-2, l);
             let mut parents: Vec<&[usize]> = lastbeam.iter().map(|e| &e.1[..e.1.len() - 1]).collect();
@@ -101,7 +120,7 @@ fn main() {
             let rank = tr.last.iter().position(|x| x.3 == best).unwrap();
             let near2 = tr.last.iter().filter(|x| x.3 <= 2.0 * best).count();
             let ld = plan.field(b).log_density_at(t, false);
-            Row { d, c3, c2, np, since, rank, near2, ld, states: s }
+            Row { d, c9, c3, c2, np, since, rank, near2, ld, states: s }
         })
         .collect();
     let col = |f: &dyn Fn(&Row) -> f64| -> Vec<f64> { rows.iter().map(f).collect() };
@@ -111,6 +130,7 @@ fn main() {
     };
     println!("B = {b}, head {h}, W = {w}, C = {c}, spread {spread:e}, n = {}", rows.len());
     show("d", &d);
+    show("last beam: distinct within 1e-9", &col(&|r| r.c9 as f64));
     show("last beam: clusters within 1e-3", &col(&|r| r.c3 as f64));
     show("last beam: clusters within 1e-2", &col(&|r| r.c2 as f64));
     show("last beam: distinct parents", &col(&|r| r.np as f64));
@@ -128,6 +148,31 @@ fn main() {
     ] {
         let v: Vec<f64> = rows.iter().filter(|r| f(r.ld)).map(|r| r.d).collect();
         show(name, &v);
+    }
+    // RESOLVE=K: each solution's last K modules solved again exactly (the benchmark's reference).
+    if let Ok(k) = std::env::var("RESOLVE") {
+        let k: usize = k.parse().unwrap();
+        let sub = Plan::build(
+            &paper(k),
+            &wsdensity::ik::PlanOptions { angle_weight: Some(l), ..wsdensity::ik::PlanOptions::default() },
+        )
+        .unwrap();
+        let pre = paper(b - k);
+        let ex = SolveOptions { solver: wsdensity::ik::Solver::Exact, ..SolveOptions::default() };
+        let gap: Vec<f64> = rows
+            .par_iter()
+            .zip(&targets)
+            .map(|(r, t)| {
+                let res = end_frame(&pre, &r.states[..b - k]).inverse().compose(t);
+                r.d - sub.solve(&res, &ex).unwrap().distance
+            })
+            .collect();
+        show(&format!("gap to re-solving the last {k}"), &gap);
+        println!(
+            "  p99 {:.4e}, zero (< 1e-12) {:.1}%",
+            q(&gap, 0.99),
+            100.0 * gap.iter().filter(|g| **g < 1e-12).count() as f64 / gap.len() as f64
+        );
     }
     if let (Some(b2), Some(p2)) = (a.get(5), a.get(6)) {
         let b2: usize = b2.parse().unwrap();

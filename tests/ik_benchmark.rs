@@ -701,6 +701,18 @@ fn mark(ok: bool) -> &'static str {
 /// One summary row: arm, figure, target, measured, met.
 type Row = (&'static str, String, String, String, bool);
 
+/// How much a scaling figure may grow from the first `B`'s ([`growth`]).
+const GROWTH_ALLOWED: f64 = 1.5;
+
+/// The least reference of a growth ratio: far above round-off, far below any `d` measured.
+const GROWTH_FLOOR: f64 = 1e-9;
+
+/// `value` over the first `B`'s `reference`, or over [`GROWTH_FLOOR`] when that is larger (a
+/// reference of ~0, where re-solving found nothing better, is no yardstick).
+fn growth(value: f64, reference: f64) -> f64 {
+    value / reference.max(GROWTH_FLOOR)
+}
+
 fn table(acc: &Value, tm: &BTreeMap<String, f64>, loads: &Value, threads: usize) -> (String, Vec<Row>) {
     let mut summary: Vec<Row> = Vec::new();
     let f1 = &acc["fig1"];
@@ -712,7 +724,7 @@ fn table(acc: &Value, tm: &BTreeMap<String, f64>, loads: &Value, threads: usize)
         "Written by `cargo test --release --test ik_benchmark -- --ignored --nocapture timing` after the \
          `accuracy` phase (`tests/ik_benchmark.rs`; both phases are described there). Targets: \
          `benches/ik-targets/*.csv` (seeded, committed). ℓ = {L}, default beam width W = {}, completions \
-         C = {} per head module (all children when that is more) and exact tail. Machine: x86_64, {threads} threads, shared with other sessions. Accuracy \
+         C = {} per head module (all children when that is more), spread {:e} of the mean module reach (beam entries whose residual targets coincide kept once) and exact tail. Machine: x86_64, {threads} threads, shared with other sessions. Accuracy \
          phase (niced, beside other work) `uptime`: {} → {}.\n\n**Timing**: in sections (`WSD_IK_TIMING_PARTS`), \
          each its own run of the test binary; \"frozen\" marks a section run under the team's \
          `/tmp/freeze.sh`, which stops every other team process for the run (`WSD_IK_FROZEN=1`). \
@@ -720,6 +732,7 @@ fn table(acc: &Value, tm: &BTreeMap<String, f64>, loads: &Value, threads: usize)
          section starts with the load of the work it stopped): {}.\n",
         wsdensity::ik::plan::DEFAULT_BEAM,
         wsdensity::ik::plan::DEFAULT_COMPLETIONS_PER_HEAD_MODULE,
+        wsdensity::ik::plan::DEFAULT_SPREAD_PER_REACH,
         acc["load_start"].as_str().unwrap_or("?"),
         acc["load_end"].as_str().unwrap_or("?"),
         timing_how(loads)
@@ -891,14 +904,22 @@ fn table(acc: &Value, tm: &BTreeMap<String, f64>, loads: &Value, threads: usize)
     writeln!(
         s,
         "Unif targets from a sampled histogram. Reference: each beam solution's last {} modules re-solved exactly \
-         (meet in the middle, head kept); the gap is beam's d minus that. Tail densities on dx = dy = {}, {} angles. \
-         A failure is a NaN or d > 0.2 (the module width). \"Error not growing with B\" is judged as the p90 of d \
-         and the median gap each within 1.5× of the first B's (the README summary's verdict).\n",
+         (meet in the middle, head kept); the gap is beam's d minus that (≥ 0 up to round-off: the re-solve keeps \
+         beam's own tail among its candidates). Tail densities on dx = dy = {}, {} angles. A failure is a NaN or \
+         d > 0.2 (the module width).\n\n\
+         **Verdict** (the README summary's): \"the error does not grow with B\" is judged as the p90 of d, the p90 \
+         of the gap and the p99 of the gap, each within {GROWTH_ALLOWED}× of the first B's; \"latency about linear\" as \
+         the batch time a query per module within {GROWTH_ALLOWED}× of the first B's; and no failure. A ratio is \
+         taken against the first B's value or {GROWTH_FLOOR:e}, whichever is larger: far above round-off (10⁻¹⁵) \
+         and far below any d measured here (10⁻⁵), so where the first B's re-solve finds nothing better, a gap \
+         appearing later fails. Not the median gap: the re-solve finds nothing better (gap < 10⁻¹²) for about half \
+         the targets at every B (the column \"gap 0\"), so the median gap is round-off and a ratio to it means \
+         nothing; the misses the beam makes show in the upper quantiles.\n",
         sc["resolved_modules"], sc["spacing"][0], sc["spacing"][1]
     )
     .unwrap();
-    writeln!(s, "| B | targets | plan build s (accuracy phase: niced, loaded machine) | load ms | median d | p90 d | max d | median gap | p99 gap | failures | ms a query (batch) | ms a query (one at a time) |\n|---|---|---|---|---|---|---|---|---|---|---|---|").unwrap();
-    let mut first: Option<(f64, f64)> = None;
+    writeln!(s, "| B | targets | plan build s (accuracy phase: niced, loaded machine) | load ms | median d | p90 d | max d | gap 0 (< 1e-12) | p90 gap | p99 gap | max gap | failures | ms a query (batch) | ms a query a module (batch) | ms a query (one at a time) |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|").unwrap();
+    let mut first: Option<[f64; 4]> = None;
     for b in scaling_bs() {
         let e = &sc[format!("{b}")];
         if e.is_null() {
@@ -906,39 +927,47 @@ fn table(acc: &Value, tm: &BTreeMap<String, f64>, loads: &Value, threads: usize)
         }
         let d = floats(&e["beam"]);
         let g = gaps(&d, &floats(&e["resolved"]));
+        let per_module = tm[&format!("b{b}/beam")] / b as f64;
+        let now = [quantile(&d, 0.9), quantile(&g, 0.9), quantile(&g, 0.99), per_module];
+        let base = *first.get_or_insert(now);
+        let ratios: Vec<f64> = now.iter().zip(&base).map(|(v, r)| growth(*v, *r)).collect();
         summary.push((
             "scaling",
             format!(
-                "B = {b}: beam median d / p90 d / median gap to re-solving the last modules / failures / ms a query"
+                "B = {b}: beam median d / p90 d / p90, p99 gap to re-solving the last modules / failures / ms a query (a module)"
             ),
-            "0 failures (NaN or d > 0.2); p90 d and median gap within 1.5× of the first B's".into(),
             format!(
-                "{} / {} / {} / {} / {}",
-                sci(quantile(&d, 0.5)),
-                sci(quantile(&d, 0.9)),
-                sci(quantile(&g, 0.5)),
-                e["failures"],
-                ms(tm[&format!("b{b}/beam")])
+                "0 failures (NaN or d > 0.2); p90 d, p90 gap, p99 gap and ms a module each within {GROWTH_ALLOWED}× of the first B's"
             ),
-            {
-                let (p90, gap) = (quantile(&d, 0.9), quantile(&g, 0.5));
-                let (p0, g0) = *first.get_or_insert((p90, gap));
-                e["failures"].as_u64() == Some(0) && p90 <= 1.5 * p0.abs() && gap <= 1.5 * g0.abs()
-            },
+            format!(
+                "{} / {} / {}, {} / {} / {} ({}); ratios {}",
+                sci(quantile(&d, 0.5)),
+                sci(now[0]),
+                sci(now[1]),
+                sci(now[2]),
+                e["failures"],
+                ms(tm[&format!("b{b}/beam")]),
+                ms(per_module),
+                ratios.iter().map(|r| format!("{r:.2}")).collect::<Vec<_>>().join(", ")
+            ),
+            e["failures"].as_u64() == Some(0) && ratios.iter().all(|r| *r <= GROWTH_ALLOWED),
         ));
         writeln!(
             s,
-            "| {b} | {} | {:.1} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
+            "| {b} | {} | {:.1} | {} | {} | {} | {} | {:.1}% | {} | {} | {} | {} | {} | {} | {} |",
             d.len(),
             e["build_seconds"].as_f64().unwrap(),
             ms(tm[&format!("b{b}/load")]),
             sci(quantile(&d, 0.5)),
-            sci(quantile(&d, 0.9)),
+            sci(now[0]),
             sci(quantile(&d, 1.0)),
-            sci(quantile(&g, 0.5)),
-            sci(quantile(&g, 0.99)),
+            frac(&g, |x| x < 1e-12),
+            sci(now[1]),
+            sci(now[2]),
+            sci(quantile(&g, 1.0)),
             e["failures"],
             ms(tm[&format!("b{b}/beam")]),
+            ms(per_module),
             ms(tm[&format!("b{b}/beam1")]),
         )
         .unwrap();

@@ -29,6 +29,9 @@ struct Partial {
     states: Vec<usize>,
 }
 
+/// A child of the beam: its cost, its parent's index in the beam, its state, its residual.
+pub(crate) type Child = (f64, u32, u32, Pose);
+
 /// `f⁻¹·r` from `f`'s stored rotation (no trigonometry): the residual target after one more
 /// module in state `f`, from the residual `r` before it.
 #[inline]
@@ -69,21 +72,31 @@ fn residual_distance2(a: &Pose, b: &Pose, l: f64) -> f64 {
 
 /// Keeps the `width` cheapest children whose residuals lie at least `spread` from every cheaper
 /// kept child's (`ℓ` the angle weight), in cost order; fewer when not that many are so spread.
-fn keep_spread(children: &mut Vec<(f64, u32, u32, Pose)>, width: usize, spread: f64, l: f64) {
-    let s2 = spread * spread;
-    let cmp = |a: &(f64, u32, u32, Pose), b: &(f64, u32, u32, Pose)| a.0.total_cmp(&b.0);
-    // Most levels fill the beam from the cheapest few widths: sort those first, the rest only
-    // when they do not.
-    let pool = (4 * width).min(children.len());
-    if pool < children.len() {
-        children.select_nth_unstable_by(pool - 1, cmp);
+/// `spread = 0` keeps the `width` cheapest (ties in any order).
+pub(crate) fn keep_spread(children: &mut Vec<Child>, width: usize, spread: f64, l: f64) {
+    let cmp = |a: &Child, b: &Child| a.0.total_cmp(&b.0);
+    if spread <= 0.0 {
+        if children.len() > width {
+            children.select_nth_unstable_by(width - 1, cmp);
+            children.truncate(width);
+        }
+        return;
     }
-    children[..pool].sort_unstable_by(cmp);
+    let s2 = spread * spread;
+    // Children are sorted in growing cheapest blocks (most levels fill the beam from the first
+    // few widths), each block by one selection and a sort of the block only.
+    let mut sorted = 0;
     let mut kept = 0;
     let mut i = 0;
     while i < children.len() && kept < width {
-        if i == pool {
-            children[pool..].sort_unstable_by(cmp);
+        if i == sorted {
+            let end = (sorted + 4 * width.max(sorted)).min(children.len());
+            let rest = &mut children[sorted..];
+            if end - sorted < rest.len() {
+                rest.select_nth_unstable_by(end - sorted - 1, cmp);
+            }
+            rest[..end - sorted].sort_unstable_by(cmp);
+            sorted = end;
         }
         let r = children[i].3;
         if children[..kept].iter().all(|c| residual_distance2(&c.3, &r, l) >= s2) {
@@ -146,7 +159,7 @@ fn run(
         let m = b - k - 1; // modules left after module k
         let field = plan.field(m);
         let last = k + 1 == h;
-        let mut children: Vec<(f64, u32, u32, Pose)> = Vec::with_capacity(beam.len() * frames.len());
+        let mut children: Vec<Child> = Vec::with_capacity(beam.len() * frames.len());
         for (p, part) in beam.iter().enumerate() {
             for (s, f) in frames.iter().enumerate() {
                 let r = step_residual(f, &part.residual);
@@ -185,12 +198,7 @@ fn run(
             states.extend(tree.states(idx));
             return Ok(states);
         }
-        if spread > 0.0 {
-            keep_spread(&mut children, width, spread, l);
-        } else if children.len() > width {
-            children.select_nth_unstable_by(width - 1, |a, b| a.0.total_cmp(&b.0));
-            children.truncate(width);
-        }
+        keep_spread(&mut children, width, spread, l);
         if let Some(t) = trace.as_deref_mut() {
             t.levels.push(
                 children
@@ -220,6 +228,78 @@ fn run(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The slow twin of `keep_spread`: every child sorted by cost, then kept when at least
+    /// `spread` from every kept one.
+    fn keep_spread_slow(children: &[Child], width: usize, spread: f64, l: f64) -> Vec<Child> {
+        let mut all = children.to_vec();
+        all.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let mut kept: Vec<Child> = Vec::new();
+        for c in all {
+            if kept.len() < width && kept.iter().all(|k| residual_distance2(&k.3, &c.3, l).sqrt() >= spread) {
+                kept.push(c);
+            }
+        }
+        kept
+    }
+
+    #[test]
+    fn keep_spread_equals_its_slow_twin() {
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(11);
+        for case in 0..200 {
+            let n = rng.random_range(1..400);
+            // Few distinct residuals, many copies (as commuting states make), some nearly equal.
+            let distinct: Vec<Pose> = (0..rng.random_range(1..60))
+                .map(|_| Pose::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0), rng.random_range(-PI..PI)))
+                .collect();
+            let children: Vec<Child> = (0..n)
+                .map(|i| {
+                    let r = distinct[rng.random_range(0..distinct.len())];
+                    let jitter = if rng.random_bool(0.3) { rng.random_range(-1e-3..1e-3) } else { 0.0 };
+                    (rng.random_range(0.0..1.0), i as u32, 0, Pose::new(r.x + jitter, r.y, r.theta))
+                })
+                .collect();
+            let width = rng.random_range(1..80);
+            let spread = [0.0, 1e-9, 5e-4, 0.3][case % 4];
+            let l = [0.2, 0.0][case % 2];
+            let mut fast = children.clone();
+            keep_spread(&mut fast, width, spread, l);
+            if spread == 0.0 {
+                // The `width` cheapest, in any order.
+                let mut want: Vec<f64> = children.iter().map(|c| c.0).collect();
+                want.sort_by(f64::total_cmp);
+                want.truncate(width);
+                let mut got: Vec<f64> = fast.iter().map(|c| c.0).collect();
+                got.sort_by(f64::total_cmp);
+                assert_eq!(got, want, "case {case}");
+                continue;
+            }
+            let slow = keep_spread_slow(&children, width, spread, l);
+            let key = |v: &[Child]| v.iter().map(|c| (c.0, c.1)).collect::<Vec<_>>();
+            assert_eq!(key(&fast), key(&slow), "case {case}: n {n}, width {width}, spread {spread}");
+            if spread == 1e-9 {
+                // Only copies are dropped: as many kept as there are distinct residuals.
+                let mut d: Vec<Pose> = Vec::new();
+                for c in &children {
+                    if !d.iter().any(|p| residual_distance2(p, &c.3, l) == 0.0) {
+                        d.push(c.3);
+                    }
+                }
+                assert_eq!(fast.len(), d.len().min(width), "case {case}");
+            }
+        }
+    }
+
+    #[test]
+    fn residual_distance_wraps_the_angle() {
+        let a = Pose::new(0.0, 0.0, PI - 0.01);
+        let b = Pose::new(0.0, 0.0, -PI + 0.01);
+        assert!((residual_distance2(&a, &b, 0.5).sqrt() - 0.5 * 0.02).abs() < 1e-12);
+        assert_eq!(residual_distance2(&a, &b, 0.0), 0.0);
+        let c = Pose::new(0.3, -0.4, 1.0);
+        assert!((residual_distance2(&c, &Pose::new(0.0, 0.0, 1.0), 0.2) - 0.25).abs() < 1e-15);
+    }
 
     #[test]
     fn step_residual_is_the_inverse_composed() {

@@ -211,6 +211,7 @@ impl Plan {
             fields,
             tree,
             tree_xy: OnceLock::new(),
+            module_reach: super::distance::default_angle_weight(chain),
             reach: Reach::new(chain),
             build_seconds: start.elapsed().as_secs_f64(),
         })

@@ -43,8 +43,16 @@ pub fn default_completions(head: usize) -> usize {
     DEFAULT_COMPLETIONS_PER_HEAD_MODULE.saturating_mul(head.max(1))
 }
 
-/// The default least distance between the residual targets of two beam entries.
-pub const DEFAULT_SPREAD: f64 = 0.0;
+/// The default least distance between the residual targets of two beam entries, as a fraction
+/// of the chain's mean module reach ([`default_angle_weight`]): `10⁻⁶`, so the beam keeps one
+/// of the entries whose residuals coincide up to round-off. Such entries are the same frame
+/// reached in another order: module states that commute (the paper truss's 16 pure
+/// translations, `q_left = q_right`, commute with each other), so `P·a·b = P·b·a`, and every
+/// such copy has the same completions. Without the rule, after a long head the beam was mostly
+/// copies: on 64 paper modules its last level held a median of 6 distinct residuals among its
+/// 48 entries (16 modules: 47), and the error grew with `B`; any spread from `10⁻⁹` to `10⁻²`
+/// (absolute, on these modules of reach 0.2) gave the same figures (docs/ik.md, "Long chains").
+pub const DEFAULT_SPREAD_PER_REACH: f64 = 1e-6;
 
 /// The default limit on the head configurations the exact solver visits.
 pub const DEFAULT_MAX_EXACT_QUERIES: f64 = 4_294_967_296.0;
@@ -112,7 +120,7 @@ pub struct SolveOptions {
     /// `None`: [`default_completions`] of the plan's head.
     pub completions: Option<usize>,
     /// Least distance `d` between the residual targets of two beam entries; `None`:
-    /// [`DEFAULT_SPREAD`].
+    /// [`DEFAULT_SPREAD_PER_REACH`] of the chain's mean module reach ([`Plan::spread`]).
     pub spread: Option<f64>,
     /// Leave θ free (`d` = position error).
     pub position_only: bool,
@@ -165,6 +173,9 @@ pub struct Plan {
     pub(crate) tree: FrameTree,
     pub(crate) tree_xy: OnceLock<Result<FrameTree, String>>,
     pub(crate) reach: Reach,
+    /// The chain's mean module reach ([`default_angle_weight`]), the length the default spread
+    /// is a fraction of.
+    pub(crate) module_reach: f64,
     pub(crate) build_seconds: f64,
 }
 
@@ -266,6 +277,7 @@ impl Plan {
             fields,
             tree,
             tree_xy: OnceLock::new(),
+            module_reach: default_angle_weight(chain),
             reach: Reach::new(chain),
             build_seconds: start.elapsed().as_secs_f64(),
         })
@@ -295,6 +307,12 @@ impl Plan {
     /// [`default_completions`] of the head).
     pub fn completions(&self, opts: &SolveOptions) -> usize {
         opts.completions.unwrap_or_else(|| default_completions(self.head()))
+    }
+
+    /// The spread a beam query with `opts` uses on this plan (`opts.spread`, else
+    /// [`DEFAULT_SPREAD_PER_REACH`] of the chain's mean module reach).
+    pub fn spread(&self, opts: &SolveOptions) -> f64 {
+        opts.spread.unwrap_or(DEFAULT_SPREAD_PER_REACH * self.module_reach)
     }
 
     /// The chain's fingerprint ([`fingerprint`]).
@@ -368,7 +386,10 @@ impl Plan {
                 if completions == 0 {
                     return Err(Error::invalid("IK", "completions", "must be at least 1, got 0"));
                 }
-                let spread = opts.spread.unwrap_or(DEFAULT_SPREAD);
+                let spread = self.spread(opts);
+                if !(spread.is_finite() && spread >= 0.0) {
+                    return Err(Error::invalid("IK", "spread", format!("must be finite and ≥ 0, got {spread}")));
+                }
                 super::beam::solve(self, &t, po, &super::beam::Settings { width: opts.beam, completions, spread })?
             }
         };

@@ -122,6 +122,49 @@ fn beam_wide_enough_is_exact_and_reachable_targets_are_hit() {
 }
 
 #[test]
+fn beam_keeps_one_entry_of_coinciding_residuals() {
+    // The binary truss's 4 pure translations (q_left = q_right) commute, so the same frame is
+    // reached in several orders; without the spread rule the beam holds such copies, with it
+    // (the default) no two entries of any level are closer than the spread, and a beam as wide
+    // as the head is still exact (every dropped copy had the copy's completions).
+    let chain = truss_chain(6);
+    let plan =
+        Plan::build(&chain, &PlanOptions { angle_weight: Some(0.2), exact_tail: Some(2), ..PlanOptions::default() })
+            .unwrap();
+    let spread = plan.spread(&SolveOptions::default());
+    assert_eq!(spread, plan::DEFAULT_SPREAD_PER_REACH * distance::default_angle_weight(&chain));
+    let settings = |spread| beam::Settings { width: 16, completions: 128, spread };
+    let min_gap = |t: &beam::Trace| {
+        let mut m = f64::INFINITY;
+        for level in &t.levels {
+            for (i, a) in level.iter().enumerate() {
+                for b in &level[i + 1..] {
+                    m = m.min(errors(&a.0, &b.0, 0.2, false).distance);
+                }
+            }
+        }
+        m
+    };
+    let mut copies = 0;
+    for t in targets(&chain, 30, 9) {
+        let (_, off) = beam::trace(&plan, &t, false, &settings(0.0)).unwrap();
+        copies += usize::from(min_gap(&off) < 1e-12);
+        let (states, on) = beam::trace(&plan, &t, false, &settings(spread)).unwrap();
+        assert!(min_gap(&on) >= spread, "entries closer than the spread at {t:?}");
+        assert_eq!(
+            states,
+            plan.solve(&t, &SolveOptions { beam: 16, completions: Some(128), ..SolveOptions::default() })
+                .unwrap()
+                .states
+        );
+        let wide =
+            plan.solve(&t, &SolveOptions { beam: 4096, completions: Some(usize::MAX), ..SolveOptions::default() });
+        assert!((wide.unwrap().distance - brute(&chain, &t, 0.2, false)).abs() < 1e-12);
+    }
+    assert!(copies > 0, "no beam without the rule held two entries of one residual");
+}
+
+#[test]
 fn default_completions_grow_with_the_head() {
     // 192 per head module: the paper arm's head of 4 gets the 768 measured there.
     assert_eq!(plan::default_completions(4), 768);
@@ -164,6 +207,10 @@ fn bad_queries_are_refused() {
     assert!(plan.solve(&Pose::new(0.0, 0.5, 0.0), &SolveOptions { beam: 0, ..SolveOptions::default() }).is_err());
     let e = plan.solve(&Pose::new(0.0, 0.5, 0.0), &SolveOptions { completions: Some(0), ..SolveOptions::default() });
     assert!(e.unwrap_err().to_string().contains("completions"));
+    for bad in [f64::NAN, -1e-3, f64::INFINITY] {
+        let e = plan.solve(&Pose::new(0.0, 0.5, 0.0), &SolveOptions { spread: Some(bad), ..SolveOptions::default() });
+        assert!(e.unwrap_err().to_string().contains("spread"), "{bad}");
+    }
     assert!(Plan::build(&chain, &PlanOptions { exact_tail: Some(4), ..PlanOptions::default() }).is_err());
     assert!(Plan::build(&chain, &PlanOptions { angle_weight: Some(-1.0), ..PlanOptions::default() }).is_err());
 }
