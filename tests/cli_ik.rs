@@ -57,6 +57,11 @@ fn plan_then_solve_one_target_and_a_batch() {
     let all = run(&["ik", spec, "--plan", plan, "--target", "0.0,0.9,0.0", "--completions", "576"]);
     assert_eq!(field(&all, "distance"), field(&beam, "distance"));
     assert!(fails(&["ik", spec, "--plan", plan, "--target", "0,0.5,0", "--completions", "0"]).contains("completions"));
+    // --spread: 0 (copies kept) is accepted and never beats the optimum; a negative spread is
+    // refused, naming it.
+    let none = run(&["ik", spec, "--plan", plan, "--target", "0.0,0.9,0.0", "--spread", "0"]);
+    assert!(field(&none, "distance").parse::<f64>().unwrap() >= de - 1e-12);
+    assert!(fails(&["ik", spec, "--plan", plan, "--target", "0,0.5,0", "--spread=-1"]).contains("spread"));
     let png = dir.path().join("ik.png");
     run(&["ik", spec, "--plan", plan, "--target", "0.1,0.7,0.3", "--picture", png.to_str().unwrap()]);
     assert!(std::fs::metadata(&png).unwrap().len() > 1000);
