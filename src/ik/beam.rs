@@ -16,6 +16,12 @@
 //! when its residual is farther from the tail's position hull than that), so the answer is the
 //! optimum over those `C` heads. The queries are most of a solve's time; a wider beam completing
 //! fewer children beat a narrower one completing all (measurements at `DEFAULT_BEAM`, plan.rs).
+//!
+//! A level keeps a child only if its residual lies at least the *spread* from every cheaper
+//! kept child's (`keep_spread`): entries with one residual have the same completions, and
+//! commuting module states make many of them (the same frame in another order). Without the
+//! rule, on 64 paper modules the last level's 48 entries held a median of 6 distinct residuals
+//! and the error grew with the chain's length (`ik::plan::DEFAULT_SPREAD_PER_REACH`).
 
 use super::plan::Plan;
 use crate::error::Result;
