@@ -33,6 +33,7 @@ fn paper(b: usize) -> Chain {
 /// One target's figures.
 struct Row {
     d: f64,
+    copies: usize,
     c9: usize,
     c3: usize,
     c2: usize,
@@ -119,8 +120,23 @@ fn main() {
             let best = tr.last.iter().map(|x| x.3).fold(f64::INFINITY, f64::min);
             let rank = tr.last.iter().position(|x| x.3 == best).unwrap();
             let near2 = tr.last.iter().filter(|x| x.3 <= 2.0 * best).count();
+            // Distinct residuals among the last level's children (sorted by x, then scanned).
+            let mut xs: Vec<Pose> = tr.last.iter().map(|x| x.1).collect();
+            xs.sort_by(|a, b| a.x.total_cmp(&b.x));
+            let mut copies = 0;
+            for i in 0..xs.len() {
+                let mut j = i + 1;
+                while j < xs.len() && xs[j].x - xs[i].x < 1e-9 {
+                    let dt = wsdensity::ik::distance::angle_difference(xs[i].theta, xs[j].theta);
+                    if (xs[j].y - xs[i].y).abs() < 1e-9 && dt.abs() < 1e-9 {
+                        copies += 1;
+                        break;
+                    }
+                    j += 1;
+                }
+            }
             let ld = plan.field(b).log_density_at(t, false);
-            Row { d, c9, c3, c2, np, since, rank, near2, ld, states: s }
+            Row { d, copies, c9, c3, c2, np, since, rank, near2, ld, states: s }
         })
         .collect();
     let col = |f: &dyn Fn(&Row) -> f64| -> Vec<f64> { rows.iter().map(f).collect() };
@@ -135,6 +151,7 @@ fn main() {
     show("last beam: clusters within 1e-2", &col(&|r| r.c2 as f64));
     show("last beam: distinct parents", &col(&|r| r.np as f64));
     show("levels since one common ancestor", &col(&|r| r.since as f64));
+    show("last children that copy a later one", &col(&|r| r.copies as f64));
     show("cost rank of the winning child", &col(&|r| r.rank as f64));
     show("children within 2x the best d", &col(&|r| r.near2 as f64));
     // d against the target's density in rho_B (rim targets have low density).
