@@ -146,6 +146,8 @@ fn main() {
     };
     println!("B = {b}, head {h}, W = {w}, C = {c}, spread {spread:e}, n = {}", rows.len());
     show("d", &d);
+    let fails = d.iter().filter(|x| !x.is_finite() || **x > 0.2).count();
+    println!("d: max {:.4e}, failures (NaN or > 0.2, the module width) {fails}", q(&d, 1.0));
     show("last beam: distinct within 1e-9", &col(&|r| r.c9 as f64));
     show("last beam: clusters within 1e-3", &col(&|r| r.c3 as f64));
     show("last beam: clusters within 1e-2", &col(&|r| r.c2 as f64));
