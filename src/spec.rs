@@ -217,8 +217,8 @@ fn geometry_field(kind: &crate::manipulator::ModuleKind) -> &'static str {
     }
 }
 
-/// Refuses chains whose positions reach beyond [`crate::grid::MAX_INDEX`] bins of the grid,
-/// naming the module (and field) that reaches farthest. `O(total states)`.
+/// Refuses chains reaching beyond [`crate::grid::MAX_INDEX`] bins (modules' reaches summed, over
+/// `min(dx, dy)`), naming the module (and field) reaching farthest, the first on a tie. `O(states)`.
 fn check_reach(source: &str, spacing: Spacing, chain: &Chain) -> Result<()> {
     let reach = |m: &Module| m.states.iter().map(|p| p.x.hypot(p.y)).fold(0.0f64, f64::max);
     let mut total = 0.0f64;
@@ -653,6 +653,33 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("`legs`") && e.contains("1000000000 states"), "{e}");
+    }
+
+    /// The reach check at its limit: a chain reaching exactly `MAX_INDEX` bins of the smaller
+    /// width passes, a little farther is refused, and the error names the module reaching
+    /// farthest, the first of two equal ones (cargo-mutants: `r > w` made `==`, `<`, `>=`, and
+    /// `total / d` made `total * d`, passed every earlier test, docs/mutants.md).
+    #[test]
+    fn reach_limit_holds_at_its_boundary_and_names_the_farthest_module() {
+        let limit = crate::grid::MAX_INDEX as f64;
+        let spacing = Spacing { dx: 0.5, dy: 0.25, angles: 36 };
+        let prismatic = |name: &str, reach: f64| Arc::new(Module::prismatic(name, &[0.0, reach]).unwrap());
+        // Reaches of 1, 3, 3 and 1 units of `0.25 · limit / 8` (powers of two, so exact): exactly
+        // `limit` bins of 0.25 in all.
+        let unit = 0.25 * limit / 8.0;
+        let chain = |scale: f64| {
+            Chain::new(vec![
+                prismatic("a", unit * scale),
+                prismatic("b", 3.0 * unit * scale),
+                prismatic("c", 3.0 * unit * scale),
+                prismatic("d", unit * scale),
+            ])
+        };
+        check_reach("t.toml", spacing, &chain(1.0)).unwrap();
+        let e = check_reach("t.toml", spacing, &chain(1.0 + 1e-9)).unwrap_err().to_string();
+        assert!(e.contains("t.toml: module \"b\"") && e.contains("`extensions`") && e.contains("2^40"), "{e}");
+        // Three times the reach on a grid four times coarser fits.
+        check_reach("t.toml", Spacing { dx: 1.0, dy: 1.0, angles: 36 }, &chain(3.0)).unwrap();
     }
 
     /// Issue 8, defect 12: a BOM or a typo in the first row is not taken for a header.
