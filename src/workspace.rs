@@ -545,6 +545,7 @@ pub(crate) fn by_hermite_series(
 mod tests {
     use super::*;
     use crate::manipulator::{Module, linspace};
+    use std::sync::Arc;
 
     fn truss_chain(states: usize, n: usize) -> Chain {
         let l = linspace(states, 0.15, 0.25);
@@ -633,6 +634,121 @@ mod tests {
             last = e;
         }
         assert!(last < 0.02, "{last}");
+    }
+
+    /// The angle-binned discrete path for every refinement R ∈ {1, 2} and θ factor r ∈ {1, 2, 3}
+    /// against its twin: the segment enumerated on the grid refined R times in x and y and `r`
+    /// times in θ, squared with [`convolution::power`], coarsened back with
+    /// [`convolution::coarsen_axes`]: for an odd `r` in θ first (what the pipeline's coarsening
+    /// during the last convolution gives, to round-off), then in x and y; for an even `r` all
+    /// at once. The order matters where the even split's clamp binds (0.48% here at R = 2,
+    /// r = 3). cargo-mutants: the θ factor dropped from the fine grid, odd and even factors
+    /// swapped, the coarsening skipped, passed every earlier test (docs/mutants.md).
+    #[test]
+    fn binned_discrete_path_refines_and_coarsens_as_documented() {
+        // Segments of two links of 25 angles at incommensurate spacings: 625 distinct angles,
+        // more than the exact-angle path takes at any r here (4 · 36 · 3 = 432).
+        let a = Arc::new(Module::revolute("a", 0.1, &linspace(25, -1.0, 1.0)).unwrap());
+        let b = Arc::new(Module::revolute("b", 0.12, &linspace(25, -0.5, 0.5 * 2f64.sqrt())).unwrap());
+        let chain = Chain::new(vec![a.clone(), b.clone(), a, b]);
+        let spacing = Spacing { dx: 0.05, dy: 0.05, angles: 36 };
+        let limits = Limits { estimate_error: false, ..Limits::default() };
+        let copts = convolution::Options { kernel: Kernel::MomentCorrected, ..Default::default() };
+        for (refine, rt) in [(1, 1), (1, 2), (1, 3), (2, 1), (2, 2), (2, 3)] {
+            let m =
+                Method::Discrete { segment: Some(2), refine, refine_theta: Some(rt), kernel: Kernel::MomentCorrected };
+            let ws = workspace(&chain, spacing, m, &limits).unwrap();
+            assert!(!ws.exact_angles, "R = {refine}, r = {rt}: the segments have too many angles for the exact path");
+            assert_eq!(ws.method, m);
+            assert_eq!(ws.convolutions, 1);
+            let fine = Spacing { angles: spacing.angles * rt, ..spacing.refined(refine) };
+            let seg = enumerate(&chain.slice(0..2), fine, &(&limits).into()).unwrap();
+            let twin = convolution::power(&seg, 2, &copts).unwrap();
+            let twin = if rt % 2 == 1 {
+                let theta = convolution::coarsen_axes(&twin, 1, 1, rt).unwrap();
+                convolution::coarsen_axes(&theta, refine, refine, 1).unwrap()
+            } else {
+                convolution::coarsen_axes(&twin, refine, refine, rt).unwrap()
+            };
+            let h = &ws.histogram;
+            assert_eq!(h.values.shape(), twin.values.shape(), "R = {refine}, r = {rt}");
+            assert_eq!(h.values.shape()[2], spacing.angles);
+            assert_eq!((h.grid.i0, h.grid.j0, h.grid.spacing), (twin.grid.i0, twin.grid.j0, spacing));
+            let e = h.relative_l1(&twin);
+            assert!(e < 1e-12, "R = {refine}, r = {rt}: {e:e} from the twin");
+        }
+    }
+
+    /// The exact-angle path is taken while a factor has at most `4 · Nθ · r` distinct angles
+    /// ([`convolution::exact_angles::angle_cap`] of the fine angle count), binned beyond.
+    #[test]
+    fn exact_angle_path_is_capped_by_the_refined_angle_count() {
+        let spacing = Spacing { dx: 0.05, dy: 0.05, angles: 36 };
+        let limits = Limits { estimate_error: false, ..Limits::default() };
+        let m = Method::Discrete { segment: Some(1), refine: 1, refine_theta: Some(3), kernel: Kernel::Bilinear };
+        for (states, exact) in [(4 * 36 * 3, true), (4 * 36 * 3 + 1, false)] {
+            let link = Module::revolute("r", 0.1, &linspace(states, -3.0, 3.0)).unwrap();
+            let ws = workspace(&Chain::repeat(link, 2), spacing, m, &limits).unwrap();
+            assert_eq!(ws.exact_angles, exact, "{states} angles");
+            assert_eq!(ws.convolutions, 1);
+        }
+    }
+
+    /// `choose` counts the convolutions as the pipeline does (powers, plus one between runs):
+    /// three identical segments take two, the most for the refined default.
+    #[test]
+    fn choose_counts_convolutions_like_the_pipeline() {
+        let chain = truss_chain(4, 12);
+        let refined =
+            Method::Discrete { segment: Some(4), refine: 2, refine_theta: Some(3), kernel: Kernel::MomentCorrected };
+        assert_eq!(choose(&chain), refined);
+        assert!(matches!(choose(&truss_chain(4, 20)), Method::Discrete { segment: Some(4), refine: 1, .. }));
+    }
+
+    /// The limits reach enumeration: a configuration limit one below the chain's refuses it.
+    #[test]
+    fn enumeration_obeys_the_limits() {
+        let chain = truss_chain(3, 2);
+        let at = |max_configurations| Limits { max_configurations, estimate_error: false, ..Limits::default() };
+        assert!(workspace(&chain, Spacing::default(), Method::Enumerate, &at(729.0)).is_ok());
+        let e = workspace(&chain, Spacing::default(), Method::Enumerate, &at(728.0)).unwrap_err();
+        assert!(matches!(e, crate::Error::TooManyConfigurations { .. }), "{e}");
+    }
+
+    /// Exact and Monte Carlo error estimates cost nothing (their seconds stay exactly 0, as
+    /// documented); a convolution method's companion run is timed.
+    #[test]
+    fn estimate_seconds_are_zero_only_for_exact_and_sampled_results() {
+        let chain = truss_chain(3, 4);
+        let spacing = Spacing { dx: 0.05, dy: 0.05, angles: 36 };
+        let seconds = |m| workspace(&chain, spacing, m, &Limits::default()).unwrap().error_estimate.unwrap().seconds;
+        assert_eq!(seconds(Method::Enumerate), 0.0);
+        assert_eq!(seconds(Method::Sample { samples: 10_000, seed: 1 }), 0.0);
+        let d = Method::Discrete { segment: Some(2), refine: 1, refine_theta: None, kernel: Kernel::Bilinear };
+        assert!(seconds(d) > 0.0);
+    }
+
+    /// Hermite counts its convolutions as the discrete method does: the powers of every run,
+    /// plus one product between runs (two runs of different segments here: 1 + 0 + 1).
+    #[test]
+    fn hermite_counts_convolutions_like_discrete() {
+        let l = linspace(3, 0.15, 0.25);
+        let truss = Arc::new(Module::truss("vgt", 0.2, &l, &l, &l, false).unwrap());
+        let link = Arc::new(Module::revolute("r", 0.1, &linspace(8, -1.0, 1.0)).unwrap());
+        let chain = Chain::new(vec![truss.clone(), truss.clone(), truss.clone(), truss, link.clone(), link]);
+        let spacing = Spacing { dx: 0.05, dy: 0.05, angles: 36 };
+        let limits = Limits { estimate_error: false, ..Limits::default() };
+        let h = Method::Hermite {
+            segment: Some(2),
+            order: 8,
+            scale: Scale::Auto,
+            truncate: None,
+            truncation: Truncation::Plain,
+            exact_frames: false,
+        };
+        let d = Method::Discrete { segment: Some(2), refine: 1, refine_theta: None, kernel: Kernel::Bilinear };
+        assert_eq!(workspace(&chain, spacing, h, &limits).unwrap().convolutions, 2);
+        assert_eq!(workspace(&chain, spacing, d, &limits).unwrap().convolutions, 2);
     }
 
     #[test]
