@@ -498,4 +498,57 @@ mod tests {
         assert_eq!(two.times(&two.pow(3)).exact, Some(16));
         assert!(two.pow(200).exact.is_none() && (two.pow(200).ln - c.ln).abs() < 1e-9);
     }
+
+    /// The spec file's words for the kinds (error messages name them).
+    #[test]
+    fn kinds_are_named_as_in_spec_files() {
+        let l = linspace(2, 0.15, 0.25);
+        let names = [
+            Module::truss("t", 0.2, &l, &l, &l, false).unwrap().kind.name(),
+            Module::revolute("r", 0.1, &[0.0]).unwrap().kind.name(),
+            Module::prismatic("p", &[0.1]).unwrap().kind.name(),
+            Module::new("x", ModuleKind::Table, vec![Pose::new(0.0, 0.0, 0.0)]).unwrap().kind.name(),
+        ];
+        assert_eq!(names, ["truss", "revolute", "prismatic", "table"]);
+    }
+
+    /// Counts print exactly below 10^12, with their power of ten from 10^12 on, and only the
+    /// power past `u128`; their logs and `f64` values follow the exact count.
+    #[test]
+    fn counts_print_and_convert_at_their_limits() {
+        let exact = |n: u128| Count { exact: Some(n), ln: (n as f64).ln() };
+        assert_eq!(exact(999_999_999_999).to_string(), "999999999999");
+        assert_eq!(exact(1_000_000_000_000).to_string(), "1000000000000 (≈ 10^12.00)");
+        assert_eq!(Count { exact: None, ln: 300.0 * std::f64::consts::LN_10 }.to_string(), "≈ 10^300.00");
+        assert!((exact(1000).log10() - 3.0).abs() < 1e-15);
+        assert_eq!(exact(1 << 60).as_f64(), 2f64.powi(60));
+        let big = Count { exact: None, ln: 2.5 };
+        assert_eq!(big.as_f64(), 2.5f64.exp());
+        // Logs add along a chain and scale with repetition, also past u128.
+        let (a, b) = (Count { exact: None, ln: 3.0 }, Count { exact: None, ln: 0.5 });
+        assert_eq!((a.times(&b).ln, a.pow(3).ln), (3.5, 9.0));
+        let m = Chain::new(vec![
+            Arc::new(Module::prismatic("p", &[0.1, 0.2, 0.3]).unwrap()),
+            Arc::new(Module::prismatic("q", &[0.1; 5]).unwrap()),
+        ]);
+        let c = m.configurations();
+        assert_eq!(c.exact, Some(15));
+        assert!((c.ln - 15f64.ln()).abs() < 1e-15);
+        assert_eq!((m.len(), m.is_empty(), Chain::new(Vec::new()).is_empty()), (2, false, true));
+        assert_eq!(m.slice(1..2).modules[0].name, "q");
+    }
+
+    /// A revolute link's states are `(−l sin φ, l cos φ, φ)`; `linspace` includes both ends.
+    #[test]
+    fn revolute_states_and_linspace() {
+        let angles = linspace(5, -1.0, 1.0);
+        assert_eq!(angles, vec![-1.0, -0.5, 0.0, 0.5, 1.0]);
+        assert_eq!(linspace(1, 0.3, 0.7), vec![0.3]);
+        assert_eq!(linspace(3, 2.0, 3.0), vec![2.0, 2.5, 3.0]);
+        let m = Module::revolute("r", 0.3, &angles).unwrap();
+        assert_eq!((m.len(), m.is_empty()), (5, false));
+        for (p, phi) in m.states.iter().zip(&angles) {
+            assert_eq!((p.x, p.y, p.theta), (-0.3 * phi.sin(), 0.3 * phi.cos(), *phi));
+        }
+    }
 }

@@ -144,4 +144,16 @@ mod tests {
         assert!(msg.contains("vgt") && msg.contains("0.05") && msg.contains("0.15"), "{msg}");
         assert!(truss_pose("vgt", 0.2, Legs { left: 0.5, right: 0.2, diagonal: 0.2 }, false).is_err());
     }
+
+    /// Circles meeting in one point (tangent) or sharing a centre give no intersection: the
+    /// truss is then infeasible, not a degenerate pose.
+    #[test]
+    fn tangent_and_concentric_circles_do_not_intersect() {
+        assert_eq!(circle_intersection_left([0.0, 0.0], 1.0, [2.0, 0.0], 1.0), None);
+        assert_eq!(circle_intersection_left([0.0, 0.0], 1.0, [0.0, 0.0], 1.0), None);
+        let p = circle_intersection_left([0.0, 0.0], 1.0, [1.0, 0.0], 1.0).unwrap();
+        assert!((p[0] - 0.5).abs() < 1e-15 && (p[1] - 0.75f64.sqrt()).abs() < 1e-15, "{p:?}");
+        // The diagonal and right legs exactly long enough to meet on the base line: refused.
+        assert!(truss_pose("t", 0.2, Legs { left: 0.15, right: 0.1, diagonal: 0.1 }, false).is_err());
+    }
 }
