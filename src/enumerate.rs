@@ -372,6 +372,27 @@ mod tests {
         assert!(matches!(check_enumerable(&chain, 215.0), Err(Error::TooManyConfigurations { .. })));
     }
 
+    /// A chain of more than 2^20 frames, enumerated in several parallel tasks of prefixes
+    /// (2187-frame leaf blocks, 480 prefixes a task, the last task short), bins exactly as
+    /// the direct binning of `Chain::frames`. cargo-mutants: every task starting at the first
+    /// prefix (`task / chunk`) passed every earlier test: only single-task chains were compared
+    /// with the reference, and the paper's arm splits evenly, so its count stays right.
+    #[test]
+    fn many_task_enumeration_matches_direct_binning() {
+        let r = Module::revolute("r", 0.13, &linspace(3, -1.2, 1.2)).unwrap();
+        let m = Arc::new(paper_module(3));
+        let chain = Chain::new(vec![m.clone(), m.clone(), m.clone(), m, Arc::new(r)]);
+        assert_eq!(split_point(&chain), 2, "two prefix modules, 2187-frame leaf blocks");
+        let h = enumerate(&chain, Spacing { dx: 0.05, dy: 0.05, angles: 36 }, &EnumerateOptions::default()).unwrap();
+        let counts = h.counts.as_ref().unwrap();
+        assert_eq!(counts.sum(), 27u64.pow(4) * 3);
+        let r = reference(&chain, &h.grid);
+        // Frames within rounding of a bin edge may land on either side (measured: 4, two
+        // frames of 1594323 moved); a wrong split moves hundreds of thousands.
+        let differing: u64 = counts.iter().zip(&r).map(|(a, b)| a.abs_diff(*b)).sum();
+        assert!(differing <= 10, "{differing} frames binned differently");
+    }
+
     #[test]
     fn paper_half_exact() {
         let chain = Chain::repeat(paper_module(4), 4);
