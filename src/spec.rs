@@ -682,6 +682,19 @@ mod tests {
         check_reach("t.toml", Spacing { dx: 1.0, dy: 1.0, angles: 36 }, &chain(3.0)).unwrap();
     }
 
+    /// A truss takes `legs` or all three of `left`, `right`, `diagonal`: both together are
+    /// refused as such, not as a missing `legs` (cargo-mutants: the arm that says so could
+    /// be deleted unseen, docs/mutants.md).
+    #[test]
+    fn truss_legs_and_per_leg_ranges_do_not_mix() {
+        let truss = "name = \"x\"\n[[module]]\nname = \"m\"\nkind = \"truss\"\nwidth = 0.2\n";
+        let range = "{ states = 2, min = 0.15, max = 0.25 }";
+        let e = parse(&format!("{truss}legs = {range}\nleft = {range}\n")).unwrap_err().to_string();
+        assert!(e.contains("`legs`") && e.contains("cannot be combined with left/right/diagonal"), "{e}");
+        let e = parse(&format!("{truss}left = {range}\nright = {range}\n")).unwrap_err().to_string();
+        assert!(e.contains("`legs`") && e.contains("is required"), "{e}");
+    }
+
     /// Issue 8, defect 12: a BOM or a typo in the first row is not taken for a header.
     #[test]
     fn csv_headers_are_recognised_explicitly() {
