@@ -695,6 +695,30 @@ mod tests {
         assert!(e.contains("`legs`") && e.contains("is required"), "{e}");
     }
 
+    /// Module limits at their boundary: a truss of exactly `MAX_MODULE_STATES` states (1024 ×
+    /// 1024 × 1) and a revolute link of length exactly 0 are accepted (cargo-mutants: `>=` and
+    /// `<=` there passed every earlier test, docs/mutants.md).
+    #[test]
+    fn module_limits_hold_at_their_boundaries() {
+        let truss = "name = \"x\"\n[[module]]\nname = \"m\"\nkind = \"truss\"\nwidth = 0.2\n";
+        let legs = |n: usize| format!("{{ states = {n}, min = 0.15, max = 0.25 }}");
+        let text = format!(
+            "{truss}left = {}\nright = {}\ndiagonal = {{ states = 1, min = 0.25, max = 0.25 }}\n",
+            legs(1024),
+            legs(1024)
+        );
+        assert_eq!(parse(&text).unwrap().modules[0].len(), MAX_MODULE_STATES);
+        let text = format!(
+            "{truss}left = {}\nright = {}\ndiagonal = {{ states = 2, min = 0.24, max = 0.25 }}\n",
+            legs(1024),
+            legs(1024)
+        );
+        assert!(parse(&text).unwrap_err().to_string().contains("more than the limit"));
+        let link = "name = \"x\"\n[[module]]\nname = \"m\"\nkind = \"revolute\"\nangles = [0.0, 1.0]\n";
+        assert_eq!(parse(&format!("{link}length = 0.0\n")).unwrap().modules[0].states[1].x, 0.0);
+        assert!(parse(&format!("{link}length = -1e-300\n")).is_err());
+    }
+
     /// Issue 8, defect 12: a BOM or a typo in the first row is not taken for a header.
     #[test]
     fn csv_headers_are_recognised_explicitly() {
