@@ -117,14 +117,13 @@ fn coarsen_rows(fine: &[f64], outer: usize, n: usize, inner: usize, f0: i64, r: 
             } else {
                 continue;
             };
-            let zero = [0.0];
             let (prev, next) = (row(o, m - 1), row(o, m + 1));
             for (k, (d, &v)) in dst.iter_mut().zip(v).enumerate() {
                 if v == 0.0 {
                     continue;
                 }
-                let a = next.map_or(zero[0], |x| x[k]);
-                let b = prev.map_or(zero[0], |x| x[k]);
+                let a = next.map_or(0.0, |x| x[k]);
+                let b = prev.map_or(0.0, |x| x[k]);
                 let h = ((a - b) / 16.0).clamp(-0.5 * v.abs(), 0.5 * v.abs());
                 *d += (0.5 * v + sign * h) * scale;
             }
