@@ -719,6 +719,42 @@ mod tests {
         assert!(parse(&format!("{link}length = -1e-300\n")).is_err());
     }
 
+    /// cargo-mutants (issue 14, `442:24`, `443:24`): a row of other than three fields, or with a
+    /// non-finite value, is refused by its own message on its own line (a short row used to be
+    /// one guard away from an index panic; a non-finite one from `Module::new`'s message).
+    #[test]
+    fn csv_rows_of_the_wrong_width_or_with_non_finite_values_are_refused_by_name() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("s.csv");
+        for (text, want) in [
+            ("0.1,0,0\n0.2,0\n", "line 2: expected 3 fields x,y,theta, got 2"),
+            ("0.1,0,0\n0.2,0,0,0\n", "line 2: expected 3 fields x,y,theta, got 4"),
+            ("0.1,0,0\n0.2,inf,0\n", "line 2: values must be finite"),
+            ("0.1,0,NaN\n", "line 1: values must be finite"),
+        ] {
+            std::fs::write(&p, text).unwrap();
+            let e = read_states_csv(&p).unwrap_err().to_string();
+            assert!(e.contains("s.csv") && e.contains(want), "{text:?}: {e}");
+        }
+    }
+
+    /// cargo-mutants (issue 14, `530:32`, `542:48`): a chain of exactly [`MAX_CHAIN_MODULES`]
+    /// modules is accepted and one more refused; an unknown module's chain entry is numbered
+    /// from 1, as the file's reader counts.
+    #[test]
+    fn chain_limit_holds_at_its_boundary_and_entries_are_numbered_from_one() {
+        let link = "name = \"x\"\n[[module]]\nname = \"m\"\nkind = \"revolute\"\nlength = 0.0\nangles = [0.0, 1.0]\n";
+        let entry = |module: &str, count: usize| format!("[[chain]]\nmodule = \"{module}\"\ncount = {count}\n");
+        let two = |a: usize, b: usize| format!("{link}{}{}", entry("m", a), entry("m", b));
+        assert_eq!(parse(&two(MAX_CHAIN_MODULES - 1, 1)).unwrap().chain.len(), MAX_CHAIN_MODULES);
+        let e = parse(&two(MAX_CHAIN_MODULES, 1)).unwrap_err().to_string();
+        assert!(e.contains("chain entry 2") && e.contains("past the limit"), "{e}");
+        match parse(&format!("{link}{}{}", entry("m", 1), entry("n", 1))) {
+            Err(Error::UnknownModule { index, module, .. }) => assert_eq!((index, module.as_str()), (2, "n")),
+            other => panic!("expected UnknownModule, got {other:?}"),
+        }
+    }
+
     /// Issue 8, defect 12: a BOM or a typo in the first row is not taken for a header.
     #[test]
     fn csv_headers_are_recognised_explicitly() {
