@@ -423,7 +423,9 @@ mod tests {
         let circle: Vec<[f64; 2]> =
             (0..5000).map(|i| (i as f64 * std::f64::consts::TAU / 5000.0).sin_cos()).map(|(s, c)| [c, s]).collect();
         let (h, slack) = simplify_hull(convex_hull(circle.clone()), 64);
-        assert!(h.len() <= 64 && slack > 0.0 && slack < 0.01, "{} {slack}", h.len());
+        // Exactly the allowed vertex count: a pass stops removing at the limit (cargo-mutants
+        // `366:43`: without that stop the 79-gon of the last pass fell to 40 vertices).
+        assert!(h.len() == 64 && slack > 0.0 && slack < 0.01, "{} {slack}", h.len());
         let b = Bounds::of_points(h);
         assert!(b.x_max + slack >= 1.0 && b.x_min - slack <= -1.0);
         let angles: Vec<f64> = (0..1500).map(|i| -1.5 + 3.0 * i as f64 / 1499.0).collect();
