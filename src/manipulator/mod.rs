@@ -128,7 +128,8 @@ impl Module {
         self.states.len()
     }
 
-    /// Always false (a module has at least one state).
+    /// Whether the module has no states: never for a module built by [`Module::new`] or the
+    /// constructors that call it, which refuse that; only a struct literal can be empty.
     pub fn is_empty(&self) -> bool {
         self.states.is_empty()
     }
@@ -538,6 +539,9 @@ mod tests {
         assert!((c.ln - 15f64.ln()).abs() < 1e-15);
         assert_eq!((m.len(), m.is_empty(), Chain::new(Vec::new()).is_empty()), (2, false, true));
         assert_eq!(m.slice(1..2).modules[0].name, "q");
+        // The fields are public, so a struct literal can hold no states (cargo-mutants `133:9`).
+        let empty = Module { name: "e".into(), kind: ModuleKind::Prismatic, states: Vec::new() };
+        assert!(empty.is_empty());
     }
 
     /// A revolute link's states are `(−l sin φ, l cos φ, φ)`; `linspace` includes both ends.
