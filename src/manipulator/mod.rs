@@ -439,6 +439,18 @@ mod tests {
         assert!(b.x_max - b.x_min < 1.21 && b.y_max < 0.6 + 1e-3, "{b:?}");
     }
 
+    /// Fewer than three points come back as they are; three collinear points lose the middle
+    /// one, and three others come back counter-clockwise (cargo-mutants `395:18`).
+    #[test]
+    fn hulls_of_one_two_and_three_points() {
+        assert_eq!(convex_hull(vec![[0.5, 0.5]]), vec![[0.5, 0.5]]);
+        assert_eq!(convex_hull(vec![[1.0, 0.0], [0.0, 0.0], [1.0, 0.0]]), vec![[0.0, 0.0], [1.0, 0.0]]);
+        assert_eq!(convex_hull(vec![[0.0, 0.0], [2.0, 0.0], [1.0, 0.0]]), vec![[0.0, 0.0], [2.0, 0.0]]);
+        let h = convex_hull(vec![[0.0, 0.0], [0.0, 1.0], [1.0, 0.5]]);
+        let area = (h[1][0] - h[0][0]) * (h[2][1] - h[0][1]) - (h[1][1] - h[0][1]) * (h[2][0] - h[0][0]);
+        assert!(h.len() == 3 && area > 0.0, "{h:?}");
+    }
+
     #[test]
     fn hull_of_square() {
         let h = convex_hull(vec![[0.0, 0.0], [1.0, 0.0], [0.5, 0.5], [1.0, 1.0], [0.0, 1.0], [0.5, 0.0]]);
