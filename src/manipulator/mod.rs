@@ -389,7 +389,8 @@ fn simplify_hull(mut hull: Vec<[f64; 2]>, max: usize) -> (Vec<[f64; 2]>, f64) {
 }
 
 /// The convex hull of points (Andrew's monotone chain), counter-clockwise, without collinear
-/// points. Returns the input's unique points when there are fewer than three.
+/// points, starting from the point of least x (least y among those). Returns the input's unique
+/// points, so ordered, when there are fewer than three.
 pub fn convex_hull(mut pts: Vec<[f64; 2]>) -> Vec<[f64; 2]> {
     pts.sort_by(|a, b| a[0].total_cmp(&b[0]).then(a[1].total_cmp(&b[1])));
     pts.dedup();
@@ -453,8 +454,10 @@ mod tests {
 
     #[test]
     fn hull_of_square() {
-        let h = convex_hull(vec![[0.0, 0.0], [1.0, 0.0], [0.5, 0.5], [1.0, 1.0], [0.0, 1.0], [0.5, 0.0]]);
-        assert_eq!(h.len(), 4);
+        let h = convex_hull(vec![[1.0, 1.0], [1.0, 0.0], [0.5, 0.5], [0.0, 0.0], [0.0, 1.0], [0.5, 0.0]]);
+        // From the least point, counter-clockwise (cargo-mutants `403:21`: the two chains swapped
+        // gave the same square from [1, 1]).
+        assert_eq!(h, vec![[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]]);
     }
 
     #[test]
