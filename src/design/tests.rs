@@ -116,8 +116,13 @@ fn region_design_raises_the_minimum_and_writes_a_runnable_result() {
     assert!(d.best.values[2].fract() == 0.0);
     let dir = tempfile::tempdir().unwrap();
     write(dir.path(), &d, &objective, "s.toml").unwrap();
-    for f in ["design.toml", "design.json", "density.npy", "density.json", "design.png", "xy.png"] {
+    for f in ["design.toml", "design.json", "density.npy", "density.json"] {
         assert!(dir.path().join(f).exists(), "{f}");
+    }
+    // The pictures exist only with the `plots` feature (without it, e.g. for cargo-mutants'
+    // `--no-default-features` builds, none is written).
+    for f in ["design.png", "xy.png"] {
+        assert_eq!(dir.path().join(f).exists(), cfg!(feature = "plots"), "{f}");
     }
     // design.toml is a spec: the same chain, the same density.
     let again = Spec::from_file(&dir.path().join("design.toml")).unwrap();
