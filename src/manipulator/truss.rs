@@ -88,6 +88,24 @@ pub fn truss_pose(module: &str, w: f64, legs: Legs, mirrored: bool) -> Result<Po
 mod tests {
     use super::*;
 
+    /// Off the x-axis, in every direction (the trusses only call it from `BL`, on the axis:
+    /// cargo-mutants `27:42`, `p1.y + p0.y`, passed every truss test).
+    #[test]
+    fn circles_meet_on_the_left_of_the_directed_line() {
+        let r = 2f64.sqrt();
+        for (p0, p1, want) in [
+            ([1.0, 2.0], [1.0, 4.0], [0.0, 3.0]),
+            ([1.0, 4.0], [1.0, 2.0], [2.0, 3.0]),
+            ([-1.0, -2.0], [1.0, -2.0], [0.0, -1.0]),
+            ([1.0, -2.0], [-1.0, -2.0], [0.0, -3.0]),
+        ] {
+            let q = circle_intersection_left(p0, r, p1, r).unwrap();
+            assert!((q[0] - want[0]).abs() < 1e-12 && (q[1] - want[1]).abs() < 1e-12, "{p0:?} {p1:?}: {q:?}");
+        }
+        assert_eq!(circle_intersection_left([1.0, 2.0], 1.0, [1.0, 4.0], 1.0), None, "tangent");
+        assert_eq!(circle_intersection_left([1.0, 2.0], 1.0, [1.0, 2.0], 1.0), None, "concentric");
+    }
+
     fn pose(l: f64, r: f64, d: f64) -> Pose {
         truss_pose("t", 0.2, Legs { left: l, right: r, diagonal: d }, false).unwrap()
     }
