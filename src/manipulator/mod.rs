@@ -434,10 +434,18 @@ mod tests {
         let m = Module::revolute("r", 0.3, &angles).unwrap();
         let chain = Chain::repeat(m, 2);
         let b = chain.position_bounds();
-        for f in chain.frames() {
+        let frames = chain.frames();
+        for f in &frames {
             assert!(f.x >= b.x_min && f.x <= b.x_max && f.y >= b.y_min && f.y <= b.y_max, "{f:?} outside {b:?}");
         }
         assert!(b.x_max - b.x_min < 1.21 && b.y_max < 0.6 + 1e-3, "{b:?}");
+        // The 1500-vertex hull of the first module was simplified, so the box is padded by
+        // the slack, at most a few sagittas (cargo-mutants `324:27`: without the
+        // simplification the box was the exact one).
+        let tight = Bounds::of_points(frames.iter().map(|f| [f.x, f.y]));
+        for pad in [b.x_max - tight.x_max, tight.x_min - b.x_min, b.y_max - tight.y_max, tight.y_min - b.y_min] {
+            assert!(pad > 1e-9 && pad < 1e-4, "pad {pad}: {b:?} against {tight:?}");
+        }
     }
 
     /// Fewer than three points come back as they are; three collinear points lose the middle
