@@ -778,6 +778,25 @@ pub(crate) const PASS_ROWS: usize = 4096;
 mod tests {
     use super::*;
 
+    /// The FFT length is the least 5-smooth number at or above `n`, against a brute-force
+    /// search (cargo-mutants: `smooth` returning 0 or 1 passed the convolution tests, because
+    /// only memory and cost estimates read it).
+    #[test]
+    fn fft_lengths_are_the_least_five_smooth_numbers_not_below_n() {
+        let five_smooth = |mut m: usize| {
+            for p in [2, 3, 5] {
+                while m % p == 0 {
+                    m /= p;
+                }
+            }
+            m == 1
+        };
+        for n in 0..3000 {
+            let want = (n.max(1)..).find(|&m| five_smooth(m)).unwrap();
+            assert_eq!(smooth(n), want, "n = {n}");
+        }
+    }
+
     /// The parallel clamp of a standard-layout result and the value-by-value one of any other
     /// layout zero the same bins and report the same removed mass.
     #[test]
