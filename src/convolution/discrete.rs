@@ -778,6 +778,17 @@ pub(crate) const PASS_ROWS: usize = 4096;
 mod tests {
     use super::*;
 
+    /// A plan's FFT sizes and spectrum length are those of the smooth lengths (cargo-mutants
+    /// `121:9`: `fft_size` returning a constant only shrank the round-off bound it scales).
+    #[test]
+    fn plans_report_their_fft_sizes() {
+        for (nx, ny, px, py) in [(7, 11, 8, 12), (1, 1, 1, 1), (97, 64, 100, 64), (31, 121, 32, 125)] {
+            let plan = FftPlan::new(nx, ny);
+            assert_eq!(plan.fft_size(), (px, py), "{nx} × {ny}");
+            assert_eq!(plan.spectrum_len(), (py / 2 + 1) * px, "{nx} × {ny}");
+        }
+    }
+
     /// The FFT length is the least 5-smooth number at or above `n`, against a brute-force
     /// search (cargo-mutants: `smooth` returning 0 or 1 passed the convolution tests, because
     /// only memory and cost estimates read it).

@@ -105,6 +105,20 @@ fn memory_limit_is_enforced() {
     assert!(matches!(power(&a, 5, &opts), Err(crate::Error::TooMuchMemory { .. })));
 }
 
+/// The memory estimate counts one FFT worker per thread of the pool the convolution runs in
+/// (`threads: 0`) or per thread asked for, and the refusal names that count (cargo-mutants
+/// `discrete.rs:601:32`: `threads == 0` made `!=` estimated one worker in a two-thread pool).
+#[test]
+fn memory_refusal_names_the_fft_workers_it_counted() {
+    let a = random_histogram(grid(0.05, 0.05, 8, 0, 10, 0, 10), 1.0, 1);
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
+    for (threads, want) in [(0, "(2 FFT workers)"), (1, "(1 FFT workers)"), (2, "(2 FFT workers)")] {
+        let opts = Options { memory_limit: 1 << 16, threads, ..Options::default() };
+        let msg = pool.install(|| convolve(&a, &a, &opts)).unwrap_err().to_string();
+        assert!(msg.contains(want), "threads {threads}: {msg}");
+    }
+}
+
 /// A histogram with one frame at bin `(i, j, k)` (mass 1).
 fn delta(spacing: Spacing, i: i64, j: i64, k: usize) -> Histogram {
     let g = Grid { spacing, i0: i, nx: 1, j0: j, ny: 1 };
