@@ -105,6 +105,34 @@ fn memory_limit_is_enforced() {
     assert!(matches!(power(&a, 5, &opts), Err(crate::Error::TooMuchMemory { .. })));
 }
 
+/// The FFT path's memory estimate is the documented sum — one spectrum of `(Py/2 + 1)·Px`
+/// complex values per angle of ρ1 and two per worker, and two output arrays — and its limit is
+/// inclusive, with the refusal reporting both in MiB (cargo-mutants: 23 mutants of
+/// `memory_needed_angles` and of the refusal in `convolve_raw_paths` passed every test).
+#[test]
+fn memory_estimate_is_the_documented_sum_and_its_limit_is_inclusive() {
+    use super::discrete::{memory_needed, memory_needed_angles};
+    // 40 × 30 × 8: 5-smooth already, Px = 40, Py/2 + 1 = 16.
+    let g = grid(0.05, 0.05, 8, 0, 40, 0, 30);
+    assert_eq!(memory_needed_angles(&g, 2, 8), (8 + 2 * 2) * 40 * 16 * 16 + 2 * (40 * 30 * 8 * 8));
+    assert_eq!(memory_needed_angles(&g, 1, 4), (8 + 2) * 40 * 16 * 16 + 2 * (40 * 30 * 4 * 8));
+    assert_eq!(memory_needed(&g, 3), memory_needed_angles(&g, 3, 8));
+    // 41 × 31 × 6: Px = 45, Py = 32, Py/2 + 1 = 17.
+    let g = grid(0.05, 0.05, 6, 0, 41, 0, 31);
+    assert_eq!(memory_needed(&g, 1), (6 + 2) * 45 * 17 * 16 + 2 * (41 * 31 * 6 * 8));
+    let a = random_histogram(grid(0.05, 0.05, 8, 0, 10, 0, 10), 1.0, 1);
+    let out = output_grid(&a.grid, &a.grid, Kernel::Bilinear).unwrap();
+    let need = memory_needed(&out, 1);
+    let at = |memory_limit| convolve(&a, &a, &Options { memory_limit, threads: 1, ..Options::default() });
+    assert!(at(need).is_ok(), "a limit of exactly the estimate is enough");
+    match at(need - 1) {
+        Err(crate::Error::TooMuchMemory { needed_mib, limit_mib, .. }) => {
+            assert_eq!((needed_mib, limit_mib), (need as f64 / 1048576.0, (need - 1) as f64 / 1048576.0));
+        }
+        other => panic!("expected TooMuchMemory, got {other:?}"),
+    }
+}
+
 /// The memory estimate counts one FFT worker per thread of the pool the convolution runs in
 /// (`threads: 0`) or per thread asked for, and the refusal names that count (cargo-mutants
 /// `discrete.rs:601:32`: `threads == 0` made `!=` estimated one worker in a two-thread pool).
