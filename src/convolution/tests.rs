@@ -105,6 +105,27 @@ fn memory_limit_is_enforced() {
     assert!(matches!(power(&a, 5, &opts), Err(crate::Error::TooMuchMemory { .. })));
 }
 
+/// The FFT path's round-off bound for one output angle is `8ε·log2(Px·Py)·V` times the sum over
+/// pairs of `‖ρ1 slice‖₂·‖splat‖₂`: worked out by hand for a delta against two bins of
+/// ρ2 on different rows, each on a lattice point (so its splat is the bin's value at one point).
+/// cargo-mutants `discrete.rs:677:62`, `679:64` (the splat's norm: rows past the first, squares)
+/// loosened the bound without any test failing, since the tests check only that it holds.
+#[test]
+fn fft_round_off_bound_is_the_documented_product_of_norms() {
+    let sp = Spacing { dx: 0.05, dy: 0.05, angles: 4 };
+    let a = delta(sp, 0, 0, 0);
+    let mut b = Histogram::zeros(Grid { spacing: sp, i0: 0, nx: 3, j0: 0, ny: 2 });
+    b.values[[0, 0, 1]] = 2.0;
+    b.values[[2, 1, 1]] = 3.0;
+    let (raw, tau) = convolve_raw_paths(&a, &b, 1, &Options::default(), PairPath::Fft).unwrap();
+    let (px, py) = (super::discrete::smooth(raw.grid.nx), super::discrete::smooth(raw.grid.ny));
+    let c = 8.0 * f64::EPSILON * ((px * py) as f64).log2() * raw.grid.bin_volume();
+    let want = c * a.values[[0, 0, 0]] * 13f64.sqrt();
+    assert_eq!(tau.len(), 4);
+    assert!((tau[1] / want - 1.0).abs() < 1e-12, "τ {tau:?} against {want:e}");
+    assert!(tau[0] == 0.0 && tau[2] == 0.0 && tau[3] == 0.0, "{tau:?}");
+}
+
 /// The FFT path's memory estimate is the documented sum — one spectrum of `(Py/2 + 1)·Px`
 /// complex values per angle of ρ1 and two per worker, and two output arrays — and its limit is
 /// inclusive, with the refusal reporting both in MiB (cargo-mutants: 23 mutants of
