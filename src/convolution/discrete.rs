@@ -812,29 +812,32 @@ mod tests {
     /// layout zero the same bins and report the same removed mass.
     #[test]
     fn round_off_clamp_is_the_same_in_any_layout() {
-        let g = crate::grid::Grid {
-            spacing: crate::grid::Spacing { dx: 0.1, dy: 0.1, angles: 6 },
-            i0: 0,
-            nx: 40,
-            j0: 0,
-            ny: 30,
-        };
-        let mut h = Histogram::zeros(g);
-        for (n, v) in h.values.iter_mut().enumerate() {
-            let k = (n as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15) >> 44;
-            *v = ((k % 2001) as f64 - 1000.0) * 1e-3;
+        // One task of at most `PASS_ROWS` rows, and three tasks, whose sums are added.
+        for (nx, ny) in [(40, 30), (110, 90)] {
+            let g = crate::grid::Grid {
+                spacing: crate::grid::Spacing { dx: 0.1, dy: 0.1, angles: 6 },
+                i0: 0,
+                nx,
+                j0: 0,
+                ny,
+            };
+            let mut h = Histogram::zeros(g);
+            for (n, v) in h.values.iter_mut().enumerate() {
+                let k = (n as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15) >> 44;
+                *v = ((k % 2001) as f64 - 500.0) * 1e-3;
+            }
+            let tau = [0.1, 0.0, 0.5, 0.05, 1.1, 0.3];
+            let mut f = h.clone();
+            f.values = ndarray::Array3::zeros(ndarray::ShapeBuilder::f((g.nx, g.ny, 6)));
+            f.values.assign(&h.values);
+            let (a, b) = (clamp_round_off(&mut h, &tau), clamp_round_off(&mut f, &tau));
+            assert!(f.values.as_slice().is_none(), "the twin must take the other path");
+            assert_eq!(h.values, f.values);
+            assert_eq!(a.clamped_bins, b.clamped_bins);
+            assert!(a.clamped_bins > 0 && h.values.indexed_iter().all(|((_, _, m), v)| *v == 0.0 || v.abs() >= tau[m]));
+            assert!((a.clamped_mass - b.clamped_mass).abs() < 1e-12 * a.clamped_mass, "{a:?} {b:?}");
+            assert_eq!(a.bound, 1.1);
         }
-        let tau = [0.1, 0.0, 0.5, 0.05, 1.1, 0.3];
-        let mut f = h.clone();
-        f.values = ndarray::Array3::zeros(ndarray::ShapeBuilder::f((g.nx, g.ny, 6)));
-        f.values.assign(&h.values);
-        let (a, b) = (clamp_round_off(&mut h, &tau), clamp_round_off(&mut f, &tau));
-        assert!(f.values.as_slice().is_none(), "the twin must take the other path");
-        assert_eq!(h.values, f.values);
-        assert_eq!(a.clamped_bins, b.clamped_bins);
-        assert!(a.clamped_bins > 0 && h.values.indexed_iter().all(|((_, _, m), v)| *v == 0.0 || v.abs() >= tau[m]));
-        assert!((a.clamped_mass - b.clamped_mass).abs() < 1e-12 * a.clamped_mass);
-        assert_eq!(a.bound, 1.1);
     }
 
     /// The dispatched multiply-add (AVX2 and FMA where the processor has them) equals the scalar

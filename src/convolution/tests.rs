@@ -105,6 +105,40 @@ fn memory_limit_is_enforced() {
     assert!(matches!(power(&a, 5, &opts), Err(crate::Error::TooMuchMemory { .. })));
 }
 
+/// `normalised` moves a positive finite sum into the log factor and leaves any other
+/// density as it is (cargo-mutants `chains.rs:15`: `>=` divided an empty density by 0, `||`
+/// a negative or infinite one by its sum, and no test had such a density).
+#[test]
+fn normalised_leaves_densities_without_a_positive_finite_sum_alone() {
+    let mut h = random_histogram(grid(0.05, 0.05, 4, 0, 3, 0, 2), 1.0, 9);
+    h.log_factor = 2.0;
+    let s = h.values.sum();
+    let n = super::chains::normalised(&h);
+    assert!((n.values.sum() - 1.0).abs() < 1e-12 && (n.log_factor - 2.0 - s.ln()).abs() < 1e-12);
+    let zero = Histogram::zeros(h.grid);
+    let mut negative = h.clone();
+    negative.values.mapv_inplace(|v| -v);
+    let mut infinite = h.clone();
+    infinite.values[[1, 1, 1]] = f64::INFINITY;
+    for d in [zero, negative, infinite] {
+        let n = super::chains::normalised(&d);
+        assert!(n.values == d.values && n.log_factor == d.log_factor, "{:?} → {:?}", d.values, n.values);
+    }
+}
+
+/// Pairs summed in space and pairs by FFT landing in one output angle are added
+/// (cargo-mutants `discrete.rs:403:61`: the space sums subtracted or multiplied in a mixed
+/// output angle passed, because no test had one): a dense slice of ρ1 goes by FFT and a
+/// one-bin slice in space under [`PairPath::Auto`], and both reach output angle 1.
+#[test]
+fn auto_path_adds_space_and_fft_pairs_in_one_output_angle() {
+    let mut a = random_histogram(grid(0.05, 0.05, 2, 0, 12, 0, 12), 1.0, 3);
+    a.values.slice_mut(ndarray::s![.., .., 1]).fill(0.0);
+    a.values[[5, 7, 1]] = 2.0;
+    let b = random_histogram(grid(0.05, 0.05, 2, -2, 5, 1, 5), 1.0, 4);
+    check_path_against_direct(&a, &b, Kernel::Bilinear, PairPath::Auto);
+}
+
 /// The FFT path's round-off bound for one output angle is `8ε·log2(Px·Py)·V` times the sum over
 /// pairs of `‖ρ1 slice‖₂·‖splat‖₂`: worked out by hand for a delta against two bins of
 /// ρ2 on different rows, each on a lattice point (so its splat is the bin's value at one point).
