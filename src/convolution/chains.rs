@@ -169,3 +169,64 @@ pub fn runs_coarsened(runs: &[(Histogram, usize)], r: usize, opts: &Options) -> 
     let result = result.expect("at least one run");
     if total == 0 && r != 1 { super::coarsen_axes(&result, 1, 1, r) } else { Ok(result.into_owned()) }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::grid::Spacing;
+
+    /// `normalise_owned` is [`normalised`] in place, in either memory layout, and leaves a
+    /// density without a positive finite sum alone (cargo-mutants `31:10`, `31:16`: an empty
+    /// density divided by 0; `34:49`: the layout the convolutions never produce).
+    #[test]
+    fn normalise_owned_is_normalised_in_place_in_any_layout() {
+        let g = Grid { spacing: Spacing { dx: 0.1, dy: 0.1, angles: 3 }, i0: 0, nx: 4, j0: 0, ny: 5 };
+        let mut h = Histogram::zeros(g);
+        for (n, v) in h.values.iter_mut().enumerate() {
+            *v = (n % 7) as f64 + 0.5;
+        }
+        h.log_factor = 1.5;
+        let want = normalised(&h);
+        let mut f = h.clone();
+        f.values = ndarray::Array3::zeros(ndarray::ShapeBuilder::f((4, 5, 3)));
+        f.values.assign(&h.values);
+        assert!(f.values.as_slice().is_none(), "the twin must take the other path");
+        for x in [h.clone(), f] {
+            let got = normalise_owned(x);
+            assert!((got.log_factor - want.log_factor).abs() < 1e-14, "{} {}", got.log_factor, want.log_factor);
+            for (a, b) in got.values.iter().zip(want.values.iter()) {
+                assert!((a - b).abs() <= 1e-15 * b.abs(), "{a} {b}");
+            }
+        }
+        let mut infinite = h.clone();
+        infinite.values[[1, 1, 1]] = f64::INFINITY;
+        for d in [Histogram::zeros(g), infinite] {
+            let got = normalise_owned(d.clone());
+            assert!(got.values == d.values && got.log_factor == d.log_factor, "{:?}", got.values);
+        }
+    }
+
+    /// A power's and a chain's memory limit is inclusive, and the refusal names the step and
+    /// both sizes in MiB (cargo-mutants `49:13`, `52:37`, `53:49`).
+    #[test]
+    fn power_and_chain_memory_limits_are_inclusive() {
+        let g = Grid { spacing: Spacing { dx: 0.1, dy: 0.1, angles: 4 }, i0: 0, nx: 6, j0: 0, ny: 5 };
+        let mut h = Histogram::zeros(g);
+        h.values.fill(1.0);
+        let opts = |memory_limit| Options { memory_limit, threads: 1, ..Options::default() };
+        let need = memory_needed(&output_grid(&g, &g, super::super::Kernel::Bilinear).unwrap(), 1);
+        assert!(power(&h, 2, &opts(need)).is_ok() && chain(&[h.clone(), h.clone()], &opts(need)).is_ok());
+        for (e, step) in [
+            (power(&h, 2, &opts(need - 1)).unwrap_err(), "power: "),
+            (chain(&[h.clone(), h.clone()], &opts(need - 1)).unwrap_err(), "chain step 1: "),
+        ] {
+            match e {
+                Error::TooMuchMemory { what, needed_mib, limit_mib, .. } => {
+                    assert!(what.starts_with(step), "{what}");
+                    assert_eq!((needed_mib, limit_mib), (need as f64 / 1048576.0, (need - 1) as f64 / 1048576.0));
+                }
+                other => panic!("expected TooMuchMemory, got {other:?}"),
+            }
+        }
+    }
+}

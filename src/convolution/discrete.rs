@@ -827,6 +827,10 @@ mod tests {
                 *v = ((k % 2001) as f64 - 500.0) * 1e-3;
             }
             let tau = [0.1, 0.0, 0.5, 0.05, 1.1, 0.3];
+            // The removed mass relative to |total|, summed here directly (cargo-mutants `769:49`).
+            let small = |((_, _, m), v): ((usize, usize, usize), &f64)| *v != 0.0 && v.abs() < tau[m];
+            let removed: f64 = h.values.indexed_iter().filter(|&x| small(x)).map(|(_, v)| v.abs()).sum();
+            let want = removed / h.values.sum().abs();
             let mut f = h.clone();
             f.values = ndarray::Array3::zeros(ndarray::ShapeBuilder::f((g.nx, g.ny, 6)));
             f.values.assign(&h.values);
@@ -836,6 +840,7 @@ mod tests {
             assert_eq!(a.clamped_bins, b.clamped_bins);
             assert!(a.clamped_bins > 0 && h.values.indexed_iter().all(|((_, _, m), v)| *v == 0.0 || v.abs() >= tau[m]));
             assert!((a.clamped_mass - b.clamped_mass).abs() < 1e-12 * a.clamped_mass, "{a:?} {b:?}");
+            assert!((a.clamped_mass / want - 1.0).abs() < 1e-12, "{a:?} against {want}");
             assert_eq!(a.bound, 1.1);
         }
     }
