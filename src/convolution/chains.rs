@@ -206,6 +206,21 @@ mod tests {
         }
     }
 
+    /// An even θ factor, one that does not divide `Nθ`, or 0 is refused up front, also for a
+    /// single run, which would otherwise go straight to coarsening (cargo-mutants `124:15`,
+    /// `124:20`, `124:29`).
+    #[test]
+    fn runs_coarsened_refuses_theta_factors_that_are_even_zero_or_do_not_divide() {
+        let g = Grid { spacing: Spacing { dx: 0.1, dy: 0.1, angles: 6 }, i0: 0, nx: 3, j0: 0, ny: 3 };
+        let mut h = Histogram::zeros(g);
+        h.values.fill(1.0);
+        for r in [0, 2, 4, 6, 5] {
+            let e = runs_coarsened(&[(h.clone(), 1)], r, &Options::default()).unwrap_err().to_string();
+            assert!(e.contains("must be odd and divide Nθ = 6") && e.contains(&format!("got {r}")), "{r}: {e}");
+        }
+        assert_eq!(runs_coarsened(&[(h.clone(), 1)], 3, &Options::default()).unwrap().grid.n_theta(), 2);
+    }
+
     /// A power's and a chain's memory limit is inclusive, and the refusal names the step and
     /// both sizes in MiB (cargo-mutants `49:13`, `52:37`, `53:49`).
     #[test]
@@ -228,5 +243,11 @@ mod tests {
                 other => panic!("expected TooMuchMemory, got {other:?}"),
             }
         }
+        // `threads: 0` counts the workers of the pool it runs in (`43:5`, `43:21`).
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(3).build().unwrap();
+        let need3 = memory_needed(&output_grid(&g, &g, super::super::Kernel::Bilinear).unwrap(), 3);
+        let e = pool.install(|| power(&h, 2, &Options { threads: 0, ..opts(need3 - 1) })).unwrap_err().to_string();
+        assert!(e.starts_with("power: "), "{e}");
+        assert!(pool.install(|| power(&h, 2, &Options { threads: 0, ..opts(need3) })).is_ok());
     }
 }
