@@ -380,6 +380,18 @@ impl Series {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The rule as documented: `0.9 · sqrt(E[x² + y²] / max(nx, ny))`, whichever of nx, ny is
+    /// larger (cargo-mutants `61:17`, `61:34`: the rule's arithmetic passed every test, whose
+    /// fits are accurate over a range of scales).
+    #[test]
+    fn auto_scale_is_the_documented_rule() {
+        for (second, nx, ny) in [(0.5, 10, 8), (0.5, 8, 10), (2.0, 20, 20), (0.03, 1, 3)] {
+            let want = 0.9 * (second / nx.max(ny) as f64).sqrt();
+            let got = auto_scale(second, Sizes { nx, ny, nk: 5 });
+            assert!((got - want).abs() <= 1e-15 * want, "{second} {nx} {ny}: {got} against {want}");
+        }
+    }
     use crate::grid::{Grid, Spacing};
     use crate::hermite::functions::hermite_functions;
 
