@@ -18,7 +18,7 @@ use wsdensity::ik::distance::end_frame;
 use wsdensity::ik::{Plan, SolveOptions, beam};
 use wsdensity::manipulator::Chain;
 use wsdensity::se2::Pose;
-use wsdensity::spec::Spec;
+use wsdensity::spec::{Spec, read_states_csv};
 
 fn q(v: &[f64], p: f64) -> f64 {
     let mut s: Vec<f64> = v.iter().copied().filter(|x| !x.is_nan()).collect();
@@ -66,16 +66,8 @@ fn main() {
     let chain = paper(b);
     let plan = Plan::load(std::path::Path::new(&a[2]), &chain, 8 << 30).unwrap();
     let n: usize = a[4].parse().unwrap();
-    let text = std::fs::read_to_string(&a[3]).unwrap();
-    let targets: Vec<Pose> = text
-        .lines()
-        .skip(1)
-        .take(n)
-        .map(|l| {
-            let v: Vec<f64> = l.split(',').map(|c| c.parse().unwrap()).collect();
-            Pose::new(v[0], v[1], v[2])
-        })
-        .collect();
+    // The target sets are `x,y,theta` CSV files, the format of module state files.
+    let targets: Vec<Pose> = read_states_csv(std::path::Path::new(&a[3])).unwrap().into_iter().take(n).collect();
     // BEAM_SPREAD=D in the environment: the spread (default: the plan's).
     let o = SolveOptions {
         spread: std::env::var("BEAM_SPREAD").ok().map(|s| s.parse().unwrap()),

@@ -17,7 +17,7 @@ use wsdensity::ik::reach::Reach;
 use wsdensity::ik::{Plan, PlanOptions, SolveOptions};
 use wsdensity::manipulator::Chain;
 use wsdensity::se2::Pose;
-use wsdensity::spec::Spec;
+use wsdensity::spec::{Spec, read_states_csv};
 
 fn holes(plan: &Plan, m: usize) -> (usize, usize) {
     let f = plan.field(m);
@@ -73,17 +73,9 @@ fn main() {
         }
     }
     println!("bins over all tails: {total}");
-    let text = std::fs::read_to_string(&a[3]).unwrap();
     let n: usize = a[4].parse().unwrap();
-    let targets: Vec<Pose> = text
-        .lines()
-        .skip(1)
-        .take(n)
-        .map(|l| {
-            let v: Vec<f64> = l.split(',').map(|c| c.parse().unwrap()).collect();
-            Pose::new(v[0], v[1], v[2])
-        })
-        .collect();
+    // The target sets are `x,y,theta` CSV files, the format of module state files.
+    let targets: Vec<Pose> = read_states_csv(std::path::Path::new(&a[3])).unwrap().into_iter().take(n).collect();
     let o = SolveOptions::default();
     let t = Instant::now();
     let sols: Vec<_> = plan.solve_batch(&targets, &o).into_iter().map(|s| s.unwrap()).collect();

@@ -173,6 +173,7 @@ pub fn runs_coarsened(runs: &[(Histogram, usize)], r: usize, opts: &Options) -> 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::convolution::Kernel;
     use crate::grid::Spacing;
 
     /// `normalise_owned` is [`normalised`] in place, in either memory layout, and leaves a
@@ -229,7 +230,7 @@ mod tests {
         let mut h = Histogram::zeros(g);
         h.values.fill(1.0);
         let opts = |memory_limit| Options { memory_limit, threads: 1, ..Options::default() };
-        let need = memory_needed(&output_grid(&g, &g, super::super::Kernel::Bilinear).unwrap(), 1);
+        let need = memory_needed(&output_grid(&g, &g, Kernel::Bilinear).unwrap(), 1);
         assert!(power(&h, 2, &opts(need)).is_ok() && chain(&[h.clone(), h.clone()], &opts(need)).is_ok());
         for (e, step) in [
             (power(&h, 2, &opts(need - 1)).unwrap_err(), "power: "),
@@ -245,7 +246,7 @@ mod tests {
         }
         // `threads: 0` counts the workers of the pool it runs in (`43:5`, `43:21`).
         let pool = rayon::ThreadPoolBuilder::new().num_threads(3).build().unwrap();
-        let need3 = memory_needed(&output_grid(&g, &g, super::super::Kernel::Bilinear).unwrap(), 3);
+        let need3 = memory_needed(&output_grid(&g, &g, Kernel::Bilinear).unwrap(), 3);
         let e = pool.install(|| power(&h, 2, &Options { threads: 0, ..opts(need3 - 1) })).unwrap_err().to_string();
         assert!(e.starts_with("power: "), "{e}");
         assert!(pool.install(|| power(&h, 2, &Options { threads: 0, ..opts(need3) })).is_ok());
