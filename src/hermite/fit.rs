@@ -395,6 +395,32 @@ mod tests {
     use crate::grid::{Grid, Spacing};
     use crate::hermite::functions::hermite_functions;
 
+    /// `T[bin, n] = (1/Δ) ∫_bin h_n(x/L) dx` against a slow twin: the midpoint rule on 4000
+    /// sub-intervals of each bin, with the Hermite functions from the recurrence. Kills
+    /// cargo-mutants `99:20` (the table negated: the fits use it for x and y, so the sign
+    /// cancels in every product and no fit test could see it).
+    #[test]
+    fn bin_average_table_is_the_bin_mean_of_each_hermite_function() {
+        let (bins, width, l, n) = (7, 0.3, 0.7, 9);
+        let centre = |b: usize| -0.95 + width * b as f64;
+        let t = bin_average_table(bins, width, centre, l, n);
+        assert_eq!(t.dim(), (bins, n));
+        let steps = 4000;
+        for b in 0..bins {
+            let mut mean = vec![0.0; n];
+            for s in 0..steps {
+                let x = centre(b) - 0.5 * width + width * (s as f64 + 0.5) / steps as f64;
+                for (m, h) in mean.iter_mut().zip(hermite_functions(x / l, n)) {
+                    *m += h / steps as f64;
+                }
+            }
+            for (k, want) in mean.iter().enumerate() {
+                let got = t[[b, k]];
+                assert!((got - want).abs() < 1e-8, "bin {b}, h_{k}: {got} against the midpoint rule's {want}");
+            }
+        }
+    }
+
     fn frames(n: usize) -> Vec<Frame> {
         (0..n)
             .map(|p| {
