@@ -395,6 +395,45 @@ mod tests {
     use crate::grid::{Grid, Spacing};
     use crate::hermite::functions::hermite_functions;
 
+    /// The angle table's columns, `cos kθ` for `k < K` then `sin kθ` for `1 ≤ k < K`: at bin
+    /// centres, and with `averaged` the mean over each θ bin by the midpoint rule (slow twin
+    /// of the `sinc(kΔθ/2)` factor). Kills cargo-mutants `116:38` (never averaged) and
+    /// `122:34` (divided by the factor): the fits' tests hold them to tolerances the factor
+    /// is well inside at their angle counts.
+    #[test]
+    fn angle_table_holds_point_values_or_exact_bin_means() {
+        let grid = Grid { spacing: Spacing { dx: 0.1, dy: 0.1, angles: 6 }, i0: 0, nx: 1, j0: 0, ny: 1 };
+        let (nk, steps) = (4, 4000);
+        let d = grid.spacing.dtheta();
+        for averaged in [false, true] {
+            let t = angle_table(&grid, nk, averaged);
+            assert_eq!(t.dim(), (6, 2 * nk - 1));
+            for b in 0..6 {
+                let c = grid.theta_centre(b);
+                let mean = |f: &dyn Fn(f64) -> f64| {
+                    if !averaged {
+                        return f(c);
+                    }
+                    (0..steps).map(|s| f(c - 0.5 * d + d * (s as f64 + 0.5) / steps as f64)).sum::<f64>() / steps as f64
+                };
+                for k in 0..nk {
+                    let kf = k as f64;
+                    let want = mean(&|th| (kf * th).cos());
+                    assert!(
+                        (t[[b, k]] - want).abs() < 1e-7,
+                        "{averaged} bin {b}, cos {k}θ: {} against {want}",
+                        t[[b, k]]
+                    );
+                    if k > 0 {
+                        let want = mean(&|th| (kf * th).sin());
+                        let got = t[[b, nk + k - 1]];
+                        assert!((got - want).abs() < 1e-7, "{averaged} bin {b}, sin {k}θ: {got} against {want}");
+                    }
+                }
+            }
+        }
+    }
+
     /// `T[bin, n] = (1/Δ) ∫_bin h_n(x/L) dx` against a slow twin: the midpoint rule on 4000
     /// sub-intervals of each bin, with the Hermite functions from the recurrence. Kills
     /// cargo-mutants `99:20` (the table negated: the fits use it for x and y, so the sign
