@@ -235,6 +235,14 @@ mod tests {
         }
     }
 
+    /// No values a bin (an empty y or θ axis) or no coarse bins give an empty result rather
+    /// than a zero chunk size, which rayon refuses with a panic (cargo-mutants `92:19`).
+    #[test]
+    fn rows_of_empty_axes_are_empty() {
+        assert!(coarsen_rows(&[], 3, 4, 0, 0, 2, 0, 2).is_empty());
+        assert!(coarsen_rows(&[1.0; 60], 3, 4, 5, 0, 2, 0, 0).is_empty());
+    }
+
     #[test]
     fn mass_is_kept() {
         let g = Grid { spacing: Spacing { dx: 0.05, dy: 0.04, angles: 12 }, i0: -5, nx: 9, j0: 2, ny: 7 };
