@@ -399,13 +399,14 @@ mod tests {
     /// centres, and with `averaged` the mean over each θ bin by the midpoint rule (slow twin
     /// of the `sinc(kΔθ/2)` factor). Kills cargo-mutants `116:38` (never averaged) and
     /// `122:34` (divided by the factor): the fits' tests hold them to tolerances the factor
-    /// is well inside at their angle counts.
+    /// is well inside at their angle counts; and `123:18` (`k ≥ 0` writes `sin 0θ = 0` over
+    /// the last cosine column, which a later `k` rewrites unless `K = 1`).
     #[test]
     fn angle_table_holds_point_values_or_exact_bin_means() {
         let grid = Grid { spacing: Spacing { dx: 0.1, dy: 0.1, angles: 6 }, i0: 0, nx: 1, j0: 0, ny: 1 };
-        let (nk, steps) = (4, 4000);
+        let steps = 4000;
         let d = grid.spacing.dtheta();
-        for averaged in [false, true] {
+        for (nk, averaged) in [(1, false), (1, true), (4, false), (4, true)] {
             let t = angle_table(&grid, nk, averaged);
             assert_eq!(t.dim(), (6, 2 * nk - 1));
             for b in 0..6 {
@@ -421,13 +422,16 @@ mod tests {
                     let want = mean(&|th| (kf * th).cos());
                     assert!(
                         (t[[b, k]] - want).abs() < 1e-7,
-                        "{averaged} bin {b}, cos {k}θ: {} against {want}",
+                        "{averaged} K = {nk} bin {b}, cos {k}θ: {} against {want}",
                         t[[b, k]]
                     );
                     if k > 0 {
                         let want = mean(&|th| (kf * th).sin());
                         let got = t[[b, nk + k - 1]];
-                        assert!((got - want).abs() < 1e-7, "{averaged} bin {b}, sin {k}θ: {got} against {want}");
+                        assert!(
+                            (got - want).abs() < 1e-7,
+                            "{averaged} K = {nk} bin {b}, sin {k}θ: {got} against {want}"
+                        );
                     }
                 }
             }
