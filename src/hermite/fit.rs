@@ -477,6 +477,30 @@ mod tests {
             .collect()
     }
 
+    /// Frames beyond [`UNSCALED_LIMIT`] scale lengths take the scaled functions: there the
+    /// shared Gaussian underflows to 0 while the unscaled `ĥ_n(u) = h_n(u) e^{u²/2}`, about
+    /// `(√2·u)^n/√(n!)`, overflows for a few hundred terms (`∞ · 0 = NaN`). Two frames 60 scale
+    /// lengths out add their `h_i ≈ 0` and nothing else (cargo-mutants `225:55`, the branch
+    /// turned around; with a dozen terms the unscaled value stays finite and `· 0` hides it).
+    #[test]
+    fn frames_far_beyond_the_scale_add_nothing() {
+        let near = frames(300);
+        let mut all = near.clone();
+        all.push(Frame::from_pose(&Pose::new(60.0 * 0.3, 0.1, 0.5)));
+        all.push(Frame::from_pose(&Pose::new(0.05, -60.0 * 0.3, -1.0)));
+        let sizes = Sizes::new(400, 3, 2);
+        let a = Series::fit_frames(&near, sizes, Scale::Fixed(0.3)).unwrap();
+        let b = Series::fit_frames(&all, sizes, Scale::Fixed(0.3)).unwrap();
+        let worst = a
+            .a()
+            .iter()
+            .chain(a.b())
+            .zip(b.a().iter().chain(b.b()))
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0, |m: f64, d| if d.is_nan() { f64::NAN } else { m.max(d) });
+        assert!(worst < 1e-12, "(NaN fails too) two frames 60 scale lengths out changed a coefficient by {worst}");
+    }
+
     #[test]
     fn batched_fit_matches_direct_sum() {
         let fr = frames(1500);
