@@ -501,6 +501,23 @@ mod tests {
         assert!(worst < 1e-12, "(NaN fails too) two frames 60 scale lengths out changed a coefficient by {worst}");
     }
 
+    /// A coefficient does not depend on how many others are fitted: `K = 1` gives the `k = 0`
+    /// terms of `K = 3` (cargo-mutants `247:30`: `k ≥ 0` wrote `sin 0θ = 0` over the only
+    /// column when `K = 1`; the direct-sum test fits `K = 3`).
+    #[test]
+    fn one_angular_term_is_the_mean_term_of_more() {
+        let fr = frames(700);
+        let one = Series::fit_frames(&fr, Sizes::new(4, 3, 1), Scale::Fixed(0.3)).unwrap();
+        let three = Series::fit_frames(&fr, Sizes::new(4, 3, 3), Scale::Fixed(0.3)).unwrap();
+        for i in 0..4 {
+            for j in 0..3 {
+                let (a, b) = (one.a()[[i, j, 0]], three.a()[[i, j, 0]]);
+                assert!((a - b).abs() <= 1e-12 * b.abs().max(1.0), "a{i}{j}0: {a} with K = 1, {b} with K = 3");
+            }
+        }
+        assert!(one.a()[[0, 0, 0]] > 0.0);
+    }
+
     #[test]
     fn batched_fit_matches_direct_sum() {
         let fr = frames(1500);
