@@ -395,6 +395,12 @@ mod tests {
     use crate::grid::{Grid, Spacing};
     use crate::hermite::functions::hermite_functions;
 
+    /// The largest error, NaN if any is NaN (`f64::max` drops NaNs: a mutant that makes
+    /// coefficients NaN would pass a plain maximum).
+    fn worst_of(errors: impl IntoIterator<Item = f64>) -> f64 {
+        errors.into_iter().fold(0.0, |m: f64, d| if m.is_nan() || d.is_nan() { f64::NAN } else { m.max(d) })
+    }
+
     /// The angle table's columns, `cos kθ` for `k < K` then `sin kθ` for `1 ≤ k < K`: at bin
     /// centres, and with `averaged` the mean over each θ bin by the midpoint rule (slow twin
     /// of the `sinc(kΔθ/2)` factor). Kills cargo-mutants `116:38` (never averaged) and
@@ -491,14 +497,9 @@ mod tests {
         let sizes = Sizes::new(400, 3, 2);
         let a = Series::fit_frames(&near, sizes, Scale::Fixed(0.3)).unwrap();
         let b = Series::fit_frames(&all, sizes, Scale::Fixed(0.3)).unwrap();
-        let worst = a
-            .a()
-            .iter()
-            .chain(a.b())
-            .zip(b.a().iter().chain(b.b()))
-            .map(|(x, y)| (x - y).abs())
-            .fold(0.0, |m: f64, d| if d.is_nan() { f64::NAN } else { m.max(d) });
-        assert!(worst < 1e-12, "(NaN fails too) two frames 60 scale lengths out changed a coefficient by {worst}");
+        let worst = a.a().iter().chain(a.b()).zip(b.a().iter().chain(b.b())).map(|(x, y)| (x - y).abs());
+        let worst = worst_of(worst);
+        assert!(worst < 1e-12, "two frames 60 scale lengths out changed a coefficient by {worst}");
     }
 
     /// A coefficient does not depend on how many others are fitted: `K = 1` gives the `k = 0`
@@ -516,6 +517,36 @@ mod tests {
             }
         }
         assert!(one.a()[[0, 0, 0]] > 0.0);
+    }
+
+    /// Many angular terms against the direct sum with `cos kθ`, `sin kθ` from the library:
+    /// the recurrence is re-anchored at the exact angle every 16 terms, so the error stays at
+    /// rounding level however many terms are fitted (cargo-mutants `251:*`: a wrong anchor
+    /// angle; the other tests fit at most 3 terms and never reach an anchor). Which terms are
+    /// anchored is not observable here: with no anchor at all the error at K = 3000 was
+    /// 3.6e-12, the reference's own rounding (cargo-mutants `250:*`, accepted as equivalent).
+    #[test]
+    fn many_angular_terms_match_the_direct_sum() {
+        let fr = frames(40);
+        for nk in [40, 3000] {
+            let s = Series::fit_frames(&fr, Sizes::new(1, 1, nk), Scale::Fixed(0.3)).unwrap();
+            let norm = 1.0 / (PI * 0.09);
+            let mut errors = Vec::new();
+            for k in 1..nk {
+                let (mut ea, mut eb) = (0.0, 0.0);
+                for f in &fr {
+                    let hh = hermite_functions(f.x / 0.3, 1)[0] * hermite_functions(f.y / 0.3, 1)[0];
+                    ea += hh * (k as f64 * f.theta).cos();
+                    eb += hh * (k as f64 * f.theta).sin();
+                }
+                errors.extend([(s.a()[[0, 0, k]] - norm * ea).abs(), (s.b()[[0, 0, k]] - norm * eb).abs()]);
+            }
+            let worst = worst_of(errors);
+            // The reference's own angle `k·θ` is rounded by about `k·θ·ε`, so the tolerance
+            // grows with K (measured: 2.2e-14 at K = 40, 5.2e-12 at K = 3000, a000 = 22.5).
+            let tol = 1e-12 * nk as f64 / 40.0;
+            assert!(worst < tol, "K = {nk}: a coefficient off by {worst} (tolerance {tol})");
+        }
     }
 
     #[test]
