@@ -63,6 +63,8 @@ pub mod se2;
 pub mod segment;
 pub mod spatial;
 pub mod spec;
+#[cfg(test)]
+mod testing;
 pub mod workspace;
 pub mod zeroed;
 

@@ -408,7 +408,7 @@ mod tests {
                         }
                     }
                 }
-                let diff = fast.iter().zip(&slow).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+                let diff = crate::testing::worst(fast.iter().zip(&slow).map(|(a, b)| (a - b).abs()));
                 assert!(diff < 1e-11, "{kernel:?} k = {k}: {diff}");
                 assert!(slow.iter().any(|v| *v != 0.0));
             }

@@ -414,6 +414,7 @@ mod tests {
     use super::*;
     use crate::hermite::convolution_reference;
     use crate::hermite::test_support::{random_series, uniform};
+    use crate::testing::max_nan;
 
     /// Max relative deviation of `convolve` from the quadrature reference at seeded points
     /// (relative to the largest reference value seen).
@@ -426,7 +427,7 @@ mod tests {
             let (x, y, t) = (spread * uniform(&mut st), spread * uniform(&mut st), PI * uniform(&mut st));
             let want = convolution_reference(f1, f2, x, y, t);
             let got = r.value(x, y, t);
-            err = err.max((got - want).abs());
+            err = max_nan(err, (got - want).abs());
             big = big.max(want.abs());
         }
         err / big
@@ -467,7 +468,7 @@ mod tests {
         for _ in 0..4 {
             let (x, y, t) = (0.6 * uniform(&mut st), 0.6 * uniform(&mut st), PI * uniform(&mut st));
             let want = convolution_reference(&f, &g, x, y, t);
-            err = err.max((r.value(x, y, t) - want).abs());
+            err = max_nan(err, (r.value(x, y, t) - want).abs());
             big = big.max(want.abs());
         }
         assert!(err / big < 1e-10, "relative error {}", err / big);
@@ -503,14 +504,14 @@ mod tests {
         for i in 0..=top {
             for j in 0..=top {
                 for k in 0..n {
-                    let v = a[[i, j, k]].abs().max(b[[i, j, k]].abs());
+                    let v = max_nan(a[[i, j, k]].abs(), b[[i, j, k]].abs());
                     if i + j > 4 * (n - 1) {
                         assert_eq!(v, 0.0);
                     } else if i == top || i + j == 4 * (n - 1) {
-                        edge = edge.max(v);
+                        edge = max_nan(edge, v);
                     }
                     if i + j <= 4 * (n - 1) {
-                        corner = corner.max(v);
+                        corner = max_nan(corner, v);
                     }
                 }
             }
@@ -532,7 +533,7 @@ mod tests {
         let mut beyond = 0.0f64;
         for ((i, j, k), v) in r.a().indexed_iter() {
             if i > 9 || j > 9 || i + j > 12 || k > 3 {
-                beyond = beyond.max(v.abs()).max(r.b()[[i, j, k]].abs());
+                beyond = max_nan(max_nan(beyond, v.abs()), r.b()[[i, j, k]].abs());
             }
         }
         assert!(beyond < 1e-13 * scale, "{beyond} vs {scale}");

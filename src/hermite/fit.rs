@@ -395,12 +395,6 @@ mod tests {
     use crate::grid::{Grid, Spacing};
     use crate::hermite::functions::hermite_functions;
 
-    /// The largest error, NaN if any is NaN (`f64::max` drops NaNs: a mutant that makes
-    /// coefficients NaN would pass a plain maximum).
-    fn worst_of(errors: impl IntoIterator<Item = f64>) -> f64 {
-        errors.into_iter().fold(0.0, |m: f64, d| if m.is_nan() || d.is_nan() { f64::NAN } else { m.max(d) })
-    }
-
     /// The angle table's columns, `cos kθ` for `k < K` then `sin kθ` for `1 ≤ k < K`: at bin
     /// centres, and with `averaged` the mean over each θ bin by the midpoint rule (slow twin
     /// of the `sinc(kΔθ/2)` factor). Kills cargo-mutants `116:38` (never averaged) and
@@ -498,7 +492,7 @@ mod tests {
         let a = Series::fit_frames(&near, sizes, Scale::Fixed(0.3)).unwrap();
         let b = Series::fit_frames(&all, sizes, Scale::Fixed(0.3)).unwrap();
         let worst = a.a().iter().chain(a.b()).zip(b.a().iter().chain(b.b())).map(|(x, y)| (x - y).abs());
-        let worst = worst_of(worst);
+        let worst = crate::testing::worst(worst);
         assert!(worst < 1e-12, "two frames 60 scale lengths out changed a coefficient by {worst}");
     }
 
@@ -541,7 +535,7 @@ mod tests {
                 }
                 errors.extend([(s.a()[[0, 0, k]] - norm * ea).abs(), (s.b()[[0, 0, k]] - norm * eb).abs()]);
             }
-            let worst = worst_of(errors);
+            let worst = crate::testing::worst(errors);
             // The reference's own angle `k·θ` is rounded by about `k·θ·ε`, so the tolerance
             // grows with K (measured: 2.2e-14 at K = 40, 5.2e-12 at K = 3000, a000 = 22.5).
             let tol = 1e-12 * nk as f64 / 40.0;

@@ -118,10 +118,11 @@ mod tests {
         for _ in 0..200_000 {
             let (y, x) = (rng.random::<f64>() * 2.0 - 1.0, rng.random::<f64>() * 2.0 - 1.0);
             let scale = 10f64.powi(rng.random_range(-8..8));
-            worst = worst.max((atan2_fast(y * scale, x * scale) - (y * scale).atan2(x * scale)).abs());
+            worst =
+                crate::testing::max_nan(worst, (atan2_fast(y * scale, x * scale) - (y * scale).atan2(x * scale)).abs());
         }
         for (y, x) in [(0.0, 1.0), (1.0, 0.0), (0.0, -1.0), (-1.0, 0.0), (1.0, 1.0), (-1.0, -1.0), (1e-300, 1.0)] {
-            worst = worst.max((atan2_fast(y, x) - f64::atan2(y, x)).abs());
+            worst = crate::testing::max_nan(worst, (atan2_fast(y, x) - f64::atan2(y, x)).abs());
         }
         assert!(worst < 1e-15, "worst error {worst:e}");
         assert_eq!(atan2_fast(0.0, 0.0), 0.0);
