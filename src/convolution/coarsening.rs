@@ -256,6 +256,13 @@ mod tests {
             assert_eq!(c.grid.spacing.angles, 12 / r);
         }
         assert!(coarsen(&h, 5).is_err());
+        // Each ratio is checked on its own (cargo-mutants `158:16`, `158:27`: `||` made `&&`
+        // let a single zero through, and a zero ratio divides by zero below).
+        for (rx, ry, rt) in [(0, 1, 1), (1, 0, 1), (1, 1, 0), (2, 2, 5)] {
+            let msg = coarsen_axes(&h, rx, ry, rt).unwrap_err().to_string();
+            assert!(msg.contains("ratio") && msg.contains(&format!("{rx}, {ry}, {rt}")), "{rx} {ry} {rt}: {msg}");
+        }
+        assert_eq!(coarsen_axes(&h, 3, 1, 4).unwrap().grid.spacing.angles, 3);
     }
 
     /// The split of straddling bins is exact for a quadratic density: coarsening the exact
