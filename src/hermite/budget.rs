@@ -41,13 +41,18 @@ fn convolution_sizes_saturating(s1: Sizes, s2: Sizes) -> Sizes {
 }
 
 /// Estimated peak bytes of fitting a series of `sizes` with `threads` worker threads: per
-/// thread an accumulator of `nx·ny × (2K − 1)` values plus a chunk of 256 frames' basis
-/// values, and the result.
+/// thread an accumulator of `nx·ny × (2K − 1)` values, the pending sums of its summation tree
+/// (one a level, [`super::fit::FIT_TREE_LEVELS`]) and a chunk of 256 frames' basis values;
+/// and the result.
 pub fn fit_bytes(sizes: Sizes, threads: u64) -> u64 {
     let np = (sizes.nx as u64).saturating_mul(sizes.ny as u64);
     let nt = (sizes.nk as u64).saturating_mul(2);
-    let per_thread =
-        np.saturating_mul(nt).saturating_add(np.saturating_mul(256)).saturating_add(nt.saturating_mul(256));
+    let sums = 1 + super::fit::FIT_TREE_LEVELS as u64;
+    let per_thread = np
+        .saturating_mul(nt)
+        .saturating_mul(sums)
+        .saturating_add(np.saturating_mul(256))
+        .saturating_add(nt.saturating_mul(256));
     per_thread.saturating_mul(8).saturating_mul(threads.max(1)).saturating_add(series_bytes(sizes))
 }
 
@@ -174,6 +179,9 @@ mod tests {
         assert!(check(fit_bytes(Sizes::cube(1000), 2), limit, "fit").is_err());
         assert!(check(fit_bytes(Sizes::cube(usize::MAX), 2), limit, "fit").is_err());
         assert!(check(fit_bytes(Sizes::cube(60), 2), limit, "fit").is_ok());
+        // Worked example: nx·ny = 200, 2K = 10, 7 sums a thread (6 tree levels), 3 threads:
+        // 8·3·(200·10·7 + 200·256 + 10·256) bytes, and the 10·20·5 series at 16 bytes a term.
+        assert_eq!(fit_bytes(Sizes::new(10, 20, 5), 3), 8 * 3 * (14_000 + 51_200 + 2_560) + 16_000);
         assert!(check(convolution_bytes(Sizes::cube(200), Sizes::cube(200)), limit, "c").is_err());
         assert!(check(convolution_bytes(Sizes::cube(60), Sizes::cube(60)), limit, "c").is_ok());
         // One-module binary truss, N = 10, 1024 factors untruncated: refused; truncated: fine.

@@ -147,6 +147,28 @@ fn contract(w: &Array3<f64>, hx: &Array2<f64>, hy: &Array2<f64>, trig: &Array2<f
 /// Frames a chunk in the batched fit (small enough for the products to stay in cache).
 const CHUNK: usize = 256;
 
+/// Most leaves of the fit's summation tree ([`sum_tree`]): enough for load balance on many
+/// cores, few enough that the leaves' sums (`nx·ny·(2K − 1)` values each) are a small part
+/// of the work. Chosen by the frame count alone, so the sum is the same for any thread count.
+const FIT_LEAVES: usize = 64;
+
+/// Levels of the summation tree over [`FIT_LEAVES`] leaves.
+pub(crate) const FIT_TREE_LEVELS: u32 = FIT_LEAVES.ilog2();
+
+/// `leaf(lo) + … + leaf(hi − 1)` added along the binary tree that splits every range at its
+/// midpoint, the halves in parallel: the same additions in the same order however rayon
+/// schedules them. At most one pending sum a tree level waits on each thread
+/// ([`FIT_TREE_LEVELS`]; [`super::budget::fit_bytes`] counts them).
+fn sum_tree(lo: usize, hi: usize, leaf: &(dyn Fn(usize) -> Array2<f64> + Sync)) -> Array2<f64> {
+    if hi - lo == 1 {
+        return leaf(lo);
+    }
+    let mid = lo + (hi - lo) / 2;
+    let (mut a, b) = rayon::join(|| sum_tree(lo, mid, leaf), || sum_tree(mid, hi, leaf));
+    a += &b;
+    a
+}
+
 struct Accumulator {
     acc: Array2<f64>,
     p: Vec<f64>,
@@ -213,55 +235,65 @@ impl Series {
         let np = nx * ny;
         let new_acc =
             || Accumulator { acc: Array2::zeros((np, nt)), p: vec![0.0; CHUNK * np], trig: vec![0.0; CHUNK * nt] };
-        let total = frames
-            .par_chunks(CHUNK)
-            .enumerate()
-            .fold(new_acc, |mut st, (c, chunk)| {
-                let mut hx = vec![0.0; nx];
-                let mut hy = vec![0.0; ny];
-                for (q, f) in chunk.iter().enumerate() {
-                    let (ux, uy) = (f.x * inv_l, f.y * inv_l);
-                    // One shared Gaussian: h_i(ux) h_j(uy) = e^{−(ux²+uy²)/2} ĥ_i(ux) ĥ_j(uy).
-                    let g = if ux.abs().max(uy.abs()) < UNSCALED_LIMIT {
-                        rx.eval_unscaled_into(ux, &mut hx);
-                        ry.eval_unscaled_into(uy, &mut hy);
-                        (-0.5 * (ux * ux + uy * uy)).exp()
-                    } else {
-                        rx.eval_into(ux, &mut hx);
-                        ry.eval_into(uy, &mut hy);
-                        1.0
-                    };
-                    let w = g * weight(c * CHUNK + q);
-                    let row = &mut st.p[q * np..(q + 1) * np];
-                    for (i, &h) in hx.iter().enumerate() {
-                        let hi = w * h;
-                        for (r, &hj) in row[i * ny..(i + 1) * ny].iter_mut().zip(&hy) {
-                            *r = hi * hj;
-                        }
-                    }
-                    let tr = &mut st.trig[q * nt..(q + 1) * nt];
-                    // cos kθ, sin kθ from the frame's cached (cos θ, sin θ), re-anchored every 16.
-                    let (mut ck, mut sk) = (1.0, 0.0);
-                    for k in 0..nk {
-                        tr[k] = ck;
-                        if k > 0 {
-                            tr[nk + k - 1] = sk;
-                        }
-                        if (k + 1) % 16 == 0 {
-                            (sk, ck) = ((k + 1) as f64 * f.theta).sin_cos();
-                        } else {
-                            (ck, sk) = (ck * f.c - sk * f.s, sk * f.c + ck * f.s);
-                        }
+        // Adds the chunk of frames starting at frame `first` into `st`.
+        let add_chunk = |st: &mut Accumulator, first: usize, chunk: &[Frame]| {
+            let mut hx = vec![0.0; nx];
+            let mut hy = vec![0.0; ny];
+            for (q, f) in chunk.iter().enumerate() {
+                let (ux, uy) = (f.x * inv_l, f.y * inv_l);
+                // One shared Gaussian: h_i(ux) h_j(uy) = e^{−(ux²+uy²)/2} ĥ_i(ux) ĥ_j(uy).
+                let g = if ux.abs().max(uy.abs()) < UNSCALED_LIMIT {
+                    rx.eval_unscaled_into(ux, &mut hx);
+                    ry.eval_unscaled_into(uy, &mut hy);
+                    (-0.5 * (ux * ux + uy * uy)).exp()
+                } else {
+                    rx.eval_into(ux, &mut hx);
+                    ry.eval_into(uy, &mut hy);
+                    1.0
+                };
+                let w = g * weight(first + q);
+                let row = &mut st.p[q * np..(q + 1) * np];
+                for (i, &h) in hx.iter().enumerate() {
+                    let hi = w * h;
+                    for (r, &hj) in row[i * ny..(i + 1) * ny].iter_mut().zip(&hy) {
+                        *r = hi * hj;
                     }
                 }
-                let n = chunk.len();
-                let p = ArrayView2::from_shape((n, np), &st.p[..n * np]).expect("chunk buffer");
-                let t = ArrayView2::from_shape((n, nt), &st.trig[..n * nt]).expect("chunk buffer");
-                ndarray::linalg::general_mat_mul(1.0, &p.t(), &t, 1.0, &mut st.acc);
-                st
-            })
-            .map(|st| st.acc)
-            .reduce(|| Array2::zeros((np, nt)), |a, b| a + b);
+                let tr = &mut st.trig[q * nt..(q + 1) * nt];
+                // cos kθ, sin kθ from the frame's cached (cos θ, sin θ), re-anchored every 16.
+                let (mut ck, mut sk) = (1.0, 0.0);
+                for k in 0..nk {
+                    tr[k] = ck;
+                    if k > 0 {
+                        tr[nk + k - 1] = sk;
+                    }
+                    if (k + 1) % 16 == 0 {
+                        (sk, ck) = ((k + 1) as f64 * f.theta).sin_cos();
+                    } else {
+                        (ck, sk) = (ck * f.c - sk * f.s, sk * f.c + ck * f.s);
+                    }
+                }
+            }
+            let n = chunk.len();
+            let p = ArrayView2::from_shape((n, np), &st.p[..n * np]).expect("chunk buffer");
+            let t = ArrayView2::from_shape((n, nt), &st.trig[..n * nt]).expect("chunk buffer");
+            ndarray::linalg::general_mat_mul(1.0, &p.t(), &t, 1.0, &mut st.acc);
+        };
+        // Deterministic sum (the same bits on every run and for any thread count): the chunks
+        // are split into at most FIT_LEAVES leaves by their count alone, each leaf summed in
+        // order into its own accumulator, the leaves' sums added along a fixed binary tree
+        // (rayon's `fold`/`reduce` would split the sum wherever work stealing happened to).
+        let chunks = frames.len().div_ceil(CHUNK);
+        let leaves = chunks.clamp(1, FIT_LEAVES);
+        let leaf = |l: usize| {
+            let mut st = new_acc();
+            for c in l * chunks / leaves..(l + 1) * chunks / leaves {
+                let first = c * CHUNK;
+                add_chunk(&mut st, first, &frames[first..(first + CHUNK).min(frames.len())]);
+            }
+            st.acc
+        };
+        let total = sum_tree(0, leaves, &leaf);
         Ok(Series::from_accumulated(&total, sizes, l, 0.0))
     }
 
@@ -540,6 +572,24 @@ mod tests {
             // grows with K (measured: 2.2e-14 at K = 40, 5.2e-12 at K = 3000, a000 = 22.5).
             let tol = 1e-12 * nk as f64 / 40.0;
             assert!(worst < tol, "K = {nk}: a coefficient off by {worst} (tolerance {tol})");
+        }
+    }
+
+    /// The fit is the same bit for bit on every run and in pools of 1, 2 and 3 threads (the
+    /// blocks' sums are added in block order; rayon's `fold`/`reduce` split the sum where work
+    /// stealing happened to, so `wsdensity fit` differed in the last bits from run to run).
+    #[test]
+    fn fit_is_the_same_bit_for_bit_for_any_thread_count() {
+        let fr = frames(5000);
+        let w: Vec<f64> = (0..fr.len()).map(|p| 1.0 + (p % 5) as f64 * 0.25).collect();
+        let run = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            pool.install(|| Series::fit_weighted_frames(&fr, Some(&w), Sizes::new(6, 5, 4), Scale::Fixed(0.3)).unwrap())
+        };
+        let bits = |s: &Series| s.a().iter().chain(s.b()).map(|v| v.to_bits()).collect::<Vec<_>>();
+        let one = bits(&run(1));
+        for threads in [2, 3, 2, 1] {
+            assert!(bits(&run(threads)) == one, "{threads} threads gave other bits than 1");
         }
     }
 
