@@ -77,6 +77,15 @@ pub fn resolve_scale(scale: Scale, sizes: Sizes, moments: impl FnOnce() -> Momen
     Ok(l)
 }
 
+/// A histogram's bin weights for the fits: its exact counts where it has them, else
+/// `values × bin volume` (the mass of each bin).
+fn bin_weights(hist: &Histogram) -> Array3<f64> {
+    match &hist.counts {
+        Some(c) => c.mapv(|v| v as f64),
+        None => hist.values.mapv(|v| v * hist.grid.bin_volume()),
+    }
+}
+
 /// `T[bin, n] = (1/Δ) ∫_bin h_n(x/L) dx` by Gauss–Legendre with [`BIN_POINTS`] points a bin.
 pub(crate) fn bin_average_table(
     bins: usize,
@@ -312,10 +321,7 @@ impl Series {
             &format!("{ctx} with {sizes} terms"),
         )?;
         let g = &hist.grid;
-        let w: Array3<f64> = match &hist.counts {
-            Some(c) => c.mapv(|v| v as f64),
-            None => hist.values.mapv(|v| v * g.bin_volume()),
-        };
+        let w = bin_weights(hist);
         let l = resolve_scale(scale, sizes, || Moments::of_histogram(hist), ctx)?;
         let (nx, ny, nk) = sizes.shape();
         let xs: Vec<f64> = (0..g.nx).map(|i| g.x_centre(i) / l).collect();
@@ -348,12 +354,6 @@ impl Series {
     /// # Errors
     /// As [`Series::fit_frames`].
     pub fn fit_histogram_binned(hist: &Histogram, sizes: Sizes, scale: Scale) -> Result<Series> {
-        Series::fit_histogram_rule(hist, sizes, scale, true, true)
-    }
-
-    /// Study hook: bin-integrated basis in x/y (`xy`) and/or θ (`theta`).
-    #[doc(hidden)]
-    pub fn fit_histogram_rule(hist: &Histogram, sizes: Sizes, scale: Scale, xy: bool, theta: bool) -> Result<Series> {
         let ctx = "Hermite fit to a histogram (bin-integrated)";
         sizes.validate(ctx)?;
         super::budget::check(
@@ -362,10 +362,7 @@ impl Series {
             &format!("{ctx} with {sizes} terms"),
         )?;
         let g = &hist.grid;
-        let w: Array3<f64> = match &hist.counts {
-            Some(c) => c.mapv(|v| v as f64),
-            None => hist.values.mapv(|v| v * g.bin_volume()),
-        };
+        let w = bin_weights(hist);
         let (dx, dy) = (g.spacing.dx, g.spacing.dy);
         let spread = || {
             let mut m = Moments::of_histogram(hist);
@@ -374,17 +371,9 @@ impl Series {
         };
         let l = resolve_scale(scale, sizes, spread, ctx)?;
         let (nx, ny, nk) = sizes.shape();
-        let (hx, hy) = if xy {
-            (
-                bin_average_table(g.nx, dx, |i| g.x_centre(i), l, nx),
-                bin_average_table(g.ny, dy, |j| g.y_centre(j), l, ny),
-            )
-        } else {
-            let xs: Vec<f64> = (0..g.nx).map(|i| g.x_centre(i) / l).collect();
-            let ys: Vec<f64> = (0..g.ny).map(|j| g.y_centre(j) / l).collect();
-            (super::functions::hermite_table(&xs, nx), super::functions::hermite_table(&ys, ny))
-        };
-        let trig = angle_table(g, nk, theta);
+        let hx = bin_average_table(g.nx, dx, |i| g.x_centre(i), l, nx);
+        let hy = bin_average_table(g.ny, dy, |j| g.y_centre(j), l, ny);
+        let trig = angle_table(g, nk, true);
         let acc = contract(&w, &hx, &hy, &trig, sizes);
         Ok(Series::from_accumulated(&acc, sizes, l, hist.log_factor))
     }
@@ -640,6 +629,21 @@ mod tests {
         h2.counts = None;
         let c = Series::fit_histogram(&h2, sizes, Scale::Fixed(a.scale())).unwrap();
         assert!((c.a() - a.a()).mapv(f64::abs).sum() < 1e-9 * a.max_abs_coefficient());
+    }
+
+    /// The bin-integrated fit's automatic scale takes the second moment of the spread mass:
+    /// the bin centres' plus `(Δx² + Δy²)/12` (cargo-mutants `340:*`; the only other test of
+    /// this fit uses a fixed scale).
+    #[test]
+    fn binned_fit_scales_by_the_spread_second_moment() {
+        let grid = Grid { spacing: Spacing { dx: 0.2, dy: 0.1, angles: 4 }, i0: -3, nx: 7, j0: -2, ny: 5 };
+        let h = Histogram::from_counts(grid, (0..grid.len()).map(|n| (n % 3) as u64).collect());
+        let sizes = Sizes::new(5, 6, 3);
+        let got = Series::fit_histogram_binned(&h, sizes, Scale::Auto).unwrap().scale();
+        let want = auto_scale(Moments::of_histogram(&h).second + (0.2 * 0.2 + 0.1 * 0.1) / 12.0, sizes);
+        assert!((got - want).abs() < 1e-14 * want, "{got} against {want}");
+        let centres = Series::fit_histogram(&h, sizes, Scale::Auto).unwrap().scale();
+        assert!((centres - want).abs() > 1e-3 * want, "the spread should move the scale: {centres} and {want}");
     }
 
     #[test]
