@@ -358,3 +358,15 @@ fn runs_fuse_the_final_theta_coarsening() {
         assert!(got.relative_l1(&want) < 1e-10, "{:?}", runs.iter().map(|r| r.1).collect::<Vec<_>>());
     }
 }
+
+/// The reach of ρ2 worked by hand: bin centres x ∈ {−0.1, …, 0.3} (Δx = 0.1), y = 0.4
+/// (Δy = 0.05); the farthest centre is (0.3, 0.4) at r2 = 0.5, so `⌈r2/Δ⌉ + 1` gives 7 and
+/// 12 bilinear, and with the moment-corrected factor `1 + Δθ²/24` (Nθ = 4: 1.1028)
+/// r2 = 0.5514 gives 7 and 13 (cargo-mutants `130:55`: the last bin's index one too far,
+/// which the direct twin shares, so only the output grid grew).
+#[test]
+fn reach_is_the_farthest_bin_centre_in_bins_plus_one() {
+    let b = Grid { spacing: Spacing { dx: 0.1, dy: 0.05, angles: 4 }, i0: -1, nx: 5, j0: 8, ny: 1 };
+    assert_eq!(reach(&b, Kernel::Bilinear), (7, 12));
+    assert_eq!(reach(&b, Kernel::MomentCorrected), (7, 13));
+}
