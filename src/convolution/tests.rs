@@ -369,4 +369,8 @@ fn reach_is_the_farthest_bin_centre_in_bins_plus_one() {
     let b = Grid { spacing: Spacing { dx: 0.1, dy: 0.05, angles: 4 }, i0: -1, nx: 5, j0: 8, ny: 1 };
     assert_eq!(reach(&b, Kernel::Bilinear), (7, 12));
     assert_eq!(reach(&b, Kernel::MomentCorrected), (7, 13));
+    // The same with x and y exchanged (`131:55`, the y twin).
+    let b = Grid { spacing: Spacing { dx: 0.05, dy: 0.1, angles: 4 }, i0: 8, nx: 1, j0: -1, ny: 5 };
+    assert_eq!(reach(&b, Kernel::Bilinear), (12, 7));
+    assert_eq!(reach(&b, Kernel::MomentCorrected), (13, 7));
 }
