@@ -433,6 +433,18 @@ mod tests {
         err / big
     }
 
+    /// A plan reports what it was made for, and `⌊(D1 + D2)/2⌋ + 1` radial nodes for total
+    /// degrees `D = nx + ny − 2` (cargo-mutants `162:9`, `167:9`: the accessors were read by
+    /// no test).
+    #[test]
+    fn plans_report_their_factors_ratio_and_nodes() {
+        let (s1, s2) = (Sizes::new(3, 4, 2), Sizes::new(5, 3, 3));
+        let p = ConvolutionPlan::new(s1, s2, 0.7);
+        assert_eq!((p.base_sizes(), p.distal_sizes(), p.output_sizes()), (s1, s2, convolution_sizes(s1, s2)));
+        assert_eq!(p.ratio(), 0.7);
+        assert_eq!(p.radial_nodes(), (5 + 6) / 2 + 1);
+    }
+
     #[test]
     fn equal_factors_match_reference() {
         let f = random_series(Sizes::cube(4), 0.3, 1);
