@@ -157,4 +157,21 @@ mod tests {
         t.assign(&h.values);
         check(&Histogram { values: t, ..h.clone() });
     }
+
+    /// A segment reaching exactly one bin is accepted, one reaching less is refused with its
+    /// length, reach and the bin size; the first segment that fails is named (cargo-mutants
+    /// `41:5`, `44:18`: only the CLI tests refused a coarse grid).
+    #[test]
+    fn segments_must_reach_one_bin() {
+        // One state at (0, 0.5): E|t|² = 0.25 exactly, an RMS reach of 0.5.
+        let one = Chain::repeat(crate::manipulator::Module::revolute("r", 0.5, &[0.0]).unwrap(), 1);
+        let two = Chain::repeat(crate::manipulator::Module::revolute("r", 0.5, &[0.0]).unwrap(), 2);
+        let spacing = |dx: f64| Spacing { dx, dy: 0.25, angles: 8 };
+        assert!(check_segments([&one], spacing(0.5)).is_ok());
+        let msg = check_segments([&two, &one], spacing(0.6)).unwrap_err().to_string();
+        for part in ["grid", "1-module segments", "0.5000", "bins of 0.6"] {
+            assert!(msg.contains(part), "{part:?} missing from: {msg}");
+        }
+        assert!(check_segments([&two], spacing(0.6)).is_ok(), "two modules reach 1.0");
+    }
 }
