@@ -174,4 +174,34 @@ mod tests {
         }
         assert!(check_segments([&two], spacing(0.6)).is_ok(), "two modules reach 1.0");
     }
+
+    /// Three bins at x = −0.1, 0, 0.1: a result is accepted when its negative mass is below
+    /// [`MAX_NEGATIVE_MASS`] of the net and its `E|t|²` near the exact one; each failure is
+    /// refused with its own message, an infinite mass as a mass problem (cargo-mutants `97:5`,
+    /// `104:20`, `104:40`: only the CLI tests saw a refusal).
+    #[test]
+    fn results_are_refused_for_negative_mass_spread_or_a_bad_total() {
+        let g = Grid { spacing: Spacing { dx: 0.1, dy: 0.1, angles: 1 }, i0: -1, nx: 3, j0: 0, ny: 1 };
+        let hist = |v: [f64; 3]| Histogram {
+            values: ndarray::Array3::from_shape_vec((3, 1, 1), v.to_vec()).unwrap(),
+            ..Histogram::zeros(g)
+        };
+        let exact = |second: f64| Moments { second, ..Moments::identity() };
+        // E|t|² = 0.02/3 here; the blur allowance of one convolution is 2·(0.02/12).
+        assert!(check_result(&hist([1.0, 1.0, 1.0]), &exact(0.02 / 3.0), 1).is_ok());
+        let msg = |v, second| check_result(&hist(v), &exact(second), 1).unwrap_err().to_string();
+        // Negative bins: 0.3 of a net 1 (second moment right), and 0.2 of it accepted.
+        let second = 0.013; // (1·0.01 − 0.3·0 + 0.3·0.01) / 1
+        assert!(
+            msg([1.0, -0.3, 0.3], second).contains("negative bins carry 3.000e-1"),
+            "{}",
+            msg([1.0, -0.3, 0.3], second)
+        );
+        assert!(check_result(&hist([1.0, -0.2, 0.2]), &exact(0.012), 1).is_ok());
+        // An infinite or non-positive total is a mass problem, not a spread one.
+        assert!(msg([f64::INFINITY, 1.0, 1.0], 0.01).contains("net mass"));
+        assert!(msg([-1.0, 0.0, 0.0], 0.01).contains("net mass"));
+        // The spread: E|t|² = 0.00667 against an exact 0.02 is off by far more than 25% + blur.
+        assert!(msg([1.0, 1.0, 1.0], 0.02).contains("mean squared reach"));
+    }
 }
