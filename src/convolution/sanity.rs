@@ -203,5 +203,12 @@ mod tests {
         assert!(msg([-1.0, 0.0, 0.0], 0.01).contains("net mass"));
         // The spread: E|t|² = 0.00667 against an exact 0.02 is off by far more than 25% + blur.
         assert!(msg([1.0, 1.0, 1.0], 0.02).contains("mean squared reach"));
+        // The spread's allowance at its edge: |E|t|² − want| ≤ 0.25·want + blur, the blur
+        // (Δx² + Δy²)/12 per convolution and once for the binning. With 3 convolutions the
+        // blur is 4·0.02/12 = 0.00667, so want ≤ (0.00667 + 0.00667)/0.75 = 0.01778 passes
+        // (cargo-mutants `115:*`, the blur's arithmetic).
+        let three = |second| check_result(&hist([1.0, 1.0, 1.0]), &exact(second), 3);
+        assert!(three(0.0176).is_ok());
+        assert!(three(0.0180).unwrap_err().to_string().contains("blur 6.667e-3"));
     }
 }
