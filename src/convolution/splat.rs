@@ -329,6 +329,18 @@ mod tests {
         m
     }
 
+    /// The stencil sizes the memory and cost estimates count: 2 × 2 and 3 × 3 bins
+    /// (cargo-mutants `66:9`).
+    #[test]
+    fn stencil_bins_are_the_stencils_size_squared() {
+        let rot = Rotation::new(3, 8, 0.1, 0.1);
+        for kernel in [Kernel::Bilinear, Kernel::MomentCorrected] {
+            let size = kernel.stencil(&rot, 0.37, -1.21).size;
+            assert_eq!(kernel.stencil_bins(), size * size, "{kernel:?}");
+        }
+        assert_eq!((Kernel::Bilinear.stencil_bins(), Kernel::MomentCorrected.stencil_bins()), (4, 9));
+    }
+
     #[test]
     fn bilinear_moments() {
         let rot = Rotation::new(3, 50, 0.05, 0.04);

@@ -374,3 +374,14 @@ fn reach_is_the_farthest_bin_centre_in_bins_plus_one() {
     assert_eq!(reach(&b, Kernel::Bilinear), (12, 7));
     assert_eq!(reach(&b, Kernel::MomentCorrected), (13, 7));
 }
+
+/// Log factors multiply: the direct twin's result carries the sum of its factors' (cargo-mutants
+/// `direct.rs:46:64`; every other direct convolution had log factors 0).
+#[test]
+fn direct_convolution_adds_log_factors() {
+    let g = Grid { spacing: Spacing { dx: 0.1, dy: 0.1, angles: 4 }, i0: -2, nx: 5, j0: -2, ny: 5 };
+    let mut a = random_histogram(g, 0.5, 11);
+    let mut b = random_histogram(g, 0.5, 12);
+    (a.log_factor, b.log_factor) = (2.0, 0.5);
+    assert_eq!(convolve_direct(&a, &b, Kernel::Bilinear).unwrap().log_factor, 2.5);
+}

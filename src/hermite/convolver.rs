@@ -436,6 +436,22 @@ mod tests {
     /// A plan reports what it was made for, and `⌊(D1 + D2)/2⌋ + 1` radial nodes for total
     /// degrees `D = nx + ny − 2` (cargo-mutants `162:9`, `167:9`: the accessors were read by
     /// no test).
+    /// The plan cache holds one plan a pair of sizes and scale ratio, and the process-wide
+    /// cache is one instance (cargo-mutants `380:9`, `385:*`, `391:5`: a cache rebuilt on every
+    /// call computes the same results, only slower, so only its counts can show it).
+    #[test]
+    fn plans_are_cached_once_a_pair_of_factors() {
+        let c = Convolver::new();
+        assert!(c.is_empty() && c.len() == 0);
+        let (f, g) = (random_series(Sizes::cube(3), 0.3, 1), random_series(Sizes::cube(2), 0.2, 2));
+        let _ = c.convolve(&f, &g);
+        let _ = c.convolve(&f, &g);
+        assert!(!c.is_empty() && c.len() == 1);
+        let _ = c.convolve(&g, &f);
+        assert_eq!(c.len(), 2);
+        assert!(std::ptr::eq(global_convolver(), global_convolver()));
+    }
+
     #[test]
     fn plans_report_their_factors_ratio_and_nodes() {
         let (s1, s2) = (Sizes::new(3, 4, 2), Sizes::new(5, 3, 3));
