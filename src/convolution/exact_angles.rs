@@ -537,6 +537,18 @@ mod tests {
         Chain::repeat(Module::truss("vgt", 0.2, &l, &l, &l, false).unwrap(), n)
     }
 
+    /// Angles at most [`SAME_ANGLE`] apart are one, farther apart two, and `−π` is the same
+    /// angle as `π − ε` (cargo-mutants `70:44`, `75:18`).
+    #[test]
+    fn dedup_merges_angles_within_same_angle_and_across_the_seam() {
+        use std::f64::consts::PI;
+        assert_eq!(dedup_angles(vec![0.5, 0.0, 0.5 * SAME_ANGLE, 0.5]), vec![0.0, 0.5]);
+        assert_eq!(dedup_angles(vec![SAME_ANGLE, 0.0]), vec![0.0]);
+        assert_eq!(dedup_angles(vec![2.0 * SAME_ANGLE, 0.0]), vec![0.0, 2.0 * SAME_ANGLE]);
+        assert_eq!(dedup_angles(vec![PI - 0.5 * SAME_ANGLE, 0.0, -PI]), vec![-PI, 0.0]);
+        assert_eq!(dedup_angles(vec![-PI]), vec![-PI]);
+    }
+
     #[test]
     fn binary_truss_angles_are_few() {
         // A binary truss module turns by 0, ±a or ±b; n modules by n1·a + n2·b, |n1| + |n2| ≤ n.
