@@ -177,8 +177,8 @@ mod tests {
 
     /// Three bins at x = −0.1, 0, 0.1: a result is accepted when its negative mass is below
     /// [`MAX_NEGATIVE_MASS`] of the net and its `E|t|²` near the exact one; each failure is
-    /// refused with its own message, an infinite mass as a mass problem (cargo-mutants `97:5`,
-    /// `104:20`, `104:40`: only the CLI tests saw a refusal).
+    /// refused with its own message, an infinite or zero mass as a mass problem (cargo-mutants
+    /// `97:5`, `104:*`: only the CLI tests saw a refusal).
     #[test]
     fn results_are_refused_for_negative_mass_spread_or_a_bad_total() {
         let g = Grid { spacing: Spacing { dx: 0.1, dy: 0.1, angles: 1 }, i0: -1, nx: 3, j0: 0, ny: 1 };
@@ -198,9 +198,12 @@ mod tests {
             msg([1.0, -0.3, 0.3], second)
         );
         assert!(check_result(&hist([1.0, -0.2, 0.2]), &exact(0.012), 1).is_ok());
+        // Exactly MAX_NEGATIVE_MASS of the net is still accepted (0.25 is exact in binary).
+        assert!(check_result(&hist([1.0, -0.25, 0.25]), &exact(0.0125), 1).is_ok());
         // An infinite or non-positive total is a mass problem, not a spread one.
         assert!(msg([f64::INFINITY, 1.0, 1.0], 0.01).contains("net mass"));
         assert!(msg([-1.0, 0.0, 0.0], 0.01).contains("net mass"));
+        assert!(msg([0.0, 0.0, 0.0], 0.01).contains("net mass"));
         // The spread: E|t|² = 0.00667 against an exact 0.02 is off by far more than 25% + blur.
         assert!(msg([1.0, 1.0, 1.0], 0.02).contains("mean squared reach"));
         // The spread's allowance at its edge: |E|t|² − want| ≤ 0.25·want + blur, the blur
