@@ -442,11 +442,11 @@ mod tests {
     #[test]
     fn plans_are_cached_once_a_pair_of_factors() {
         let c = Convolver::new();
-        assert!(c.is_empty() && c.len() == 0);
+        assert_eq!((c.is_empty(), c.len()), (true, 0));
         let (f, g) = (random_series(Sizes::cube(3), 0.3, 1), random_series(Sizes::cube(2), 0.2, 2));
         let _ = c.convolve(&f, &g);
         let _ = c.convolve(&f, &g);
-        assert!(!c.is_empty() && c.len() == 1);
+        assert_eq!((c.is_empty(), c.len()), (false, 1));
         let _ = c.convolve(&g, &f);
         assert_eq!(c.len(), 2);
         assert!(std::ptr::eq(global_convolver(), global_convolver()));
