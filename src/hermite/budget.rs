@@ -42,7 +42,7 @@ fn convolution_sizes_saturating(s1: Sizes, s2: Sizes) -> Sizes {
 
 /// Estimated peak bytes of fitting a series of `sizes` with `threads` worker threads: per
 /// thread an accumulator of `nx·ny × (2K − 1)` values, the pending sums of its summation tree
-/// (one a level, [`super::fit::FIT_TREE_LEVELS`]) and a chunk of 256 frames' basis values;
+/// (one a level: six, for at most 64 leaves) and a chunk of 256 frames' basis values;
 /// and the result.
 pub fn fit_bytes(sizes: Sizes, threads: u64) -> u64 {
     let np = (sizes.nx as u64).saturating_mul(sizes.ny as u64);
