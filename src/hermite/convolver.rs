@@ -433,9 +433,6 @@ mod tests {
         err / big
     }
 
-    /// A plan reports what it was made for, and `⌊(D1 + D2)/2⌋ + 1` radial nodes for total
-    /// degrees `D = nx + ny − 2` (cargo-mutants `162:9`, `167:9`: the accessors were read by
-    /// no test).
     /// The plan cache holds one plan a pair of sizes and scale ratio, and the process-wide
     /// cache is one instance (cargo-mutants `380:9`, `385:*`, `391:5`: a cache rebuilt on every
     /// call computes the same results, only slower, so only its counts can show it).
@@ -452,6 +449,9 @@ mod tests {
         assert!(std::ptr::eq(global_convolver(), global_convolver()));
     }
 
+    /// A plan reports what it was made for, and `⌊(D1 + D2)/2⌋ + 1` radial nodes for total
+    /// degrees `D = nx + ny − 2` (cargo-mutants `162:9`, `167:9`: the accessors were read by
+    /// no test).
     #[test]
     fn plans_report_their_factors_ratio_and_nodes() {
         let (s1, s2) = (Sizes::new(3, 4, 2), Sizes::new(5, 3, 3));

@@ -401,6 +401,14 @@ impl Series {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::grid::{Grid, Spacing};
+    use crate::hermite::functions::hermite_functions;
+
+    /// The mean of `f` over `[c − w/2, c + w/2]` by the midpoint rule on `steps` sub-intervals
+    /// (the slow twin of the fits' bin averages).
+    fn midpoint_mean(c: f64, w: f64, steps: usize, f: impl Fn(f64) -> f64) -> f64 {
+        (0..steps).map(|s| f(c - 0.5 * w + w * (s as f64 + 0.5) / steps as f64)).sum::<f64>() / steps as f64
+    }
 
     /// The rule as documented: `0.9 · sqrt(E[x² + y²] / max(nx, ny))`, whichever of nx, ny is
     /// larger (cargo-mutants `61:17`, `61:34`: the rule's arithmetic passed every test, whose
@@ -413,8 +421,6 @@ mod tests {
             assert!((got - want).abs() <= 1e-15 * want, "{second} {nx} {ny}: {got} against {want}");
         }
     }
-    use crate::grid::{Grid, Spacing};
-    use crate::hermite::functions::hermite_functions;
 
     /// The angle table's columns, `cos kθ` for `k < K` then `sin kθ` for `1 ≤ k < K`: at bin
     /// centres, and with `averaged` the mean over each θ bin by the midpoint rule (slow twin
@@ -432,12 +438,7 @@ mod tests {
             assert_eq!(t.dim(), (6, 2 * nk - 1));
             for b in 0..6 {
                 let c = grid.theta_centre(b);
-                let mean = |f: &dyn Fn(f64) -> f64| {
-                    if !averaged {
-                        return f(c);
-                    }
-                    (0..steps).map(|s| f(c - 0.5 * d + d * (s as f64 + 0.5) / steps as f64)).sum::<f64>() / steps as f64
-                };
+                let mean = |f: &dyn Fn(f64) -> f64| if averaged { midpoint_mean(c, d, steps, f) } else { f(c) };
                 for k in 0..nk {
                     let kf = k as f64;
                     let want = mean(&|th| (kf * th).cos());
@@ -471,14 +472,8 @@ mod tests {
         assert_eq!(t.dim(), (bins, n));
         let steps = 4000;
         for b in 0..bins {
-            let mut mean = vec![0.0; n];
-            for s in 0..steps {
-                let x = centre(b) - 0.5 * width + width * (s as f64 + 0.5) / steps as f64;
-                for (m, h) in mean.iter_mut().zip(hermite_functions(x / l, n)) {
-                    *m += h / steps as f64;
-                }
-            }
-            for (k, want) in mean.iter().enumerate() {
+            for k in 0..n {
+                let want = midpoint_mean(centre(b), width, steps, |x| hermite_functions(x / l, n)[k]);
                 let got = t[[b, k]];
                 assert!((got - want).abs() < 1e-8, "bin {b}, h_{k}: {got} against the midpoint rule's {want}");
             }
@@ -565,8 +560,8 @@ mod tests {
     }
 
     /// The fit is the same bit for bit on every run and in pools of 1, 2 and 3 threads (the
-    /// blocks' sums are added in block order; rayon's `fold`/`reduce` split the sum where work
-    /// stealing happened to, so `wsdensity fit` differed in the last bits from run to run).
+    /// leaves' sums are added along a fixed tree; rayon's `fold`/`reduce` split the sum where
+    /// work stealing happened to, so `wsdensity fit` differed in the last bits from run to run).
     #[test]
     fn fit_is_the_same_bit_for_bit_for_any_thread_count() {
         let fr = frames(5000);
