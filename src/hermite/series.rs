@@ -222,9 +222,13 @@ impl Series {
         Ok(())
     }
 
-    /// The largest coefficient magnitude (without the log factor).
+    /// The largest coefficient magnitude (without the log factor); NaN if any coefficient is
+    /// NaN (`f64::max` alone would skip it, and callers use this as a scale for error bounds).
     pub fn max_abs_coefficient(&self) -> f64 {
-        self.a.iter().chain(self.b.iter()).fold(0.0f64, |m, v| m.max(v.abs()))
+        self.a
+            .iter()
+            .chain(self.b.iter())
+            .fold(0.0f64, |m, v| if m.is_nan() || v.is_nan() { f64::NAN } else { m.max(v.abs()) })
     }
 
     /// The same series with coefficients divided by their largest magnitude and the log factor
@@ -291,5 +295,21 @@ mod tests {
         let n = s.clone().normalised();
         assert!((n.max_abs_coefficient() - 1.0).abs() < 1e-15);
         assert!((n.log_factor() - 112f64.ln()).abs() < 1e-14);
+    }
+
+    #[test]
+    fn a_nan_coefficient_makes_the_largest_magnitude_nan() {
+        let mut a = Array3::zeros((2, 2, 2));
+        a[[1, 0, 0]] = -4.0;
+        let mut s = Series::new(a, Array3::zeros((2, 2, 2)), 0.5, 0.0).unwrap();
+        assert_eq!(s.max_abs_coefficient(), 4.0);
+        // NaN before and after the largest entry in iteration order.
+        s.a_mut()[[0, 0, 0]] = f64::NAN;
+        assert!(s.max_abs_coefficient().is_nan());
+        s.a_mut()[[0, 0, 0]] = 0.0;
+        s.a_mut()[[1, 1, 1]] = f64::NAN;
+        assert!(s.max_abs_coefficient().is_nan());
+        // A NaN series is returned unchanged by `normalised`, NaN and all.
+        assert!(s.normalised().a()[[1, 1, 1]].is_nan());
     }
 }
