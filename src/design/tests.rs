@@ -75,6 +75,21 @@ fn infeasible_points_are_points_not_errors_nor_answers() {
 }
 
 #[test]
+fn table_module_files_resolve_against_the_spec_directory() {
+    // Candidates are parsed with base directory "." (the process's), so the problem must have
+    // made the table module's `file` absolute against the spec's own directory.
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("tool-here.csv"), "x,y,theta\n0.0,0.05,0.0\n0.01,0.05,0.2\n").unwrap();
+    let text = small(0.15, 0.25)
+        + "[[module]]\nname = \"tool\"\nkind = \"table\"\nfile = \"tool-here.csv\"\n[[chain]]\nmodule = \"tool\"\n";
+    let problem = Problem::new(&text, "t.toml", dir.path(), &vary(&["vgt.width=0.15..0.3"])).unwrap();
+    let spec = problem.spec_at(&problem.start_values()).unwrap();
+    assert_eq!(spec.chain.len(), 4);
+    assert_eq!(spec.chain.modules[3].len(), 2);
+    assert!((spec.chain.modules[3].states[1].theta - 0.2).abs() < 1e-15);
+}
+
+#[test]
 fn problem_errors() {
     let s = small(0.15, 0.25);
     let p = |v: &[&str]| Problem::new(&s, "s.toml", Path::new("."), &vary(v)).unwrap_err().to_string();

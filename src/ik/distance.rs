@@ -73,6 +73,9 @@ mod tests {
     #[test]
     fn wrap_is_symmetric_at_pi() {
         assert_eq!(angle_difference(PI, -PI), 0.0);
+        // −π wraps to +π: the interval is (−π, π].
+        assert_eq!(angle_difference(0.0, PI), PI);
+        assert_eq!(angle_difference(-PI, 0.0), PI);
         assert!((angle_difference(3.0, -3.0) - (6.0 - 2.0 * PI)).abs() < 1e-12);
         let e = errors(&Pose::new(0.0, 0.0, -PI), &Pose::new(3.0, 4.0, 0.0), 0.5, false);
         assert!((e.position - 5.0).abs() < 1e-12 && (e.angle - PI).abs() < 1e-12);
