@@ -6,7 +6,8 @@
 //! * `design.json` — `spec`, `objective` (kind, target or region, figure, direction),
 //!   `parameters` (`path`, `lo`, `hi`, `integer`, `start`, `best`), `start` and `best` (`values`,
 //!   `objective` at the final settings, `search_objective` by the search's method, `xy_l1` for a
-//!   match, `unreached` region bins), `search_method`, `final_method`, `evaluations` (every one:
+//!   match, `unreached` region bins, and `search`: `objective`, `xy_l1`, `unreached` by the
+//!   search's method), `search_method`, `final_method`, `evaluations` (every one:
 //!   `index`, `run`, `values`, `score` or `infeasible` with the reason, `seconds`),
 //!   `infeasible`, `repeats`, `runs`, `termination`, `search_seconds`, `seconds`, `seed`,
 //!   `tool_version`.

@@ -149,6 +149,20 @@ fn region_design_raises_the_minimum_and_writes_a_runnable_result() {
         serde_json::from_str(&std::fs::read_to_string(dir.path().join("design.json")).unwrap()).unwrap();
     assert_eq!(j["evaluations"].as_array().unwrap().len(), d.evaluations.len());
     assert_eq!(j["parameters"][2]["integer"], true);
+    // Each side's figures, at the final settings and by the search's method.
+    assert_eq!(j["spec"], "s.toml");
+    for (name, e) in [("start", &d.start), ("best", &d.best)] {
+        let side = &j[name];
+        assert_eq!(side["values"], serde_json::json!(e.values), "{name}");
+        assert_eq!(side["objective"], e.score.value, "{name}");
+        assert_eq!(side["unreached"], serde_json::json!(e.score.unreached), "{name}");
+        assert_eq!(side["search_objective"], e.search_score.value, "{name}");
+        let search = serde_json::json!({
+            "objective": e.search_score.value, "xy_l1": null, "unreached": e.search_score.unreached
+        });
+        assert_eq!(side["search"], search, "{name}");
+    }
+    assert_eq!(j["search_method"]["method"], d.search_method.name());
 }
 
 #[test]
