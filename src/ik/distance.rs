@@ -89,6 +89,10 @@ mod tests {
         let p = Module::prismatic("p", &[0.1, 0.3]).unwrap();
         let c = Chain::new(vec![std::sync::Arc::new(r), std::sync::Arc::new(p)]);
         assert!((default_angle_weight(&c) - (0.3 + 0.2) / 2.0).abs() < 1e-12);
+        // Pure rotations (mean reach 0) and an empty chain fall back to 1.
+        let turn = Module::revolute("turn", 0.0, &linspace(4, -1.0, 1.0)).unwrap();
+        assert_eq!(default_angle_weight(&Chain::new(vec![std::sync::Arc::new(turn); 3])), 1.0);
+        assert_eq!(default_angle_weight(&Chain::new(vec![])), 1.0);
     }
 
     proptest! {
