@@ -174,6 +174,84 @@ mod tests {
         assert_eq!((p, pcalls), (a, calls), "parallel evaluation changes nothing but the order");
     }
 
+    /// Records every point asked for (with its run) and every population offered.
+    struct Recorder<F> {
+        f: F,
+        points: Mutex<Vec<(usize, Vec<f64>, f64)>>,
+        populations: Mutex<Vec<usize>>,
+        max: usize,
+    }
+
+    impl<F: Fn(&[f64]) -> f64 + Sync> Search for Recorder<F> {
+        fn cost(&self, u: &[f64], run: usize) -> f64 {
+            let c = (self.f)(u);
+            self.points.lock().unwrap().push((run, u.to_vec(), c));
+            c
+        }
+        fn proceed(&self, population: usize) -> bool {
+            self.populations.lock().unwrap().push(population);
+            self.points.lock().unwrap().len() + population <= self.max
+        }
+    }
+
+    fn recorder<F: Fn(&[f64]) -> f64 + Sync>(f: F, max: usize) -> Recorder<F> {
+        Recorder { f, points: Mutex::new(Vec::new()), populations: Mutex::new(Vec::new()), max }
+    }
+
+    #[test]
+    fn population_is_the_cma_es_default_and_doubles_at_each_restart() {
+        // λ = 4 + ⌊3 ln n⌋ (Hansen's default): 4, 7, 10 for n = 1, 3, 10. A flat cost converges
+        // at once, so the budget sees several restarts.
+        for (n, lambda) in [(1, 4), (3, 7), (10, 10)] {
+            let r = recorder(|_: &[f64]| 1.0, 40 * lambda);
+            let out = minimise(&vec![0.5; n], &OptimiserOptions::default(), &r);
+            let pops = r.populations.into_inner().unwrap();
+            assert_eq!(pops[0], lambda, "n = {n}");
+            let mut distinct = pops.clone();
+            distinct.dedup();
+            assert!(distinct.len() >= 2 && out.runs == distinct.len(), "n = {n}: {pops:?}, {} runs", out.runs);
+            for w in distinct.windows(2) {
+                assert_eq!(w[1], 2 * w[0], "n = {n}: {pops:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn restart_points_depend_on_the_seed() {
+        // With a tiny step the points of run 1 sit on its restart point. Seeds that differ in
+        // any bit restart elsewhere (0/1 and 0/2 differ in the bits a careless mix of the seed
+        // with a constant would drop).
+        let restart = |seed| {
+            let r = recorder(|_: &[f64]| 1.0, 200);
+            minimise(&[0.5, 0.5], &OptimiserOptions { seed, sigma: 1e-9, ..Default::default() }, &r);
+            let points = r.points.into_inner().unwrap();
+            points.iter().find(|p| p.0 == 1).expect("a restart within the budget").1.clone()
+        };
+        let base = restart(0);
+        for seed in [1, 2, 3, 1 << 40] {
+            let other = restart(seed);
+            let moved = base.iter().zip(&other).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+            assert!(moved > 1e-3, "seed {seed} restarts at {other:?}, seed 0 at {base:?}");
+        }
+        assert_eq!(restart(5), restart(5));
+    }
+
+    #[test]
+    fn ties_go_to_the_lexicographically_smallest_point() {
+        // A staircase: every point with u₀ < 0.25 costs the same.
+        let stair = |u: &[f64]| (4.0 * u[0]).floor();
+        for parallel in [false, true] {
+            let r = recorder(stair, 150);
+            let out = minimise(&[0.3, 0.6], &OptimiserOptions { seed: 3, parallel, ..Default::default() }, &r);
+            let points = r.points.into_inner().unwrap();
+            let (_, u, c) =
+                points.iter().min_by(|a, b| a.2.total_cmp(&b.2).then(a.1.partial_cmp(&b.1).unwrap())).unwrap();
+            let ties = points.iter().filter(|p| p.2 == *c).count();
+            assert!(ties > 10, "{ties} ties only");
+            assert_eq!((&out.best, out.cost), (u, *c), "parallel = {parallel}");
+        }
+    }
+
     #[test]
     fn restarts_escape_a_local_minimum() {
         // A deep narrow well at 0.9 and a broad shallow one at 0.2 where the search starts.
