@@ -197,3 +197,76 @@ fn parallel_generations_give_the_serial_run() {
     assert_eq!((s.best.values.clone(), s.repeats, s.runs), (p.best.values.clone(), p.repeats, p.runs));
     assert!(s.evaluations.len() <= 120);
 }
+
+fn score(cost: f64) -> Score {
+    Score { value: cost, xy_l1: None, unreached: None, cost }
+}
+
+fn pending(values: &[f64], cost: Option<f64>) -> Pending {
+    Pending {
+        run: 0,
+        values: values.to_vec(),
+        score: cost.map(score),
+        infeasible: cost.is_none().then(|| "infeasible".to_string()),
+        seconds: 0.0,
+    }
+}
+
+fn empty_state(best: &[f64], cost: f64) -> SearchState {
+    SearchState {
+        evaluations: Vec::new(),
+        pending: Vec::new(),
+        cache: HashMap::new(),
+        calls: 0,
+        best: (best.to_vec(), score(cost)),
+    }
+}
+
+#[test]
+fn a_generation_is_numbered_by_value_once_a_point_and_ties_keep_the_earlier_best() {
+    // Finished in thread order, one point twice (two threads raced past the cache).
+    let mut s = empty_state(&[0.5], 1.5);
+    s.pending =
+        vec![pending(&[0.3], Some(2.0)), pending(&[0.1], Some(1.0)), pending(&[0.2], None), pending(&[0.1], Some(1.0))];
+    s.flush();
+    let values: Vec<_> = s.evaluations.iter().map(|e| (e.index, e.values[0])).collect();
+    assert_eq!(values, [(0, 0.1), (1, 0.2), (2, 0.3)]);
+    assert_eq!(s.evaluations[1].infeasible.as_deref(), Some("infeasible"));
+    assert_eq!((s.best.0.as_slice(), s.best.1.cost), ([0.1].as_slice(), 1.0));
+    // A later generation that only ties the best leaves it alone.
+    s.pending = vec![pending(&[0.4], Some(1.0)), pending(&[0.05], Some(1.0))];
+    s.flush();
+    assert_eq!(s.evaluations.iter().map(|e| e.index).collect::<Vec<_>>(), [0, 1, 2, 3, 4]);
+    assert_eq!(s.evaluations[3].values, [0.05]);
+    assert_eq!(s.best.0, [0.1]);
+}
+
+#[test]
+fn infeasible_points_cost_more_the_farther_they_are_from_the_start() {
+    // Above every feasible cost, and rising with the distance from the start in the unit box,
+    // so that CMA-ES is led back towards the (feasible) start.
+    let problem = Problem::new(
+        &small(0.15, 0.25),
+        "s.toml",
+        Path::new("."),
+        &vary(&["vgt.width=0.1..0.3", "vgt.legs.max=0.2..0.3"]),
+    )
+    .unwrap();
+    let opts = Options::default();
+    let never = |_: &[f64]| (None, Some("never feasible".to_string()));
+    let search = DesignSearch {
+        problem: &problem,
+        opts: &opts,
+        t0: Instant::now(),
+        u_start: vec![0.5, 0.5],
+        evaluate_at: &never,
+        state: Mutex::new(empty_state(&[0.2, 0.25], 0.0)),
+    };
+    assert_eq!(search.cost(&[0.5, 0.5], 0), INFEASIBLE_COST);
+    // (0.3, 0.4) from the start: distance 0.5.
+    let far = search.cost(&[0.8, 0.9], 0);
+    assert!((far / INFEASIBLE_COST - 1.5).abs() < 1e-12, "{far:e}");
+    let s = search.state.into_inner().unwrap();
+    assert_eq!((s.calls, s.pending.len()), (2, 2));
+    assert!(s.pending.iter().all(|p| p.infeasible.as_deref() == Some("never feasible")));
+}

@@ -8,7 +8,9 @@
 //! children in order of their tail cost so that a good bound is found early; each query only
 //! searches within the best distance so far, and a whole subtree is skipped when its residual
 //! target is farther from the suffix's position hull ([`super::reach`]) than that — both are
-//! bounds, so the result is the true optimum (ties: the first found).
+//! bounds, so the result is the true optimum. The distance is the same on every run; when two
+//! configurations tie exactly, which one is returned depends on which thread's prefix tightened
+//! the shared bound first (each walk only accepts a strictly better frame).
 
 use super::beam::step_residual;
 use super::plan::Plan;

@@ -204,6 +204,10 @@ fn bad_queries_are_refused() {
         )
         .unwrap_err();
     assert!(e.to_string().contains("64 configurations") && e.to_string().contains("--solver beam"), "{e}");
+    // The limit is inclusive: a head of exactly `max_exact_queries` configurations is solved.
+    let at = |limit| SolveOptions { solver: Solver::Exact, max_exact_queries: limit, ..SolveOptions::default() };
+    assert!(plan.solve(&Pose::new(0.0, 0.5, 0.0), &at(64.0)).is_ok());
+    assert!(plan.solve(&Pose::new(0.0, 0.5, 0.0), &at(63.0)).is_err());
     assert!(plan.solve(&Pose::new(0.0, 0.5, 0.0), &SolveOptions { beam: 0, ..SolveOptions::default() }).is_err());
     let e = plan.solve(&Pose::new(0.0, 0.5, 0.0), &SolveOptions { completions: Some(0), ..SolveOptions::default() });
     assert!(e.unwrap_err().to_string().contains("completions"));
