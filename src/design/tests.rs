@@ -270,3 +270,54 @@ fn infeasible_points_cost_more_the_farther_they_are_from_the_start() {
     assert_eq!((s.calls, s.pending.len()), (2, 2));
     assert!(s.pending.iter().all(|p| p.infeasible.as_deref() == Some("never feasible")));
 }
+
+#[test]
+fn time_limits_and_repeats_end_the_search() {
+    let objective = exact_target(0.15, 0.25);
+    let problem =
+        Problem::new(&small(0.17, 0.23), "s.toml", Path::new("."), &vary(&["vgt.legs.min=0.10..0.30"])).unwrap();
+    let run = |o: Options| design(&problem, &objective, &o).unwrap();
+    // A limit already spent: the start only. A generous one: the evaluation budget decides.
+    let spent = run(Options { evaluations: 40, time_limit: Some(1e-9), ..Options::default() });
+    assert_eq!(spent.evaluations.len(), 1);
+    assert!(spent.termination.starts_with("budget spent"), "{}", spent.termination);
+    let generous = run(Options { evaluations: 40, time_limit: Some(1e9), ..Options::default() });
+    assert!(generous.evaluations.len() > 30 && generous.evaluations.len() <= 40, "{}", generous.evaluations.len());
+    // Continuous values never repeat.
+    assert_eq!(generous.repeats, 0);
+    // An integer parameter with three values: each is evaluated once, every other point asked
+    // for is a repeat answered from the cache.
+    let integer = Problem::new(&small(0.17, 0.23), "s.toml", Path::new("."), &vary(&["vgt.legs.states=2..4"])).unwrap();
+    let d = design(&integer, &objective, &Options { evaluations: 10, ..Options::default() }).unwrap();
+    assert_eq!(d.evaluations.len(), 3);
+    assert!(d.repeats > 10, "{}", d.repeats);
+    // Bad limits are refused by name.
+    for t in [0.0, -1.0, f64::INFINITY, f64::NAN] {
+        let e = design(&problem, &objective, &Options { time_limit: Some(t), ..Options::default() }).unwrap_err();
+        assert!(e.to_string().contains("time-limit"), "{t}: {e}");
+    }
+    for s in [0.0, -0.1, f64::INFINITY, f64::NAN] {
+        let e = design(&problem, &objective, &Options { sigma: s, ..Options::default() }).unwrap_err();
+        assert!(e.to_string().contains("sigma"), "{s}: {e}");
+    }
+}
+
+#[test]
+fn a_search_that_only_repeats_itself_ends_after_20_points_an_evaluation() {
+    // 10 evaluations allow 20·10 + 100 = 300 points asked for, cached repeats included; a
+    // generation of 4 is allowed while it fits.
+    let problem = Problem::new(&small(0.17, 0.23), "s.toml", Path::new("."), &vary(&["vgt.legs.states=2..4"])).unwrap();
+    let opts = Options { evaluations: 10, ..Options::default() };
+    let never = |_: &[f64]| (None, None);
+    let search = |calls| DesignSearch {
+        problem: &problem,
+        opts: &opts,
+        t0: Instant::now(),
+        u_start: vec![0.5],
+        evaluate_at: &never,
+        state: Mutex::new(SearchState { calls, ..empty_state(&[3.0], 0.0) }),
+    };
+    assert!(search(296).proceed(4));
+    assert!(!search(297).proceed(4));
+    assert!(search(0).proceed(10) && !search(0).proceed(11), "the evaluation budget");
+}
