@@ -82,6 +82,13 @@ mod tests {
         let chain = Chain::repeat(Module::truss("vgt", 0.2, &l, &l, &l, false).unwrap(), 4);
         let plan = Plan::build(&chain, &PlanOptions { angle_weight: Some(0.2), ..PlanOptions::default() }).unwrap();
         let mut differ = 0;
+        // Far and near targets, and reachable frames nudged off the grid (where the densities
+        // of different tail lengths rank the states differently).
+        let frames = chain.frames();
+        let nudged = (0..40).map(|i| {
+            let f = frames[(i * 997) % frames.len()].pose();
+            (f.x + 0.01 * (i % 3) as f64, f.y - 0.01 * (i % 2) as f64, f.theta + 0.05)
+        });
         for (i, t) in [
             (0.0, 0.7, 0.1),
             (0.3, 0.5, -0.4),
@@ -93,6 +100,7 @@ mod tests {
             (1.5, 1.5, 2.0),
         ]
         .into_iter()
+        .chain(nudged)
         .enumerate()
         {
             let t = Pose::new(t.0, t.1, t.2);
