@@ -281,6 +281,34 @@ fn plans_round_trip_and_refuse_other_chains() {
 }
 
 #[test]
+fn a_plan_json_whose_tail_or_fields_do_not_fit_the_chain_is_refused() {
+    // An exact tail of the whole chain is a plan like any other.
+    let whole = truss_chain(3);
+    let plan = Plan::build(&whole, &PlanOptions { exact_tail: Some(3), ..PlanOptions::default() }).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    plan.save(dir.path()).unwrap();
+    let back = Plan::load(dir.path(), &whole, 1 << 30).unwrap();
+    assert_eq!((back.exact_tail(), back.fields.len()), (3, 3));
+    // Edited plan.json: a tail of none or of more modules than the chain, a field missing.
+    let pj = dir.path().join("plan.json");
+    let good: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&pj).unwrap()).unwrap();
+    let edits: [(&str, fn(&mut serde_json::Value)); 3] = [
+        ("exact_tail 0", |j| j["exact_tail"] = 0.into()),
+        ("exact_tail 4", |j| j["exact_tail"] = 4.into()),
+        ("2 fields", |j| {
+            j["fields"].as_array_mut().unwrap().pop();
+        }),
+    ];
+    for (what, edit) in edits {
+        let mut j = good.clone();
+        edit(&mut j);
+        std::fs::write(&pj, serde_json::to_string(&j).unwrap()).unwrap();
+        let e = Plan::load(dir.path(), &whole, 1 << 30).unwrap_err().to_string();
+        assert!(e.contains("plan.json") && e.contains("do not fit 3 modules"), "{what}: {e}");
+    }
+}
+
+#[test]
 fn paths_prefer_few_changes() {
     let chain = truss_chain(5);
     let plan =
