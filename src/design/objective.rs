@@ -130,8 +130,10 @@ impl Region {
                     None => true,
                     Some((t0, t1)) => {
                         let c = wrap_angle(k as f64 * spacing.dtheta());
-                        // The centre, or a turn of it, inside [t0, t1].
-                        [-2.0 * PI, 0.0, 2.0 * PI].iter().any(|s| c + s >= t0 - 1e-12 && c + s <= t1 + 1e-12)
+                        // The centre, or a turn of it, inside [t0, t1] (any finite t0: the
+                        // first turn of c at or above t0, then whether it is at most t1).
+                        let turns = ((t0 - 1e-12 - c) / (2.0 * PI)).ceil();
+                        c + turns * 2.0 * PI <= t1 + 1e-12
                     }
                 })
                 .collect();
@@ -392,13 +394,82 @@ mod tests {
             ("1..0,0..1", "reversed"),
             ("0..1,0..z", "not a finite number"),
             ("0..1,0..1,-4..4", "full turn"),
+            ("0..1,0..1,0..6.3", "full turn"),
+            ("-inf..1,0..1", "not a finite number"),
+            ("0..1,0..NaN", "not a finite number"),
         ] {
             let e = RegionBox::parse(text).unwrap_err().to_string();
             assert!(e.contains(needle), "{text}: {e}");
         }
+        // Up to a full turn (with 1e-12 of slack) is allowed.
+        for t in ["0..6".to_string(), format!("{}..{}", -PI, PI), format!("0..{}", 2.0 * PI + 1e-12)] {
+            assert!(RegionBox::parse(&format!("0..1,0..1,{t}")).is_ok(), "{t}");
+        }
         let tiny = Region { boxes: vec![RegionBox::parse("0.01..0.02,0..1").unwrap()], frames: vec![] };
         assert!(tiny.bins(s).unwrap_err().to_string().contains("no bin centre"));
         assert!(Region::default().bins(s).unwrap_err().to_string().contains("empty"));
+    }
+
+    #[test]
+    fn box_bins_are_the_bin_centres_inside_the_box() {
+        // The slow twin: every bin of a window around the boxes, kept when its centre
+        // (i·Δx, j·Δy, k·Δθ) lies in the closed box, the angle up to any whole number of turns.
+        let s = Spacing { dx: 0.1, dy: 0.05, angles: 8 };
+        let q = PI / 4.0;
+        let boxes = [
+            "0..0.1,0..0.05".to_string(),                // ends on centres: 2 × 2 positions, every angle
+            "0.25..0.35,-0.2..-0.1".to_string(),         // one column, three rows
+            "-0.31..0.29,0.01..0.04".to_string(),        // six columns, no row
+            format!("0..0.1,0..0.1,{}..{}", q, 3.0 * q), // ends on the centres k = 1 and 3
+            format!("0..0.1,0..0.1,{}..{}", 3.0 * q, 5.0 * q), // across ±π: k = 3, 4, 5
+            format!("0..0.1,0..0.1,{}..{}", -5.0 * q, -3.0 * q), // the same turned once
+            "0..0.1,0..0.1,10..11".to_string(),          // ≡ −2.57..−1.57: k = 5, 6 (−3π/4, −π/2)
+            "0..0.1,0..0.1,-13..-12.6".to_string(),      // ≡ −0.43..−0.03: no centre
+            format!("0..0.1,0..0.1,{}..{}", -PI, PI),    // a full turn
+        ];
+        let twin = |b: &RegionBox| -> Vec<Bin> {
+            let inside = |v: f64, (lo, hi): (f64, f64)| v >= lo - 1e-12 && v <= hi + 1e-12;
+            let mut out = Vec::new();
+            for i in -20..=20i64 {
+                for j in -20..=20i64 {
+                    for k in 0..s.angles {
+                        let c = k as f64 * s.dtheta();
+                        let angle_in = b.theta.is_none_or(|t| (-4..=4).any(|n| inside(c + n as f64 * 2.0 * PI, t)));
+                        if inside(i as f64 * s.dx, b.x) && inside(j as f64 * s.dy, b.y) && angle_in {
+                            out.push((i, j, k));
+                        }
+                    }
+                }
+            }
+            out
+        };
+        let mut sizes = Vec::new();
+        for text in &boxes {
+            let b = RegionBox::parse(text).unwrap();
+            let want = twin(&b);
+            let got = Region { boxes: vec![b], frames: vec![] }.bins(s);
+            if want.is_empty() {
+                assert!(got.unwrap_err().to_string().contains("no bin centre"), "{text}");
+            } else {
+                assert_eq!(got.unwrap(), want, "{text}");
+            }
+            sizes.push(want.len());
+        }
+        // 2 × 3 positions for the angle boxes.
+        assert_eq!(sizes, [32, 24, 0, 18, 18, 18, 12, 0, 48]);
+    }
+
+    #[test]
+    fn frames_are_read_from_csv_and_bad_files_are_named() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("frames.csv");
+        std::fs::write(&path, "x,y,theta\n0.5,0.25,0.1\n-0.1,0.3,-3.0\n").unwrap();
+        let mut r = Region { boxes: vec![], frames: vec![Pose::new(0.0, 0.0, 0.0)] };
+        r.add_frames_csv(&path).unwrap();
+        assert_eq!(r.frames, [Pose::new(0.0, 0.0, 0.0), Pose::new(0.5, 0.25, 0.1), Pose::new(-0.1, 0.3, -3.0)]);
+        std::fs::write(&path, "x,y,theta\n0.5,zero,0.1\n").unwrap();
+        let e = r.add_frames_csv(&path).unwrap_err().to_string();
+        assert!(e.contains("frames.csv"), "{e}");
     }
 
     #[test]
