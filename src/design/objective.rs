@@ -494,6 +494,62 @@ mod tests {
     }
 
     #[test]
+    fn region_scores_worked_by_hand() {
+        // Densities 2·values on a 2 × 1 grid of 2 angles; the box reaches one column past it.
+        let s = Spacing { dx: 0.1, dy: 0.1, angles: 2 };
+        let g = Grid { spacing: s, i0: 0, nx: 2, j0: 0, ny: 1 };
+        let mut h = Histogram::zeros(g);
+        for (bin, v) in [([0, 0, 0], 4.0), ([0, 0, 1], 2.0), ([1, 0, 0], 6.0), ([1, 0, 1], 6e-9)] {
+            h.values[bin] = v;
+        }
+        h.log_factor = 2f64.ln();
+        let wide = Region { boxes: vec![RegionBox::parse("0..0.2,-0.01..0.01").unwrap()], frames: vec![] };
+        let objective = |region: &Region, aggregate, require_reach| Objective::Region {
+            region: region.clone(),
+            aggregate,
+            require_reach,
+        };
+        let min = objective(&wide, Aggregate::Min, true);
+        let p = min.prepare(s, "t").unwrap();
+        let sc = min.score(&p, &h);
+        // 8, 4, 12, 1.2e-8 and two bins off the grid; 6e-9 is not above 1e-9 of the largest
+        // value, so three bins are unreached.
+        let mean = (8.0 + 4.0 + 12.0 + 1.2e-8) / 6.0;
+        assert_eq!((sc.value, sc.unreached), (0.0, Some(3)));
+        assert!((sc.cost + 1e-6 * mean).abs() < 1e-15, "{}", sc.cost);
+        assert!(min.infeasible_reason(&sc).unwrap().contains("3 region bins unreached"));
+        let sc = objective(&wide, Aggregate::Mean, false).score(&p, &h);
+        assert!((sc.value - mean).abs() < 1e-12 && sc.cost == -sc.value, "{sc:?}");
+        // The first column only: every bin reached, min 4, mean 6.
+        let near = Region { boxes: vec![RegionBox::parse("0..0.05,-0.01..0.01").unwrap()], frames: vec![] };
+        let min = objective(&near, Aggregate::Min, true);
+        let sc = min.score(&min.prepare(s, "t").unwrap(), &h);
+        assert_eq!((sc.value, sc.unreached), (4.0, Some(0)));
+        assert!((sc.cost + (4.0 + 6e-6)).abs() < 1e-12, "{}", sc.cost);
+        assert_eq!(min.infeasible_reason(&sc), None);
+        assert!(min.maximises() && min.name() == "region");
+        let m = Objective::match_histogram(h.clone(), false, "t").unwrap();
+        assert!(!m.maximises() && m.name() == "match");
+    }
+
+    #[test]
+    fn region_bins_are_capped() {
+        // dx = dy = 1, one angle: a box of i × j bins holds i·j. Exactly the cap is allowed, one
+        // more bin is refused, alone or on top of another box.
+        let s = Spacing { dx: 1.0, dy: 1.0, angles: 1 };
+        let rows = (MAX_REGION_BINS / 1000) as f64;
+        let cap = RegionBox::parse(&format!("0..999,0..{}", rows - 1.0)).unwrap();
+        let r = Region { boxes: vec![cap], frames: vec![] };
+        assert_eq!(r.bins(s).unwrap().len(), MAX_REGION_BINS);
+        let over = RegionBox::parse(&format!("0..999,0..{rows}")).unwrap();
+        let e = Region { boxes: vec![over], frames: vec![] }.bins(s).unwrap_err().to_string();
+        assert!(e.contains(&format!("more than {MAX_REGION_BINS} bins")), "{e}");
+        let one = RegionBox::parse("-5..-4.5,-5..-4.5").unwrap();
+        let e = Region { boxes: vec![one, cap], frames: vec![] }.bins(s).unwrap_err().to_string();
+        assert!(e.contains("more than"), "{e}");
+    }
+
+    #[test]
     fn match_is_zero_on_itself_and_scale_free() {
         let s = Spacing { dx: 0.1, dy: 0.1, angles: 2 };
         let g = Grid { spacing: s, i0: 0, nx: 2, j0: 0, ny: 1 };
@@ -511,6 +567,10 @@ mod tests {
         assert!(e.contains("angle") && e.contains("spec.toml"), "{e}");
         let e = o.prepare(Spacing { dx: 0.2, ..s }, "spec.toml").unwrap_err().to_string();
         assert!(e.contains("dx"), "{e}");
+        // Spacings agree to 1e-12 relative: rounding passes, anything more is refused.
+        assert!(o.prepare(Spacing { dy: 0.1 * (1.0 + 1e-14), ..s }, "spec.toml").is_ok());
+        let e = o.prepare(Spacing { dy: 0.1 * (1.0 + 5e-12), ..s }, "spec.toml").unwrap_err().to_string();
+        assert!(e.contains("dy"), "{e}");
         let mut bad = h.clone();
         bad.values[[0, 0, 0]] = f64::NAN;
         assert!(Objective::match_histogram(bad, false, "t").unwrap_err().to_string().contains("NaN"));
