@@ -363,5 +363,54 @@ mod tests {
         let p = Module::prismatic("p", &[0.1, 0.2]).unwrap();
         let e = FrameTree::build(&Chain::repeat(p, 20), 0.1, 1 << 20).unwrap_err();
         assert!(e.to_string().contains("k-d tree") && e.to_string().contains("--exact-tail"), "{e}");
+        // The limit is inclusive, and the refusal quotes both sides in MiB.
+        let chain = Chain::repeat(Module::revolute("r", 0.3, &linspace(7, -3.0, 3.0)).unwrap(), 3);
+        let need = tree_bytes(343);
+        assert_eq!(need, 343 * BYTES_PER_FRAME);
+        let tree = FrameTree::build(&chain, 0.2, need).unwrap();
+        assert_eq!((tree.len(), tree.is_empty(), tree.angle_weight()), (343, false, 0.2));
+        match FrameTree::build(&chain, 0.2, need - 1).unwrap_err() {
+            Error::TooMuchMemory { needed_mib, limit_mib, .. } => {
+                assert_eq!(needed_mib, need as f64 / 1048576.0);
+                assert_eq!(limit_mib, (need - 1) as f64 / 1048576.0);
+            }
+            e => panic!("{e}"),
+        }
+        let debug = format!("{tree:?}");
+        assert!(
+            debug.contains("frames: 343") && debug.contains("[7, 7, 7]") && debug.contains("mapped: false"),
+            "{debug}"
+        );
+        for bad in [-0.1, f64::NAN, f64::INFINITY] {
+            let e = FrameTree::build(&chain, bad, need).unwrap_err().to_string();
+            assert!(e.contains("angle_weight"), "{bad}: {e}");
+        }
+    }
+
+    #[test]
+    fn opening_spot_checks_reach_the_last_configuration() {
+        // The first module has 20 states, so its last state shows only in the top 1/20 of the
+        // index range (the base module varies slowest): a chain that differs there alone is
+        // caught only by a check at the very end of the range.
+        let r = |last: f64| {
+            let mut angles = linspace(20, -1.0, 1.0);
+            angles[19] = last;
+            Module::revolute("r", 0.3, &angles).unwrap()
+        };
+        let small = Module::revolute("s", 0.2, &linspace(3, -0.5, 0.5)).unwrap();
+        let chain = |last| {
+            Chain::new(vec![
+                std::sync::Arc::new(r(last)),
+                std::sync::Arc::new(small.clone()),
+                std::sync::Arc::new(small.clone()),
+            ])
+        };
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("t.rkyv");
+        FrameTree::build(&chain(1.0), 0.2, 1 << 30).unwrap().write(&path).unwrap();
+        let opened = FrameTree::open(&path, &chain(1.0), 0.2).unwrap();
+        assert!(format!("{opened:?}").contains("mapped: true"));
+        let e = FrameTree::open(&path, &chain(1.01), 0.2).unwrap_err().to_string();
+        assert!(e.contains("configuration 179") && e.contains("not in the tree"), "{e}");
     }
 }
