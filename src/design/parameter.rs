@@ -501,6 +501,20 @@ states = [[0.0, 0.1, 0.0]]
     }
 
     #[test]
+    fn bounds_at_the_limits_and_unchecked_varies() {
+        // A state count may range over exactly 1..=MAX_STATES.
+        let v = Vary::parse(&format!("vgt.legs.states=1..{MAX_STATES}")).unwrap();
+        assert_eq!(v.to_string(), "vgt.legs.states=1..100");
+        let p = resolve(&spec(), "t.toml", &v).unwrap();
+        assert_eq!((p.lo, p.hi), (1.0, 100.0));
+        // `Vary::new` does not check; `resolve` does, naming the vary as written.
+        for (lo, hi) in [(f64::NAN, 0.3), (0.1, f64::INFINITY)] {
+            let e = resolve(&spec(), "t.toml", &Vary::new("vgt.width", lo, hi)).unwrap_err().to_string();
+            assert!(e.contains("must be finite") && e.contains(&format!("--vary vgt.width={lo}..{hi}")), "{e}");
+        }
+    }
+
+    #[test]
     fn integer_cells_are_equal_width() {
         let v = Vary::parse("vgt.legs.states=2..5").unwrap();
         let p = resolve(&spec(), "t.toml", &v).unwrap();

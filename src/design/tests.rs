@@ -163,6 +163,13 @@ fn region_design_raises_the_minimum_and_writes_a_runnable_result() {
         assert_eq!(side["search"], search, "{name}");
     }
     assert_eq!(j["search_method"]["method"], d.search_method.name());
+    let o = &j["objective"];
+    assert_eq!(
+        (&o["kind"], &o["direction"], &o["require_reach"]),
+        (&"region".into(), &"maximise".into(), &false.into())
+    );
+    assert_eq!(o["region"]["boxes"][0]["x"], serde_json::json!([0.15, 0.25]));
+    assert!(o["figure"].as_str().unwrap().starts_with("mean density"), "{o}");
 }
 
 #[test]
