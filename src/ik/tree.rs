@@ -308,6 +308,10 @@ mod tests {
         let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(5);
         for l in [0.0, 0.2, 1.0] {
             let tree = FrameTree::build(&chain, l, 1 << 30).unwrap();
+            // A frame of the chain: at distance 0, so not within a bound of 0.
+            let f = frames[100].pose();
+            assert!(tree.nearest_within(&f, 0.0).is_none());
+            assert!(tree.nearest_within(&f, 1e-20).is_some_and(|h| h.distance2 < 1e-24));
             for _ in 0..300 {
                 let q = Pose::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0), rng.random_range(-PI..PI));
                 let scan =
@@ -318,6 +322,9 @@ mod tests {
                 let g = crate::ik::distance::end_frame(&chain, &states);
                 assert!((errors(&g, &q, l, l == 0.0).distance - scan).abs() < 1e-12);
                 assert!(tree.nearest_within(&q, scan * scan * 0.999).is_none());
+                // The bound is strict: the nearest frame itself is not within its own distance.
+                assert!(tree.nearest_within(&q, hit.distance2).is_none(), "ℓ = {l}");
+                assert_eq!(tree.nearest_within(&q, hit.distance2 * 1.001 + 1e-300), Some(hit));
             }
         }
     }
