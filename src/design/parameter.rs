@@ -521,6 +521,9 @@ states = [[0.0, 0.1, 0.0]]
         let vals: Vec<f64> = [0.0, 0.24, 0.26, 0.49, 0.51, 0.99, 1.0].iter().map(|&u| p.value_at(u)).collect();
         assert_eq!(vals, [2.0, 2.0, 3.0, 3.0, 4.0, 5.0, 5.0]);
         assert_eq!(p.value_at(p.coordinate_of(4.0)), 4.0);
+        // Each value sits at the centre of its cell.
+        let centres: Vec<f64> = (2..=5).map(|v| p.coordinate_of(v as f64)).collect();
+        assert_eq!(centres, [0.125, 0.375, 0.625, 0.875]);
         let q = resolve(&spec(), "t.toml", &Vary::parse("vgt.width=0.1..0.3").unwrap()).unwrap();
         assert!((q.value_at(q.coordinate_of(0.2)) - 0.2).abs() < 1e-15);
     }

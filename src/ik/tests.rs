@@ -325,3 +325,54 @@ fn paths_prefer_few_changes() {
         assert!(a.distance <= best.distance + 0.05 + 1e-12);
     }
 }
+
+#[test]
+fn default_exact_tail_is_the_longest_that_fits() {
+    // 8 states a module: 8^m frames for a tail of m.
+    let long = truss_chain(10);
+    assert_eq!(plan::default_exact_tail(&long, plan::DEFAULT_MAX_TAIL_FRAMES), 8, "2^24 frames: 8 modules");
+    assert_eq!(plan::default_exact_tail(&long, 64), 2);
+    assert_eq!(plan::default_exact_tail(&long, 511), 2);
+    assert_eq!(plan::default_exact_tail(&long, 512), 3);
+    assert_eq!(plan::default_exact_tail(&long, 1), 1, "at least one module");
+    assert_eq!(plan::default_exact_tail(&truss_chain(3), u64::MAX), 3, "at most the chain");
+    // Mixed radix (truss 8, revolute 5, truss 8, prismatic 3, revolute 5): tails of 1 to 5
+    // modules have 5, 15, 120, 600 and 4800 frames.
+    let mixed = mixed_chain();
+    let tails: Vec<usize> =
+        [4, 5, 14, 15, 119, 120, 599, 600, 4800].iter().map(|&n| plan::default_exact_tail(&mixed, n)).collect();
+    assert_eq!(tails, [1, 1, 1, 2, 2, 3, 3, 4, 5]);
+}
+
+#[test]
+fn solver_names_and_plan_debug() {
+    let names: Vec<&str> = [Solver::Exact, Solver::Greedy, Solver::Beam].iter().map(|s| s.name()).collect();
+    assert_eq!(names, ["exact", "greedy", "beam"]);
+    let chain = truss_chain(3);
+    let plan = Plan::build(&chain, &PlanOptions { exact_tail: Some(2), ..PlanOptions::default() }).unwrap();
+    let debug = format!("{plan:?}");
+    let fp = format!("{:016x}", plan::fingerprint(&chain));
+    assert!(debug.contains("modules: 3") && debug.contains(&fp) && debug.contains("exact_tail: 2"), "{debug}");
+}
+
+#[test]
+fn fingerprint_is_fnv_1a_of_the_counts_and_state_bits() {
+    // The twin: FNV-1a 64 written out over the byte stream, checked on the standard vectors.
+    fn fnv1a(bytes: &[u8]) -> u64 {
+        bytes.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, &b| (h ^ u64::from(b)).wrapping_mul(0x100_0000_01b3))
+    }
+    assert_eq!(fnv1a(b""), 0xcbf2_9ce4_8422_2325);
+    assert_eq!(fnv1a(b"a"), 0xaf63_dc4c_8601_ec8c);
+    assert_eq!(fnv1a(b"foobar"), 0x8594_4171_f739_67e8);
+    let chain = mixed_chain();
+    let mut bytes = (chain.len() as u64).to_le_bytes().to_vec();
+    for m in &chain.modules {
+        bytes.extend((m.len() as u64).to_le_bytes());
+        for s in &m.states {
+            for v in [s.x, s.y, s.theta] {
+                bytes.extend(v.to_bits().to_le_bytes());
+            }
+        }
+    }
+    assert_eq!(plan::fingerprint(&chain), fnv1a(&bytes));
+}
