@@ -173,7 +173,7 @@ fn default_completions_grow_with_the_head() {
     let plan =
         Plan::build(&chain, &PlanOptions { angle_weight: Some(0.2), exact_tail: Some(2), ..PlanOptions::default() })
             .unwrap();
-    assert_eq!(plan.head(), 3);
+    assert_eq!((plan.head(), plan.exact_tail(), plan.angle_weight()), (3, 2, 0.2));
     assert_eq!(plan.completions(&SolveOptions::default()), 576);
     assert_eq!(plan.completions(&SolveOptions { completions: Some(5), ..SolveOptions::default() }), 5);
     // A narrow beam (W = 2: 16 children at the last head level) so that few completions differ.
@@ -216,7 +216,10 @@ fn bad_queries_are_refused() {
         assert!(e.unwrap_err().to_string().contains("spread"), "{bad}");
     }
     assert!(Plan::build(&chain, &PlanOptions { exact_tail: Some(4), ..PlanOptions::default() }).is_err());
-    assert!(Plan::build(&chain, &PlanOptions { angle_weight: Some(-1.0), ..PlanOptions::default() }).is_err());
+    for bad in [-1.0, f64::NAN, f64::INFINITY] {
+        let e = Plan::build(&chain, &PlanOptions { angle_weight: Some(bad), ..PlanOptions::default() }).unwrap_err();
+        assert!(e.to_string().contains("angle-weight"), "{bad}: {e}");
+    }
 }
 
 #[test]
