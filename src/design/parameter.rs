@@ -480,7 +480,10 @@ states = [[0.0, 0.1, 0.0]]
             ("vgt.legs.min=0.3..0.1", &["reversed"]),
             ("vgt.legs.min=0.1..0.1", &["empty"]),
             ("arm.legs.min=0.1..0.2", &["names no module", "vgt, elbow, slide, tool"]),
-            ("vgt.colour=0.1..0.2", &["not a field", "width, legs.min, legs.max, legs.states"]),
+            (
+                "vgt.colour=0.1..0.2",
+                &["not a field", "width, legs.min, legs.max, legs.states, left.min", "diagonal.states"],
+            ),
             ("vgt.mirrored=0..1", &["not a field"]),
             ("vgt.name=0..1", &["not numeric", "string"]),
             ("vgt.kind=0..1", &["not numeric"]),

@@ -197,6 +197,15 @@ fn bad_queries_are_refused() {
     assert!(e.to_string().contains("`x`"), "{e}");
     let po = SolveOptions { position_only: true, ..SolveOptions::default() };
     assert!(plan.solve(&Pose::new(0.0, 0.5, f64::NAN), &po).is_ok());
+    // Position only: θ is free (NaN allowed, answered as θ = 0), x and y are not.
+    for solver in [Solver::Exact, Solver::Greedy, Solver::Beam] {
+        let o = SolveOptions { solver, ..po };
+        let free = plan.solve(&Pose::new(0.1, 0.4, f64::NAN), &o).unwrap();
+        assert_eq!(free, plan.solve(&Pose::new(0.1, 0.4, 0.0), &o).unwrap(), "{solver:?}");
+        assert!(free.distance.is_finite() && free.angle_error == 0.0);
+        let e = plan.solve(&Pose::new(f64::NAN, 0.4, 0.0), &o).unwrap_err();
+        assert!(e.to_string().contains("`x`"), "{e}");
+    }
     let e = plan
         .solve(
             &Pose::new(0.0, 0.5, 0.0),
@@ -353,6 +362,14 @@ fn solver_names_and_plan_debug() {
     assert_eq!(names, ["exact", "greedy", "beam"]);
     let chain = truss_chain(3);
     let plan = Plan::build(&chain, &PlanOptions { exact_tail: Some(2), ..PlanOptions::default() }).unwrap();
+    assert_eq!(plan.fingerprint(), plan::fingerprint(&chain));
+    for m in 1..=3 {
+        assert_eq!(plan.field(m).modules, m);
+    }
+    let t0 = std::time::Instant::now();
+    let again = Plan::build(&chain, &PlanOptions { exact_tail: Some(2), ..PlanOptions::default() }).unwrap();
+    let wall = t0.elapsed().as_secs_f64();
+    assert!(again.build_seconds() > 0.0 && again.build_seconds() <= wall, "{} of {wall}", again.build_seconds());
     let debug = format!("{plan:?}");
     let fp = format!("{:016x}", plan::fingerprint(&chain));
     assert!(debug.contains("modules: 3") && debug.contains(&fp) && debug.contains("exact_tail: 2"), "{debug}");
