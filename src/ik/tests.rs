@@ -332,9 +332,25 @@ fn paths_prefer_few_changes() {
     let tight = plan.solve_path(&path, &SolveOptions::default(), 0.0).unwrap();
     let total = |p: &[(Solution, usize)]| p.iter().map(|s| s.1).sum::<usize>();
     assert!(total(&loose) <= total(&tight));
-    for ((a, _), t) in loose.iter().zip(&path) {
+    assert_eq!((loose.len(), tight.len()), (6, 6));
+    for p in [&loose, &tight] {
+        assert_eq!(p[0].1, 0);
+        for w in p.windows(2) {
+            let changed = w[1].0.states.iter().zip(&w[0].0.states).filter(|(a, b)| a != b).count();
+            assert_eq!(w[1].1, changed);
+        }
+    }
+    for (((a, _), (b, _)), t) in loose.iter().zip(&tight).zip(&path) {
         let best = plan.solve(t, &SolveOptions::default()).unwrap();
         assert!(a.distance <= best.distance + 0.05 + 1e-12);
+        // No tolerance: at least as good as the (beam) answer, which another candidate may beat.
+        assert!(b.distance <= best.distance, "{} vs {}", b.distance, best.distance);
+    }
+    // A batch answers like one query at a time, in order.
+    let batch = plan.solve_batch(&path, &SolveOptions::default());
+    assert_eq!(batch.len(), path.len());
+    for (r, t) in batch.into_iter().zip(&path) {
+        assert_eq!(r.unwrap(), plan.solve(t, &SolveOptions::default()).unwrap());
     }
 }
 
