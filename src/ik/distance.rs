@@ -91,7 +91,7 @@ mod tests {
         assert!((default_angle_weight(&c) - (0.3 + 0.2) / 2.0).abs() < 1e-12);
         // Pure rotations (mean reach 0) and an empty chain fall back to 1.
         let turn = Module::revolute("turn", 0.0, &linspace(4, -1.0, 1.0)).unwrap();
-        assert_eq!(default_angle_weight(&Chain::new(vec![std::sync::Arc::new(turn); 3])), 1.0);
+        assert_eq!(default_angle_weight(&Chain::repeat(turn, 3)), 1.0);
         assert_eq!(default_angle_weight(&Chain::new(vec![])), 1.0);
     }
 

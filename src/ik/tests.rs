@@ -304,7 +304,8 @@ fn a_plan_json_whose_tail_or_fields_do_not_fit_the_chain_is_refused() {
     // Edited plan.json: a tail of none or of more modules than the chain, a field missing.
     let pj = dir.path().join("plan.json");
     let good: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&pj).unwrap()).unwrap();
-    let edits: [(&str, fn(&mut serde_json::Value)); 3] = [
+    type Edit = fn(&mut serde_json::Value);
+    let edits: [(&str, Edit); 3] = [
         ("exact_tail 0", |j| j["exact_tail"] = 0.into()),
         ("exact_tail 4", |j| j["exact_tail"] = 4.into()),
         ("2 fields", |j| {
