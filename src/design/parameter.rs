@@ -495,6 +495,8 @@ states = [[0.0, 0.1, 0.0]]
             ("vgt.legs.states=2.5..4", &["integers"]),
             ("vgt.legs.states=2..1000", &["limit"]),
             ("vgt.legs.min=0.2..0.3", &["0.15", "outside the bounds"]),
+            ("vgt=0.1..0.2", &["names no module", "MODULE.FIELD"]),
+            ("vgt.=0.1..0.2", &["names no module"]),
         ] {
             let e = err(text);
             for n in needles {
@@ -505,6 +507,10 @@ states = [[0.0, 0.1, 0.0]]
 
     #[test]
     fn bounds_at_the_limits_and_unchecked_varies() {
+        // The start may sit on either bound.
+        for text in ["vgt.legs.min=0.15..0.2", "vgt.legs.min=0.1..0.15"] {
+            assert_eq!(resolve(&spec(), "t.toml", &Vary::parse(text).unwrap()).unwrap().start, 0.15, "{text}");
+        }
         // A state count may range over exactly 1..=MAX_STATES.
         let v = Vary::parse(&format!("vgt.legs.states=1..{MAX_STATES}")).unwrap();
         assert_eq!(v.to_string(), "vgt.legs.states=1..100");

@@ -328,12 +328,14 @@ fn paths_prefer_few_changes() {
         Plan::build(&chain, &PlanOptions { angle_weight: Some(0.2), exact_tail: Some(3), ..PlanOptions::default() })
             .unwrap();
     let start = crate::ik::distance::end_frame(&chain, &[1, 2, 3, 4, 5]);
-    let path: Vec<Pose> = (0..6).map(|i| Pose::new(start.x + 0.002 * i as f64, start.y, start.theta)).collect();
-    let loose = plan.solve_path(&path, &SolveOptions::default(), 0.05).unwrap();
+    // Steps of 0.02: with no tolerance the path changes 17 module states, with 0.03 it
+    // changes 10 (measured on this chain).
+    let path: Vec<Pose> = (0..10).map(|i| Pose::new(start.x + 0.02 * i as f64, start.y, start.theta)).collect();
+    let loose = plan.solve_path(&path, &SolveOptions::default(), 0.03).unwrap();
     let tight = plan.solve_path(&path, &SolveOptions::default(), 0.0).unwrap();
     let total = |p: &[(Solution, usize)]| p.iter().map(|s| s.1).sum::<usize>();
-    assert!(total(&loose) <= total(&tight));
-    assert_eq!((loose.len(), tight.len()), (6, 6));
+    assert!(total(&loose) < total(&tight), "{} vs {}", total(&loose), total(&tight));
+    assert_eq!((loose.len(), tight.len()), (10, 10));
     for p in [&loose, &tight] {
         assert_eq!(p[0].1, 0);
         for w in p.windows(2) {
@@ -343,7 +345,7 @@ fn paths_prefer_few_changes() {
     }
     for (((a, _), (b, _)), t) in loose.iter().zip(&tight).zip(&path) {
         let best = plan.solve(t, &SolveOptions::default()).unwrap();
-        assert!(a.distance <= best.distance + 0.05 + 1e-12);
+        assert!(a.distance <= best.distance + 0.03 + 1e-12);
         // No tolerance: at least as good as the (beam) answer, which another candidate may beat.
         assert!(b.distance <= best.distance, "{} vs {}", b.distance, best.distance);
     }
