@@ -125,56 +125,9 @@ pub fn minimise(start: &[f64], opts: &OptimiserOptions, search: &impl Search) ->
 #[cfg(test)]
 mod tests {
     use super::*;
-    use std::sync::atomic::{AtomicUsize, Ordering};
 
-    /// A cost function with a budget of calls.
-    struct Budget<F> {
-        f: F,
-        calls: AtomicUsize,
-        max: usize,
-    }
-
-    impl<F: Fn(&[f64]) -> f64 + Sync> Search for Budget<F> {
-        fn cost(&self, u: &[f64], _run: usize) -> f64 {
-            self.calls.fetch_add(1, Ordering::SeqCst);
-            (self.f)(u)
-        }
-        fn proceed(&self, population: usize) -> bool {
-            self.calls.load(Ordering::SeqCst) + population <= self.max
-        }
-    }
-
-    fn budget<F: Fn(&[f64]) -> f64 + Sync>(f: F, max: usize) -> Budget<F> {
-        Budget { f, calls: AtomicUsize::new(0), max }
-    }
-
-    #[test]
-    fn fold_reflects_into_the_box() {
-        for (x, u) in [(0.3, 0.3), (1.2, 0.8), (-0.25, 0.25), (2.1, 0.1), (-1.5, 0.5), (1.0, 1.0)] {
-            assert!((fold(x) - u).abs() < 1e-12, "{x}");
-        }
-    }
-
-    #[test]
-    fn finds_a_quadratic_minimum_seeded_within_budget_serial_or_parallel() {
-        let target = [0.83, 0.12, 0.5];
-        let run = |seed, parallel| {
-            let b = budget(|u: &[f64]| u.iter().zip(&target).map(|(a, b)| (a - b).powi(2)).sum(), 600);
-            let out = minimise(&[0.5, 0.5, 0.5], &OptimiserOptions { seed, parallel, ..Default::default() }, &b);
-            (out, b.calls.load(Ordering::SeqCst))
-        };
-        let (a, calls) = run(7, false);
-        assert!(calls <= 600);
-        for (x, t) in a.best.iter().zip(&target) {
-            assert!((x - t).abs() < 1e-3, "{:?}", a.best);
-        }
-        assert_eq!(run(7, false).0, a, "seeded runs repeat");
-        // The parallel path draws the same points and reaches the same result.
-        let (p, pcalls) = run(7, true);
-        assert_eq!((p, pcalls), (a, calls), "parallel evaluation changes nothing but the order");
-    }
-
-    /// Records every point asked for (with its run) and every population offered.
+    /// A cost function with a budget of calls that records every point asked for (with its
+    /// run and cost) and every population offered.
     struct Recorder<F> {
         f: F,
         points: Mutex<Vec<(usize, Vec<f64>, f64)>>,
@@ -196,6 +149,32 @@ mod tests {
 
     fn recorder<F: Fn(&[f64]) -> f64 + Sync>(f: F, max: usize) -> Recorder<F> {
         Recorder { f, points: Mutex::new(Vec::new()), populations: Mutex::new(Vec::new()), max }
+    }
+
+    #[test]
+    fn fold_reflects_into_the_box() {
+        for (x, u) in [(0.3, 0.3), (1.2, 0.8), (-0.25, 0.25), (2.1, 0.1), (-1.5, 0.5), (1.0, 1.0)] {
+            assert!((fold(x) - u).abs() < 1e-12, "{x}");
+        }
+    }
+
+    #[test]
+    fn finds_a_quadratic_minimum_seeded_within_budget_serial_or_parallel() {
+        let target = [0.83, 0.12, 0.5];
+        let run = |seed, parallel| {
+            let b = recorder(|u: &[f64]| u.iter().zip(&target).map(|(a, b)| (a - b).powi(2)).sum(), 600);
+            let out = minimise(&[0.5, 0.5, 0.5], &OptimiserOptions { seed, parallel, ..Default::default() }, &b);
+            (out, b.points.into_inner().unwrap().len())
+        };
+        let (a, calls) = run(7, false);
+        assert!(calls <= 600);
+        for (x, t) in a.best.iter().zip(&target) {
+            assert!((x - t).abs() < 1e-3, "{:?}", a.best);
+        }
+        assert_eq!(run(7, false).0, a, "seeded runs repeat");
+        // The parallel path draws the same points and reaches the same result.
+        let (p, pcalls) = run(7, true);
+        assert_eq!((p, pcalls), (a, calls), "parallel evaluation changes nothing but the order");
     }
 
     #[test]
@@ -256,7 +235,7 @@ mod tests {
     fn restarts_escape_a_local_minimum() {
         // A deep narrow well at 0.9 and a broad shallow one at 0.2 where the search starts.
         let f = |u: &[f64]| -> f64 { (0.5 * (u[0] - 0.2).powi(2)).min(-1.0 + 200.0 * (u[0] - 0.9).powi(2)) + 1.0 };
-        let b = budget(f, 2000);
+        let b = recorder(f, 2000);
         let out = minimise(&[0.2], &OptimiserOptions { sigma: 0.05, ..Default::default() }, &b);
         assert!((out.best[0] - 0.9).abs() < 1e-3 && out.runs > 1, "{out:?}");
     }

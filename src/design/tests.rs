@@ -229,6 +229,37 @@ fn empty_state(best: &[f64], cost: f64) -> SearchState {
     }
 }
 
+/// The 3-module arm starting at legs 0.17..0.23 (`s.toml`), varying `list`.
+fn arm_problem(list: &[&str]) -> Problem {
+    Problem::new(&small(0.17, 0.23), "s.toml", Path::new("."), &vary(list)).unwrap()
+}
+
+type Evaluate = fn(&[f64]) -> (Option<Score>, Option<String>);
+
+fn never_feasible(_: &[f64]) -> (Option<Score>, Option<String>) {
+    (None, Some("never feasible".to_string()))
+}
+
+const NEVER_FEASIBLE: Evaluate = never_feasible;
+
+/// The search of `problem` from `u_start` with every point infeasible and `calls` points asked
+/// for so far.
+fn infeasible_search<'a>(
+    problem: &'a Problem,
+    opts: &'a Options<'a>,
+    u_start: Vec<f64>,
+    calls: usize,
+) -> DesignSearch<'a, Evaluate> {
+    DesignSearch {
+        problem,
+        opts,
+        t0: Instant::now(),
+        u_start,
+        evaluate_at: &NEVER_FEASIBLE,
+        state: Mutex::new(SearchState { calls, ..empty_state(&problem.start_values(), 0.0) }),
+    }
+}
+
 #[test]
 fn a_generation_is_numbered_by_value_once_a_point_and_ties_keep_the_earlier_best() {
     // Finished in thread order, one point twice (two threads raced past the cache).
@@ -252,23 +283,9 @@ fn a_generation_is_numbered_by_value_once_a_point_and_ties_keep_the_earlier_best
 fn infeasible_points_cost_more_the_farther_they_are_from_the_start() {
     // Above every feasible cost, and rising with the distance from the start in the unit box,
     // so that CMA-ES is led back towards the (feasible) start.
-    let problem = Problem::new(
-        &small(0.15, 0.25),
-        "s.toml",
-        Path::new("."),
-        &vary(&["vgt.width=0.1..0.3", "vgt.legs.max=0.2..0.3"]),
-    )
-    .unwrap();
+    let problem = arm_problem(&["vgt.width=0.1..0.3", "vgt.legs.max=0.2..0.3"]);
     let opts = Options::default();
-    let never = |_: &[f64]| (None, Some("never feasible".to_string()));
-    let search = DesignSearch {
-        problem: &problem,
-        opts: &opts,
-        t0: Instant::now(),
-        u_start: vec![0.5, 0.5],
-        evaluate_at: &never,
-        state: Mutex::new(empty_state(&[0.2, 0.25], 0.0)),
-    };
+    let search = infeasible_search(&problem, &opts, vec![0.5, 0.5], 0);
     assert_eq!(search.cost(&[0.5, 0.5], 0), INFEASIBLE_COST);
     // (0.3, 0.4) from the start: distance 0.5.
     let far = search.cost(&[0.8, 0.9], 0);
@@ -281,8 +298,7 @@ fn infeasible_points_cost_more_the_farther_they_are_from_the_start() {
 #[test]
 fn time_limits_and_repeats_end_the_search() {
     let objective = exact_target(0.15, 0.25);
-    let problem =
-        Problem::new(&small(0.17, 0.23), "s.toml", Path::new("."), &vary(&["vgt.legs.min=0.10..0.30"])).unwrap();
+    let problem = arm_problem(&["vgt.legs.min=0.10..0.30"]);
     let run = |o: Options| design(&problem, &objective, &o).unwrap();
     // A limit already spent: the start only. A generous one: the evaluation budget decides.
     let spent = run(Options { evaluations: 40, time_limit: Some(1e-9), ..Options::default() });
@@ -294,7 +310,7 @@ fn time_limits_and_repeats_end_the_search() {
     assert_eq!(generous.repeats, 0);
     // An integer parameter with three values: each is evaluated once, every other point asked
     // for is a repeat answered from the cache.
-    let integer = Problem::new(&small(0.17, 0.23), "s.toml", Path::new("."), &vary(&["vgt.legs.states=2..4"])).unwrap();
+    let integer = arm_problem(&["vgt.legs.states=2..4"]);
     let d = design(&integer, &objective, &Options { evaluations: 10, ..Options::default() }).unwrap();
     assert_eq!(d.evaluations.len(), 3);
     assert!(d.repeats > 10, "{}", d.repeats);
@@ -313,17 +329,9 @@ fn time_limits_and_repeats_end_the_search() {
 fn a_search_that_only_repeats_itself_ends_after_20_points_an_evaluation() {
     // 10 evaluations allow 20·10 + 100 = 300 points asked for, cached repeats included; a
     // generation of 4 is allowed while it fits.
-    let problem = Problem::new(&small(0.17, 0.23), "s.toml", Path::new("."), &vary(&["vgt.legs.states=2..4"])).unwrap();
+    let problem = arm_problem(&["vgt.legs.states=2..4"]);
     let opts = Options { evaluations: 10, ..Options::default() };
-    let never = |_: &[f64]| (None, None);
-    let search = |calls| DesignSearch {
-        problem: &problem,
-        opts: &opts,
-        t0: Instant::now(),
-        u_start: vec![0.5],
-        evaluate_at: &never,
-        state: Mutex::new(SearchState { calls, ..empty_state(&[3.0], 0.0) }),
-    };
+    let search = |calls| infeasible_search(&problem, &opts, vec![0.5], calls);
     assert!(search(296).proceed(4));
     assert!(!search(297).proceed(4));
     assert!(search(0).proceed(10) && !search(0).proceed(11), "the evaluation budget");
