@@ -96,6 +96,15 @@ fn problem_errors() {
     assert!(p(&[]).contains("no parameters"));
     assert!(p(&["vgt.width=0.1..0.3", "vgt.width=0.1..0.4"]).contains("twice"));
     assert!(p(&["arm.width=0.1..0.3"]).contains("names no module"));
+    // A field is named as the listing spells it: another spelling of the same entry (which
+    // the walk through the table would find) is refused, so reports name it one way.
+    let arm = s.clone()
+        + "[[module]]\nname = \"arm\"\nkind = \"revolute\"\nlength = 0.1\nangles = [0.1, 0.5]\n\
+                           [[chain]]\nmodule = \"arm\"\n";
+    let e = Problem::new(&arm, "s.toml", Path::new("."), &vary(&["arm.angles[ 00]=0.0..0.2"])).unwrap_err().to_string();
+    assert!(e.contains("cannot be varied") && e.contains("angles[0], angles[1]"), "{e}");
+    let ok = Problem::new(&arm, "s.toml", Path::new("."), &vary(&["arm.angles[0]=0.0..0.2"])).unwrap();
+    assert_eq!(ok.start_values(), vec![0.1]);
     let problem = Problem::new(&s, "s.toml", Path::new("."), &vary(&["vgt.width=0.15..0.3"])).unwrap();
     let objective = exact_target(0.15, 0.25);
     let e = design(&problem, &objective, &Options { evaluations: 0, ..Options::default() }).unwrap_err();

@@ -357,6 +357,86 @@ fn paths_prefer_few_changes() {
     }
 }
 
+/// Every state tuple of modules with these state counts, the last module fastest.
+fn configurations(counts: &[usize]) -> Vec<Vec<usize>> {
+    let mut out = vec![vec![]];
+    for &n in counts {
+        out = out.into_iter().flat_map(|c| (0..n).map(move |s| [c.clone(), vec![s]].concat())).collect();
+    }
+    out
+}
+
+/// The rule of [`Plan::solve_path`] the slow way: the tail re-solved by brute force over every
+/// tail configuration (in the query's own metric), then the candidate with the fewest changes
+/// among those within `tolerance` of the best, the first on ties.
+fn path_twin(plan: &Plan, targets: &[Pose], opts: &SolveOptions, tolerance: f64) -> Vec<Vec<usize>> {
+    let chain = &plan.chain;
+    let h = chain.len() - plan.exact_tail;
+    let tails = configurations(&chain.modules[h..].iter().map(|m| m.states.len()).collect::<Vec<_>>());
+    let mut out: Vec<Vec<usize>> = vec![];
+    for t in targets {
+        let best = plan.solve(t, opts).unwrap();
+        let Some(prev) = out.last() else {
+            out.push(best.states);
+            continue;
+        };
+        let d = |s: &[usize]| plan.evaluate(s, t, opts.position_only).1.distance;
+        let resolved =
+            tails.iter().map(|tail| [&prev[..h], &tail[..]].concat()).min_by(|a, b| d(a).total_cmp(&d(b))).unwrap();
+        let changes = |s: &[usize]| s.iter().zip(prev).filter(|(a, b)| a != b).count();
+        let mut chosen: Option<Vec<usize>> = None;
+        for c in [best.states.clone(), prev.clone(), resolved] {
+            if d(&c) > best.distance + tolerance {
+                continue;
+            }
+            let better = match &chosen {
+                None => true,
+                Some(o) => (changes(&c), d(&c)) < (changes(o), d(o)),
+            };
+            if better {
+                chosen = Some(c);
+            }
+        }
+        out.push(chosen.unwrap_or(best.states));
+    }
+    out
+}
+
+#[test]
+fn paths_follow_their_rule_against_a_brute_force_twin() {
+    // A random walk of small steps (position and angle) through the mixed chain's workspace:
+    // the re-solved tail is often the candidate chosen, and the position-only tail (nearest in
+    // position) differs from the full one (nearest in the weighted distance).
+    let chain = mixed_chain();
+    let plan =
+        Plan::build(&chain, &PlanOptions { angle_weight: Some(0.3), exact_tail: Some(2), ..PlanOptions::default() })
+            .unwrap();
+    let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(11);
+    let mut at = crate::ik::distance::end_frame(&chain, &[3, 1, 5, 2, 4]);
+    let walk: Vec<Pose> = (0..60)
+        .map(|_| {
+            at = Pose::new(
+                at.x + rng.random_range(-0.04..0.04),
+                at.y + rng.random_range(-0.04..0.04),
+                at.theta + rng.random_range(-0.3..0.3),
+            );
+            at
+        })
+        .collect();
+    for position_only in [false, true] {
+        let opts = SolveOptions { position_only, ..SolveOptions::default() };
+        for tolerance in [0.0, 0.02, 0.1] {
+            let path = plan.solve_path(&walk, &opts, tolerance).unwrap();
+            let twin = path_twin(&plan, &walk, &opts, tolerance);
+            for (i, ((s, n), want)) in path.iter().zip(&twin).enumerate() {
+                assert_eq!(&s.states, want, "step {i}, position only {position_only}, tolerance {tolerance}");
+                let prev = if i == 0 { want } else { &twin[i - 1] };
+                assert_eq!(*n, s.states.iter().zip(prev).filter(|(a, b)| a != b).count());
+            }
+        }
+    }
+}
+
 #[test]
 fn default_exact_tail_is_the_longest_that_fits() {
     // 8 states a module: 8^m frames for a tail of m.
