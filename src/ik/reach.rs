@@ -193,4 +193,95 @@ mod tests {
         assert!((0..3).all(|k| reach.inner[k].2 > 0.0), "{:?}", reach.inner);
         assert!((polygon_distance(&[[0.0, 0.0], [1.0, 0.0]], 0.5, 2.0) - 2.0).abs() < 1e-12);
     }
+
+    /// A chain whose suffixes differ (a truss, a revolute, a prismatic, an offset revolute):
+    /// composing in the wrong order or rotating the wrong way moves the hulls.
+    fn mixed() -> Chain {
+        let l = linspace(2, 0.15, 0.25);
+        Chain::new(vec![
+            std::sync::Arc::new(Module::truss("t", 0.2, &l, &l, &l, false).unwrap()),
+            std::sync::Arc::new(Module::revolute("r", 0.3, &linspace(4, -1.0, 1.3)).unwrap()),
+            std::sync::Arc::new(Module::prismatic("p", &[0.05, 0.2]).unwrap()),
+            std::sync::Arc::new(Module::revolute("q", 0.1, &linspace(3, 0.2, 2.0)).unwrap()),
+        ])
+    }
+
+    #[test]
+    fn hulls_are_those_of_every_suffix_end_position() {
+        let chain = mixed();
+        let reach = Reach::new(&chain);
+        assert_eq!(reach.hulls.len(), chain.len() + 1);
+        for k in 0..=chain.len() {
+            let ends: Vec<[f64; 2]> = chain.slice(k..chain.len()).frames().iter().map(|f| [f.x, f.y]).collect();
+            // Every vertex is an end position, every end position lies in the hull.
+            for v in &reach.hulls[k] {
+                assert!(ends.iter().any(|e| (e[0] - v[0]).hypot(e[1] - v[1]) < 1e-12), "k {k}: vertex {v:?}");
+            }
+            for e in &ends {
+                assert!(reach.distance(k, e[0], e[1]) < 1e-12, "k {k}: end {e:?} outside");
+            }
+            let hull = convex_hull(ends);
+            assert_eq!(reach.hulls[k].len(), hull.len(), "k {k}");
+            for (a, b) in reach.hulls[k].iter().zip(&hull) {
+                assert!((a[0] - b[0]).hypot(a[1] - b[1]) < 1e-12, "k {k}: {a:?} vs {b:?}");
+            }
+        }
+        assert_eq!(reach.hulls[chain.len()], vec![[0.0, 0.0]]);
+    }
+
+    /// The distance to a convex set is `max(0, max_u (p·u − h(u)))` over unit vectors `u`
+    /// (`h` the support function). Outside, the gap `p·u − h(u) = min_v (p − v)·u` is a minimum
+    /// of terms `|p − v| cos(φ − φ_v)` concave near its maximum, so the slow twin takes the best
+    /// of 720 directions and refines it by ternary search.
+    fn support_twin(hull: &[[f64; 2]], x: f64, y: f64) -> f64 {
+        let gap = |phi: f64| {
+            let (s, c) = phi.sin_cos();
+            x * c + y * s - hull.iter().map(|v| v[0] * c + v[1] * s).fold(f64::NEG_INFINITY, f64::max)
+        };
+        let step = std::f64::consts::TAU / 720.0;
+        let best = (0..720).map(|i| i as f64 * step).max_by(|a, b| gap(*a).total_cmp(&gap(*b))).unwrap();
+        let (mut lo, mut hi) = (best - step, best + step);
+        for _ in 0..200 {
+            let (a, b) = (lo + (hi - lo) / 3.0, hi - (hi - lo) / 3.0);
+            if gap(a) < gap(b) { lo = a } else { hi = b }
+        }
+        gap(0.5 * (lo + hi)).max(gap(best)).max(0.0)
+    }
+
+    #[test]
+    fn distances_and_bounds_equal_the_support_function_twin() {
+        let chain = mixed();
+        let reach = Reach::new(&chain);
+        let square = [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]];
+        let polygons: Vec<Vec<[f64; 2]>> = (0..chain.len())
+            .map(|k| reach.hulls[k].clone())
+            .chain([square.to_vec(), vec![[0.2, 0.1], [1.0, -0.4]], vec![[0.3, -0.2]]])
+            .collect();
+        let mut outside = 0;
+        for (n, hull) in polygons.iter().enumerate() {
+            for i in -12..=12 {
+                for j in -12..=12 {
+                    let (x, y) = (0.61 + 0.13 * i as f64, 0.07 + 0.11 * j as f64);
+                    let (d, want) = (polygon_distance(hull, x, y), support_twin(hull, x, y));
+                    assert!((d - want).abs() < 1e-9, "polygon {n} at ({x}, {y}): {d} vs {want}");
+                    outside += usize::from(d > 0.0);
+                    if n < chain.len() {
+                        assert_eq!(reach.distance(n, x, y), d);
+                        // The quick bound is the same maximum over 32 directions.
+                        let lb = reach.lower_bound(n, x, y);
+                        let coarse = (0..DIRECTIONS)
+                            .map(|i| {
+                                let (c, s) = direction(i);
+                                x * c + y * s - reach.support[n][i]
+                            })
+                            .fold(0.0, f64::max);
+                        assert!((lb - coarse).abs() < 1e-12, "k {n} at ({x}, {y}): {lb} vs {coarse}");
+                    }
+                }
+            }
+        }
+        // Both sides of every polygon were met.
+        assert!(outside > 1000 && outside < polygons.len() * 625 - 100, "{outside}");
+        assert_eq!(polygon_distance(&[], 0.0, 0.0), f64::INFINITY);
+    }
 }
