@@ -86,7 +86,8 @@ pub fn tail_histograms(chain: &Chain, opts: &TailOptions) -> Result<Vec<(Histogr
 }
 
 /// Calls `f(m, ρ_m, method)` for `m = 1 … B` in turn, keeping only the histogram the next tail
-/// is convolved from (a long chain's tails together would not fit in memory).
+/// is convolved from (a long chain's tails together would not fit in memory). `ρ_1` is always
+/// enumerated, whatever [`TailOptions::enumerate_limit`] says.
 ///
 /// # Errors
 /// Memory limits of enumeration or convolution; whatever `f` returns.
@@ -115,7 +116,10 @@ fn for_each_tail_with(
     let mut prev: Option<Histogram> = None;
     for m in 1..=b {
         let tail = chain.slice(b - m..b);
-        let (h, method) = if tail.configurations().as_f64() <= opts.enumerate_limit {
+        // The one-module tail is always enumerated (it is what a convolution would start from;
+        // an `enumerate_limit` below one module's state count, or NaN, must not reach the
+        // convolution branch without a previous tail).
+        let (h, method) = if m == 1 || tail.configurations().as_f64() <= opts.enumerate_limit {
             (enumerate(&tail, opts.spacing, &eopts)?, "enumerate")
         } else {
             let module = &chain.modules[b - m];
@@ -516,6 +520,216 @@ mod tests {
                 assert!(a == &b.sqrt() || (a - b.sqrt()).abs() < 1e-12, "2-D: {a} vs {}", b.sqrt());
             }
         }
+    }
+
+    /// A chain of three different modules (a truss, a revolute, a prismatic, a revolute):
+    /// a tail built from the wrong module, or in the wrong order, has another density.
+    fn mixed() -> Chain {
+        let l = linspace(2, 0.15, 0.25);
+        Chain::new(vec![
+            Arc::new(Module::truss("t", 0.2, &l, &l, &l, false).unwrap()),
+            Arc::new(Module::revolute("r", 0.15, &linspace(5, -1.0, 1.2)).unwrap()),
+            Arc::new(Module::prismatic("p", &[0.05, 0.12, 0.2]).unwrap()),
+            Arc::new(Module::revolute("r", 0.15, &linspace(5, -1.0, 1.2)).unwrap()),
+        ])
+    }
+
+    #[test]
+    fn convolved_tails_are_the_modules_convolved_in_order_and_cropped() {
+        // The slow twin spells the recursion out: ρ_1 enumerated, ρ_m = crop(ρ(module B−m) ∗
+        // ρ_{m−1}) to the tail's position bounds padded by CROP_PAD bins. An enumerate limit
+        // of 0 (or NaN) convolves every tail but the first, which is always enumerated.
+        let chain = mixed();
+        let spacing = Spacing::default();
+        let b = chain.len();
+        let eopts = EnumerateOptions::default();
+        let copts = convolution::Options { kernel: TAIL_KERNEL, memory_limit: 1 << 30, threads: 0 };
+        let mut want: Vec<Histogram> = vec![enumerate(&chain.slice(b - 1..b), spacing, &eopts).unwrap()];
+        for m in 2..=b {
+            let module = enumerate(&chain.slice(b - m..b - m + 1), spacing, &eopts).unwrap();
+            let h = convolution::convolve(&module, want.last().unwrap(), &copts).unwrap();
+            let grid = Grid::covering(spacing, &chain.slice(b - m..b).position_bounds(), 3).unwrap();
+            let values = h.values_on(&grid, h.log_factor);
+            want.push(Histogram { grid, values, log_factor: h.log_factor, counts: None });
+        }
+        for limit in [0.0, f64::NAN] {
+            let tails =
+                tail_histograms(&chain, &TailOptions { spacing, enumerate_limit: limit, memory_limit: 1 << 30 })
+                    .unwrap();
+            assert_eq!(
+                tails.iter().map(|t| t.1).collect::<Vec<_>>(),
+                ["enumerate", "discrete", "discrete", "discrete"]
+            );
+            for (m, ((h, _), w)) in tails.iter().zip(&want).enumerate() {
+                assert_eq!((h.grid, h.log_factor), (w.grid, w.log_factor), "m = {}", m + 1);
+                assert_eq!(h.values, w.values, "m = {}", m + 1);
+            }
+            // The last tail is the whole chain: its mass is every configuration.
+            assert!((tails[3].0.mass() / chain.configurations().as_f64() - 1.0).abs() < 1e-9);
+        }
+        // A limit at a tail's configuration count enumerates it (and every shorter one).
+        let counts: Vec<f64> = (1..=b).map(|m| chain.slice(b - m..b).configurations().as_f64()).collect();
+        let tails =
+            tail_histograms(&chain, &TailOptions { spacing, enumerate_limit: counts[1], memory_limit: 1 << 30 })
+                .unwrap();
+        assert_eq!(tails.iter().map(|t| t.1).collect::<Vec<_>>(), ["enumerate", "enumerate", "discrete", "discrete"]);
+        assert_eq!(tails[1].0.counts, enumerate(&chain.slice(b - 2..b), spacing, &eopts).unwrap().counts);
+    }
+
+    /// Nearest occupied bin centre by brute force, `(x, y, ℓθ)`, θ periodic.
+    fn nearest_occupied(g: &Grid, occupied: &[bool], nt: usize, c: [f64; 3], l: f64) -> f64 {
+        let mut best = f64::INFINITY;
+        for (idx, _) in occupied.iter().enumerate().filter(|(_, o)| **o) {
+            let (i, j, k) = (idx / (g.ny * nt), (idx / nt) % g.ny, idx % nt);
+            let (px, py) = (g.x_centre(i), g.y_centre(j));
+            let t = if nt == 1 { 0.0 } else { wrap_angle(g.theta_centre(k) - c[2]).abs() };
+            best = best.min(((px - c[0]).powi(2) + (py - c[1]).powi(2) + (l * t).powi(2)).sqrt());
+        }
+        best
+    }
+
+    #[test]
+    fn fields_equal_their_definitions_bin_by_bin() {
+        // The twin evaluates the module docs' definitions bin by bin: ln ρ where a bin holds half
+        // a frame, cost = e(ρ) + distance to the nearest occupied bin, the xy-marginal and its
+        // cost likewise; on an enumerated tail and on a scaled, convolved one (log_factor ≠ 0).
+        let chain = mixed();
+        let spacing = Spacing::default();
+        let opts = TailOptions { spacing, enumerate_limit: 100.0, memory_limit: 1 << 30 };
+        let tails = tail_histograms(&chain, &opts).unwrap();
+        assert_eq!((tails[2].1, tails[3].1), ("enumerate", "discrete"));
+        let mut scaled = tails[3].0.clone();
+        scaled.values.mapv_inplace(|v| v * (-2.5f64).exp());
+        scaled.log_factor += 2.5;
+        for (h, l) in [(&tails[2].0, 0.2), (&scaled, 0.7)] {
+            let f = TailField::new(h, 2, "x", l);
+            let g = h.grid;
+            let (nx, ny, nt) = g.shape();
+            let (vol, area, dt) = (g.bin_volume(), g.spacing.dx * g.spacing.dy, g.spacing.dtheta());
+            let frames = |v: f64, measure: f64| v * h.log_factor.exp() * measure;
+            let occ: Vec<bool> = h.values.iter().map(|&v| frames(v, vol) >= 0.5).collect();
+            let xy: Vec<f64> = (0..nx * ny)
+                .map(|ij| (0..nt).map(|k| h.values.as_slice().unwrap()[ij * nt + k].max(0.0)).sum::<f64>() * dt)
+                .collect();
+            let occ_xy: Vec<bool> = xy.iter().map(|&v| frames(v, area) >= 0.5).collect();
+            let (mut empty, mut full) = (0, 0);
+            let close = |a: f32, b: f64| ((a as f64) - b).abs() <= 2e-6 * b.abs().max(1e-3);
+            for (idx, &v) in h.values.iter().enumerate() {
+                let (i, j, k) = (idx / (ny * nt), (idx / nt) % ny, idx % nt);
+                let c = [g.x_centre(i), g.y_centre(j), g.theta_centre(k)];
+                let rho = v * h.log_factor.exp();
+                let (ld, e) = if occ[idx] {
+                    full += 1;
+                    (rho.ln(), 0.554 * (l / rho).cbrt())
+                } else {
+                    empty += 1;
+                    (f64::NEG_INFINITY, 0.554 * (l * vol).cbrt() + nearest_occupied(&g, &occ, nt, c, l))
+                };
+                // At most one frame a bin in the density term: ρ floored at 1 / volume.
+                let e = if occ[idx] && rho < 1.0 / vol { 0.554 * (l * vol).cbrt() } else { e };
+                assert!(
+                    f.log_density[idx] == ld as f32 || close(f.log_density[idx], ld),
+                    "ln ρ at {idx}: {} vs {ld}",
+                    f.log_density[idx]
+                );
+                assert!(close(f.cost[idx], e), "cost at {idx}: {} vs {e}", f.cost[idx]);
+            }
+            for ij in 0..nx * ny {
+                let rho = xy[ij] * h.log_factor.exp();
+                let c = [g.x_centre(ij / ny), g.y_centre(ij % ny), 0.0];
+                let (ld, e) = if occ_xy[ij] {
+                    (rho.ln(), 0.5 / rho.max(1.0 / area).sqrt())
+                } else {
+                    (f64::NEG_INFINITY, 0.5 * area.sqrt() + nearest_occupied(&g, &occ_xy, 1, c, 0.0))
+                };
+                assert!(f.log_density_xy[ij] == ld as f32 || close(f.log_density_xy[ij], ld), "xy ln ρ at {ij}");
+                assert!(close(f.cost_xy[ij], e), "xy cost at {ij}: {} vs {e}", f.cost_xy[ij]);
+            }
+            assert!(empty > 100 && full > 40, "{empty} empty, {full} occupied bins");
+            assert_eq!((f.modules, f.method.as_str(), f.grid), (2, "x", g));
+        }
+    }
+
+    #[test]
+    fn lookups_equal_their_definitions() {
+        // log_density_at: the bin whose centre is nearest (θ on the circle); cost_at: the
+        // hat-function (tent) interpolation of the bin-centre values, θ periodic, with the
+        // position clamped to the grid and the distance to the clamped point added.
+        use rand::{RngExt, SeedableRng};
+        let chain = mixed().slice(1..4);
+        let h = enumerate(&chain, Spacing::default(), &EnumerateOptions::default()).unwrap();
+        let f = TailField::new(&h, 3, "enumerate", 0.3);
+        let g = f.grid;
+        let (nx, ny, nt) = g.shape();
+        let (dx, dy, dt) = (g.spacing.dx, g.spacing.dy, g.spacing.dtheta());
+        let hat = |d: f64| (1.0 - d.abs()).max(0.0);
+        let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(5);
+        let (x0, x1) = (g.x_centre(0), g.x_centre(nx - 1));
+        let (y0, y1) = (g.y_centre(0), g.y_centre(ny - 1));
+        let mut hits = 0;
+        for n in 0..3000 {
+            let mut r = Pose::new(
+                rng.random_range(x0 - 0.3..x1 + 0.3),
+                rng.random_range(y0 - 0.3..y1 + 0.3),
+                rng.random_range(-7.0..7.0),
+            );
+            if n % 10 == 0 {
+                // Exactly on a bin centre: the lookups return that bin's values.
+                let (i, j, k) = (rng.random_range(0..nx), rng.random_range(0..ny), rng.random_range(0..nt));
+                r = Pose::new(g.x_centre(i), g.y_centre(j), g.theta_centre(k));
+                let idx = (i * ny + j) * nt + k;
+                assert!((f.cost_at(&r, false) - f.cost[idx] as f64).abs() < 1e-6, "cost at centre {idx}");
+                assert!((f.cost_at(&r, true) - f.cost_xy[i * ny + j] as f64).abs() < 1e-6);
+            }
+            // Nearest centre (x, y); outside the grid: −∞.
+            let near = |v: f64, d: f64, i0: i64, n: usize| {
+                (0..n)
+                    .min_by(|a, b| {
+                        (v - (i0 + *a as i64) as f64 * d).abs().total_cmp(&(v - (i0 + *b as i64) as f64 * d).abs())
+                    })
+                    .filter(|&i| (v - (i0 + i as i64) as f64 * d).abs() <= 0.5 * d)
+            };
+            let kn = (0..nt).min_by(|a, b| {
+                wrap_angle(r.theta - *a as f64 * dt).abs().total_cmp(&wrap_angle(r.theta - *b as f64 * dt).abs())
+            });
+            match (near(r.x, dx, g.i0, nx), near(r.y, dy, g.j0, ny)) {
+                (Some(i), Some(j)) => {
+                    hits += 1;
+                    let idx = (i * ny + j) * nt + kn.unwrap();
+                    assert_eq!(f.log_density_at(&r, false), f.log_density[idx] as f64, "{r:?}");
+                    assert_eq!(f.log_density_at(&r, true), f.log_density_xy[i * ny + j] as f64, "{r:?}");
+                }
+                _ => {
+                    assert_eq!(f.log_density_at(&r, false), f64::NEG_INFINITY, "{r:?}");
+                    assert_eq!(f.log_density_at(&r, true), f64::NEG_INFINITY, "{r:?}");
+                }
+            }
+            // Tent interpolation over every bin.
+            let (cx, cy) = (r.x.clamp(x0, x1), r.y.clamp(y0, y1));
+            let outside = (r.x - cx).hypot(r.y - cy);
+            let (mut c3, mut c2) = (0.0, 0.0);
+            for i in 0..nx {
+                let wi = hat((cx - g.x_centre(i)) / dx);
+                if wi == 0.0 {
+                    continue;
+                }
+                for j in 0..ny {
+                    let wj = hat((cy - g.y_centre(j)) / dy);
+                    if wj == 0.0 {
+                        continue;
+                    }
+                    c2 += wi * wj * f.cost_xy[i * ny + j] as f64;
+                    for k in 0..nt {
+                        let wk = hat(wrap_angle(r.theta - k as f64 * dt) / dt);
+                        c3 += wi * wj * wk * f.cost[(i * ny + j) * nt + k] as f64;
+                    }
+                }
+            }
+            let (a, b) = (f.cost_at(&r, false), f.cost_at(&r, true));
+            assert!((a - c3 - outside).abs() < 1e-9 * (1.0 + a), "{r:?}: {a} vs {}", c3 + outside);
+            assert!((b - c2 - outside).abs() < 1e-9 * (1.0 + b), "{r:?}: {b} vs {}", c2 + outside);
+        }
+        assert!(hits > 1000 && hits < 2900, "{hits}");
     }
 
     #[test]
