@@ -549,6 +549,31 @@ mod tests {
         assert_eq!(dedup_angles(vec![-PI]), vec![-PI]);
     }
 
+    /// `angle_sums` against its twin, every sum at once deduplicated: on long lists of
+    /// repeated angles its intermediate deduplication runs (and holds exactly `cap`, or fewer
+    /// than `cap`, angles midway) without changing the answer.
+    #[test]
+    fn angle_sums_equal_every_sum_deduplicated() {
+        use rand::{RngExt, SeedableRng};
+        let twin = |x: &[f64], y: &[f64], cap: usize| {
+            let d = dedup_angles(x.iter().flat_map(|a| y.iter().map(move |b| wrap_angle(a + b))).collect());
+            (d.len() <= cap).then_some(d)
+        };
+        assert_eq!(angle_sums(&[0.0; 100], &[0.0], 1), Some(vec![0.0]));
+        assert_eq!(angle_sums(&[0.0; 100], &[0.0], 2), Some(vec![0.0]));
+        let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(9);
+        for case in 0..300 {
+            let pool: Vec<f64> = (0..rng.random_range(1..6)).map(|_| rng.random_range(-3.2..3.2)).collect();
+            let pick = |rng: &mut rand_xoshiro::Xoshiro256PlusPlus, n| -> Vec<f64> {
+                (0..n).map(|_| pool[rng.random_range(0..pool.len())]).collect()
+            };
+            let (nx, ny) = (rng.random_range(1..80), rng.random_range(1..4));
+            let (x, y) = (pick(&mut rng, nx), pick(&mut rng, ny));
+            let cap = rng.random_range(1..20);
+            assert_eq!(angle_sums(&x, &y, cap), twin(&x, &y, cap), "case {case}: cap {cap}, {x:?} + {y:?}");
+        }
+    }
+
     #[test]
     fn binary_truss_angles_are_few() {
         // A binary truss module turns by 0, ±a or ±b; n modules by n1·a + n2·b, |n1| + |n2| ≤ n.
