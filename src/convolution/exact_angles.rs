@@ -574,6 +574,38 @@ mod tests {
         }
     }
 
+    /// `nearest` against a scan of every angle's circular distance: targets past the last
+    /// angle, before the first, and across the ±π seam (where the nearest is at the other end).
+    #[test]
+    fn nearest_is_the_circularly_nearest_angle() {
+        use rand::{RngExt, SeedableRng};
+        use std::f64::consts::{PI, TAU};
+        let circ = |a: f64, t: f64| {
+            let d = (a - t).abs();
+            d.min(TAU - d)
+        };
+        let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(4);
+        for case in 0..2000 {
+            let n = rng.random_range(1..7);
+            let angles = dedup_angles((0..n).map(|_| rng.random_range(-PI..PI)).collect());
+            let theta = match case % 4 {
+                0 => rng.random_range(-PI..PI),
+                1 => rng.random_range(angles[angles.len() - 1]..PI),
+                2 => rng.random_range(-PI..angles[0]),
+                _ => angles[rng.random_range(0..angles.len())],
+            };
+            let want = (0..angles.len()).map(|k| circ(angles[k], theta)).fold(f64::INFINITY, f64::min);
+            let got = nearest(&angles, theta);
+            assert!(
+                got < angles.len() && circ(angles[got], theta) == want,
+                "case {case}: {theta} in {angles:?} gave {got}"
+            );
+        }
+        // Across the seam: −π + 0.1 is nearest to 3.0, not to −1.
+        assert_eq!(nearest(&[-1.0, 3.0], -PI + 0.1), 1);
+        assert_eq!(nearest(&[-3.0, 1.0], PI - 0.1), 0);
+    }
+
     #[test]
     fn binary_truss_angles_are_few() {
         // A binary truss module turns by 0, ±a or ±b; n modules by n1·a + n2·b, |n1| + |n2| ≤ n.
