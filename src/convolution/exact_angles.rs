@@ -606,6 +606,27 @@ mod tests {
         assert_eq!(nearest(&[-3.0, 1.0], PI - 0.1), 0);
     }
 
+    /// The slices' memory is `nx · ny · angles · 8` bytes of the position box padded by two
+    /// bins: allowed at exactly that limit, refused a byte below it with the size named.
+    #[test]
+    fn from_chain_refuses_slices_past_the_memory_limit() {
+        let chain = binary_chain(2);
+        let spacing = Spacing::default();
+        let angles = distinct_angles(&chain, 100).unwrap();
+        let grid = Grid::covering(Spacing { angles: 1, ..spacing }, &chain.position_bounds(), 2).unwrap();
+        let bytes = (grid.nx * grid.ny * angles.len() * 8) as u64;
+        let m = AngleMeasure::from_chain(&chain, spacing, &angles, Kernel::Bilinear, bytes).unwrap();
+        assert_eq!((m.grid.i0, m.grid.nx, m.grid.j0, m.grid.ny), (grid.i0, grid.nx, grid.j0, grid.ny));
+        assert_eq!(m.slices.len(), angles.len());
+        match AngleMeasure::from_chain(&chain, spacing, &angles, Kernel::Bilinear, bytes - 1) {
+            Err(Error::TooMuchMemory { what, needed_mib, limit_mib, .. }) => {
+                assert_eq!((needed_mib, limit_mib), (bytes as f64 / 1048576.0, (bytes - 1) as f64 / 1048576.0));
+                assert_eq!(what, format!("{} exact-angle slices of {}×{} bins", angles.len(), grid.nx, grid.ny));
+            }
+            other => panic!("expected TooMuchMemory, got {other:?}"),
+        }
+    }
+
     #[test]
     fn binary_truss_angles_are_few() {
         // A binary truss module turns by 0, ±a or ±b; n modules by n1·a + n2·b, |n1| + |n2| ≤ n.
