@@ -576,16 +576,27 @@ mod tests {
         assert_eq!(tails[1].0.counts, enumerate(&chain.slice(b - 2..b), spacing, &eopts).unwrap().counts);
     }
 
-    /// Nearest occupied bin centre by brute force, `(x, y, ℓθ)`, θ periodic.
-    fn nearest_occupied(g: &Grid, occupied: &[bool], nt: usize, c: [f64; 3], l: f64) -> f64 {
-        let mut best = f64::INFINITY;
-        for (idx, _) in occupied.iter().enumerate().filter(|(_, o)| **o) {
-            let (i, j, k) = (idx / (g.ny * nt), (idx / nt) % g.ny, idx % nt);
-            let (px, py) = (g.x_centre(i), g.y_centre(j));
-            let t = if nt == 1 { 0.0 } else { wrap_angle(g.theta_centre(k) - c[2]).abs() };
-            best = best.min(((px - c[0]).powi(2) + (py - c[1]).powi(2) + (l * t).powi(2)).sqrt());
-        }
-        best
+    /// The centres `(x, y, θ)` of the occupied bins.
+    fn occupied_centres(g: &Grid, occupied: &[bool], nt: usize) -> Vec<[f64; 3]> {
+        (0..occupied.len())
+            .filter(|&idx| occupied[idx])
+            .map(|idx| {
+                let (i, j, k) = (idx / (g.ny * nt), (idx / nt) % g.ny, idx % nt);
+                [g.x_centre(i), g.y_centre(j), if nt == 1 { 0.0 } else { g.theta_centre(k) }]
+            })
+            .collect()
+    }
+
+    /// Distance to the nearest of `centres` by brute force, `(x, y, ℓθ)`, θ periodic.
+    fn nearest_of(centres: &[[f64; 3]], c: [f64; 3], l: f64) -> f64 {
+        centres
+            .iter()
+            .map(|p| {
+                let t = wrap_angle(p[2] - c[2]).abs();
+                (p[0] - c[0]).powi(2) + (p[1] - c[1]).powi(2) + (l * t).powi(2)
+            })
+            .fold(f64::INFINITY, f64::min)
+            .sqrt()
     }
 
     #[test]
@@ -608,10 +619,12 @@ mod tests {
             let (vol, area, dt) = (g.bin_volume(), g.spacing.dx * g.spacing.dy, g.spacing.dtheta());
             let frames = |v: f64, measure: f64| v * h.log_factor.exp() * measure;
             let occ: Vec<bool> = h.values.iter().map(|&v| frames(v, vol) >= 0.5).collect();
+            let centres = occupied_centres(&g, &occ, nt);
             let xy: Vec<f64> = (0..nx * ny)
                 .map(|ij| (0..nt).map(|k| h.values.as_slice().unwrap()[ij * nt + k].max(0.0)).sum::<f64>() * dt)
                 .collect();
             let occ_xy: Vec<bool> = xy.iter().map(|&v| frames(v, area) >= 0.5).collect();
+            let centres_xy = occupied_centres(&g, &occ_xy, 1);
             let (mut empty, mut full) = (0, 0);
             let close = |a: f32, b: f64| ((a as f64) - b).abs() <= 2e-6 * b.abs().max(1e-3);
             for (idx, &v) in h.values.iter().enumerate() {
@@ -623,7 +636,7 @@ mod tests {
                     (rho.ln(), 0.554 * (l / rho).cbrt())
                 } else {
                     empty += 1;
-                    (f64::NEG_INFINITY, 0.554 * (l * vol).cbrt() + nearest_occupied(&g, &occ, nt, c, l))
+                    (f64::NEG_INFINITY, 0.554 * (l * vol).cbrt() + nearest_of(&centres, c, l))
                 };
                 // At most one frame a bin in the density term: ρ floored at 1 / volume.
                 let e = if occ[idx] && rho < 1.0 / vol { 0.554 * (l * vol).cbrt() } else { e };
@@ -640,7 +653,7 @@ mod tests {
                 let (ld, e) = if occ_xy[ij] {
                     (rho.ln(), 0.5 / rho.max(1.0 / area).sqrt())
                 } else {
-                    (f64::NEG_INFINITY, 0.5 * area.sqrt() + nearest_occupied(&g, &occ_xy, 1, c, 0.0))
+                    (f64::NEG_INFINITY, 0.5 * area.sqrt() + nearest_of(&centres_xy, c, 0.0))
                 };
                 assert!(f.log_density_xy[ij] == ld as f32 || close(f.log_density_xy[ij], ld), "xy ln ρ at {ij}");
                 assert!(close(f.cost_xy[ij], e), "xy cost at {ij}: {} vs {e}", f.cost_xy[ij]);
