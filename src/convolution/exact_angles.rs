@@ -627,6 +627,126 @@ mod tests {
         }
     }
 
+    /// A hand-made measure: a 3×2 box, four angles (two sharing a bin of 12), known masses.
+    fn small_measure() -> AngleMeasure {
+        let grid = Grid { spacing: Spacing { dx: 0.1, dy: 0.2, angles: 1 }, i0: -1, nx: 3, j0: 2, ny: 2 };
+        let slices = (0..4).map(|a| Array2::from_shape_fn((3, 2), |(i, j)| (1 + a * 6 + i * 2 + j) as f64)).collect();
+        AngleMeasure { grid, angles: vec![-3.0, 0.1, 0.12, 2.0], slices, log_factor: 1.5 }
+    }
+
+    #[test]
+    fn to_histogram_bins_each_angle_as_a_density() {
+        let m = small_measure();
+        let h = m.to_histogram(12);
+        let g = h.grid;
+        assert_eq!((g.i0, g.nx, g.j0, g.ny, g.spacing.angles, h.log_factor), (-1, 3, 2, 2, 12, 1.5));
+        let mut want = Array3::<f64>::zeros((3, 2, 12));
+        let vol = 0.1 * 0.2 * (std::f64::consts::TAU / 12.0);
+        for (a, s) in m.angles.iter().zip(&m.slices) {
+            let k = angle_index(*a, 12);
+            for ((i, j), v) in s.indexed_iter() {
+                want[[i, j, k]] += v / vol;
+            }
+        }
+        assert!((&h.values - &want).iter().all(|d| d.abs() < 1e-9), "{:?}", h.values);
+        assert_eq!(want.iter().filter(|v| **v > 0.0).count(), 3 * 2 * 3, "0.1 and 0.12 share a bin");
+        assert!((h.mass() - 1.5f64.exp() * m.value_mass()).abs() < 1e-9 * h.mass());
+    }
+
+    #[test]
+    fn normalised_moves_the_scale_into_the_log_factor() {
+        let m = small_measure();
+        let total = m.value_mass();
+        assert_eq!(total, (1..=24).sum::<usize>() as f64);
+        let n = m.clone().normalised();
+        assert!((n.value_mass() - 1.0).abs() < 1e-15);
+        assert!((n.log_factor - (1.5 + total.ln())).abs() < 1e-15);
+        assert!((&n.slices[3] * total - &m.slices[3]).iter().all(|d| d.abs() < 1e-12));
+        // An empty measure has no scale to move.
+        let mut z = small_measure();
+        z.slices.iter_mut().for_each(|s| s.fill(0.0));
+        assert_eq!(z.clone().normalised(), z);
+    }
+
+    #[test]
+    fn convolve_measures_refuses_other_spacings_and_past_the_memory_limit() {
+        let seg = binary_chain(2);
+        let sp = Spacing { dx: 0.05, dy: 0.04, angles: 1 };
+        let set = distinct_angles(&seg, 100).unwrap();
+        let m = AngleMeasure::from_chain(&seg, sp, &set, Kernel::Bilinear, 1 << 30).unwrap();
+        let other =
+            AngleMeasure::from_chain(&seg, Spacing { dy: 0.05, ..sp }, &set, Kernel::Bilinear, 1 << 30).unwrap();
+        for (a, b) in [(&m, &other), (&other, &m)] {
+            let e = convolve_measures(a, b, None, &Options::default()).unwrap_err();
+            assert!(matches!(e, Error::Mismatch(_)) && e.to_string().contains("equal xy spacings"), "{e}");
+            assert!(convolve_measures_direct(a, b, None, Kernel::Bilinear).is_err());
+        }
+        let wider =
+            AngleMeasure::from_chain(&seg, Spacing { dx: 0.06, ..sp }, &set, Kernel::Bilinear, 1 << 30).unwrap();
+        assert!(convolve_measures(&m, &wider, None, &Options::default()).is_err());
+        // The memory estimate: per worker and one more, an output spectrum per angle, and two
+        // real output planes per angle.
+        let (grid, _, _) = product_grid(&m.grid, &m.grid);
+        let outputs = targets(&m.angles, &m.angles, None).0.len();
+        let smooth = super::super::discrete::smooth;
+        let spectrum = (smooth(grid.ny) / 2 + 1) * smooth(grid.nx);
+        for threads in [1, 3] {
+            let need = ((threads + 1) * outputs * spectrum * 16 + 2 * grid.nx * grid.ny * outputs * 8) as u64;
+            assert_eq!(memory_needed(&grid, outputs, threads), need);
+        }
+        let need = memory_needed(&grid, outputs, 1);
+        let opts = |memory_limit| Options { threads: 1, memory_limit, ..Options::default() };
+        assert!(convolve_measures(&m, &m, None, &opts(need)).is_ok());
+        match convolve_measures(&m, &m, None, &opts(need - 1)) {
+            Err(Error::TooMuchMemory { what, needed_mib, .. }) => {
+                assert_eq!(needed_mib, need as f64 / 1048576.0);
+                assert!(what.contains(&format!("onto {outputs} angles of {}×{} bins", grid.nx, grid.ny)), "{what}");
+            }
+            other => panic!("expected TooMuchMemory, got {:?}", other.map(|m| m.angles.len())),
+        }
+    }
+
+    #[test]
+    fn plans_count_convolutions_and_transforms_and_refuse_empty_runs() {
+        let seg = binary_chain(2);
+        assert!(exact_angle_plan(&[], 36, 400).unwrap_err().to_string().contains("at least one segment"));
+        let e = exact_angle_plan(&[(seg.clone(), 2), (seg.clone(), 0)], 36, 400).unwrap_err().to_string();
+        assert!(e.contains("must be at least 1, got 0"), "{e}");
+        // seg^2 · seg: two convolutions; the first keeps exact angles (one transform a pair),
+        // the last bins them (one transform a distinct bin a left angle).
+        let set = distinct_angles(&seg, 400).unwrap();
+        let (total, sets, transforms) =
+            exact_angle_plan(&[(seg.clone(), 2), (seg.clone(), 1)], 36, 400).unwrap().unwrap();
+        assert_eq!((total, sets.clone()), (2, vec![set.clone(), set.clone()]));
+        let square = angle_sums(&set, &set, 400).unwrap();
+        let binned: usize = square
+            .iter()
+            .map(|a| {
+                let mut b: Vec<usize> = set.iter().map(|x| angle_index(wrap_angle(a + x), 36)).collect();
+                b.sort_unstable();
+                b.dedup();
+                b.len()
+            })
+            .sum();
+        assert_eq!(transforms, set.len() * set.len() + binned);
+        // The pipeline does what the plan counted.
+        let opts = Options::default();
+        let (h, convs) = runs_exact_angles(
+            &[(seg.clone(), 2), (seg.clone(), 1)],
+            Spacing { dx: 0.05, dy: 0.05, angles: 1 },
+            36,
+            400,
+            &opts,
+        )
+        .unwrap()
+        .unwrap();
+        assert_eq!(convs, 2);
+        assert!((h.mass() / 4096.0f64.powf(1.5) - 1.0).abs() < 1e-9, "{}", h.mass());
+        // A cap below the segment's angles, or below a product's, is no plan.
+        assert!(exact_angle_plan(&[(seg.clone(), 2)], 36, set.len() - 1).unwrap().is_none());
+        assert!(exact_angle_plan(&[(seg.clone(), 3)], 36, square.len() - 1).unwrap().is_none());
+    }
+
     #[test]
     fn binary_truss_angles_are_few() {
         // A binary truss module turns by 0, ±a or ±b; n modules by n1·a + n2·b, |n1| + |n2| ≤ n.
