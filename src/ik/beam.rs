@@ -295,6 +295,26 @@ mod tests {
                 assert_eq!(fast.len(), d.len().min(width), "case {case}");
             }
         }
+        // Fewer distinct residuals than the width, the cheapest children all of one residual:
+        // the first block keeps one entry, and the others come from the later blocks, each
+        // selected from the rest (n past 20 widths: a third block).
+        for width in 3..=7usize {
+            for n in [20 * width + 1, 24 * width, 28 * width, 40 * width] {
+                let distinct = width - 1;
+                let children: Vec<Child> = (0..n)
+                    .map(|i| {
+                        let r = i * 7 % distinct;
+                        let cost = if r == 0 { rng.random_range(0.0..0.5) } else { rng.random_range(0.5..1.0) };
+                        (cost, i as u32, 0, Pose::new(r as f64, -(r as f64), 0.1 * r as f64))
+                    })
+                    .collect();
+                let mut fast = children.clone();
+                keep_spread(&mut fast, width, 5e-4, 0.2);
+                let slow = keep_spread_slow(&children, width, 5e-4, 0.2);
+                let key = |v: &[Child]| v.iter().map(|c| (c.0, c.1)).collect::<Vec<_>>();
+                assert_eq!(key(&fast), key(&slow), "n {n}, width {width}");
+            }
+        }
     }
 
     #[test]
