@@ -437,6 +437,54 @@ fn paths_follow_their_rule_against_a_brute_force_twin() {
     }
 }
 
+/// The beam level by level against its definition: each level keeps the `width` cheapest
+/// children of the one before, a child's cost the cost field of the modules still to come at
+/// its residual target `f⁻¹·r`, at least the hull bound of those modules; the last head level
+/// lists every child in cost order.
+#[test]
+fn beam_levels_rank_children_by_the_remaining_tails_cost() {
+    let chain = mixed_chain();
+    let plan =
+        Plan::build(&chain, &PlanOptions { angle_weight: Some(0.3), exact_tail: Some(2), ..PlanOptions::default() })
+            .unwrap();
+    let (b, h, width) = (chain.len(), 3, 4);
+    let settings = beam::Settings { width, completions: 1000, spread: 0.0 };
+    for (n, t) in targets(&chain, 12, 21).into_iter().enumerate() {
+        let po = n % 2 == 1;
+        let (_, trace) = beam::trace(&plan, &t, po, &settings).unwrap();
+        assert_eq!(trace.levels.len(), h - 1);
+        let mut beam: Vec<(Pose, Vec<usize>)> = vec![(t, vec![])];
+        for k in 0..h {
+            let m = b - k - 1;
+            let mut children: Vec<(f64, Pose, Vec<usize>)> = Vec::new();
+            for (r, states) in &beam {
+                for (s, pose) in chain.modules[k].states.iter().enumerate() {
+                    let next = pose.inverse().compose(r);
+                    let cost = plan.field(m).cost_at(&next, po).max(plan.reach.lower_bound(k + 1, next.x, next.y));
+                    children.push((cost, next, [&states[..], &[s]].concat()));
+                }
+            }
+            children.sort_by(|a, c| a.0.total_cmp(&c.0));
+            if k + 1 == h {
+                assert_eq!(trace.last.len(), children.len());
+                for ((cost, r, _, _), (want, wr, _)) in trace.last.iter().zip(&children) {
+                    assert!((cost - want).abs() < 1e-9 && (r.x - wr.x).abs() < 1e-12, "target {n}: last level");
+                }
+                break;
+            }
+            children.truncate(width);
+            let mut got = trace.levels[k].clone();
+            got.sort_by(|a, c| a.2.total_cmp(&c.2));
+            assert_eq!(got.len(), width);
+            for ((r, states, cost), (want, wr, ws)) in got.iter().zip(&children) {
+                assert_eq!(states, ws, "target {n}, level {k}");
+                assert!((cost - want).abs() < 1e-9 && (r.y - wr.y).abs() < 1e-12, "target {n}, level {k}");
+            }
+            beam = children.into_iter().map(|(_, r, s)| (r, s)).collect();
+        }
+    }
+}
+
 #[test]
 fn default_exact_tail_is_the_longest_that_fits() {
     // 8 states a module: 8^m frames for a tail of m.
