@@ -792,6 +792,33 @@ mod tests {
         r
     }
 
+    /// One measure straight from `from_chain`: every slice non-negative, and per angle the
+    /// share of frames, their mean and (moment-corrected) covariance those of enumeration.
+    #[test]
+    fn from_chain_keeps_each_angles_share_mean_and_covariance() {
+        let sp = Spacing { dx: 0.05, dy: 0.04, angles: 1 };
+        let chain = binary_chain(3);
+        let set = distinct_angles(&chain, 100).unwrap();
+        let want = exact_moments(&chain, &set);
+        let total: f64 = want.iter().map(|w| w[0]).sum();
+        for kernel in [Kernel::Bilinear, Kernel::MomentCorrected] {
+            let m = AngleMeasure::from_chain(&chain, sp, &set, kernel, 1 << 30).unwrap();
+            assert_eq!((m.angles.clone(), m.log_factor), (set.clone(), 512f64.ln()));
+            if kernel == Kernel::Bilinear {
+                assert!(m.slices.iter().all(|s| s.iter().all(|v| *v >= 0.0)));
+            }
+            for ((a, got), w) in angle_moments(&m).iter().zip(&want) {
+                let (mx, my) = (w[1] / w[0], w[2] / w[0]);
+                assert!((got[0] - w[0] / total).abs() < 1e-12, "{kernel:?}, angle {a}: share");
+                assert!((got[1] - mx).abs() < 1e-12 && (got[2] - my).abs() < 1e-12, "{kernel:?}, angle {a}: mean");
+                if kernel == Kernel::MomentCorrected {
+                    let (cxx, cxy) = (w[3] / w[0] - mx * mx, w[4] / w[0] - mx * my);
+                    assert!((got[3] - cxx).abs() < 1e-10 && (got[4] - cxy).abs() < 1e-10, "angle {a}: covariance");
+                }
+            }
+        }
+    }
+
     /// FFT = direct twin; every output angle's mass, mean and (moment-corrected) covariance
     /// equal exact enumeration's.
     #[test]

@@ -186,6 +186,14 @@ mod tests {
             }
             let d = reach.distance(k, 9.0, 4.0);
             assert!(reach.lower_bound(k, 9.0, 4.0) >= cos * d - 1e-9 * d, "k {k}");
+            // Far away in every direction the bound is close to the distance (the half-planes'
+            // normals go all the way round).
+            for a in 0..64 {
+                let (s, c) = (std::f64::consts::TAU * (a as f64 + 0.3) / 64.0).sin_cos();
+                let (x, y) = (20.0 * c, 20.0 * s);
+                let d = reach.distance(k, x, y);
+                assert!(reach.lower_bound(k, x, y) >= 0.98 * d, "k {k} towards {a}/64 of a turn");
+            }
         }
         assert_eq!(reach.distance(3, 0.0, 0.0), 0.0);
         // The inner discs are real (else the fast path above was never taken) for the hulls
