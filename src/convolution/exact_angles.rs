@@ -792,6 +792,22 @@ mod tests {
         r
     }
 
+    /// Per angle of `m`: its share of the mass (to 1e-12), mean (to `mean_tol`) and, with the
+    /// moment-corrected kernel, covariance (to `cov_tol`) equal the enumerated `want`.
+    fn assert_moments(m: &AngleMeasure, want: &[[f64; 6]], kernel: Kernel, mean_tol: f64, cov_tol: f64) {
+        let total: f64 = want.iter().map(|w| w[0]).sum();
+        for ((a, got), w) in angle_moments(m).iter().zip(want) {
+            let (mx, my) = (w[1] / w[0], w[2] / w[0]);
+            assert!((got[0] - w[0] / total).abs() < 1e-12, "{kernel:?}, angle {a}: share");
+            assert!((got[1] - mx).abs() < mean_tol && (got[2] - my).abs() < mean_tol, "{kernel:?}, angle {a}: mean");
+            if kernel == Kernel::MomentCorrected {
+                let (cxx, cxy) = (w[3] / w[0] - mx * mx, w[4] / w[0] - mx * my);
+                assert!((got[3] - cxx).abs() < cov_tol, "angle {a}: cxx {} vs {cxx}", got[3]);
+                assert!((got[4] - cxy).abs() < cov_tol, "angle {a}: cxy {} vs {cxy}", got[4]);
+            }
+        }
+    }
+
     /// One measure straight from `from_chain`: every slice non-negative, and per angle the
     /// share of frames, their mean and (moment-corrected) covariance those of enumeration.
     #[test]
@@ -800,22 +816,13 @@ mod tests {
         let chain = binary_chain(3);
         let set = distinct_angles(&chain, 100).unwrap();
         let want = exact_moments(&chain, &set);
-        let total: f64 = want.iter().map(|w| w[0]).sum();
         for kernel in [Kernel::Bilinear, Kernel::MomentCorrected] {
             let m = AngleMeasure::from_chain(&chain, sp, &set, kernel, 1 << 30).unwrap();
             assert_eq!((m.angles.clone(), m.log_factor), (set.clone(), 512f64.ln()));
             if kernel == Kernel::Bilinear {
                 assert!(m.slices.iter().all(|s| s.iter().all(|v| *v >= 0.0)));
             }
-            for ((a, got), w) in angle_moments(&m).iter().zip(&want) {
-                let (mx, my) = (w[1] / w[0], w[2] / w[0]);
-                assert!((got[0] - w[0] / total).abs() < 1e-12, "{kernel:?}, angle {a}: share");
-                assert!((got[1] - mx).abs() < 1e-12 && (got[2] - my).abs() < 1e-12, "{kernel:?}, angle {a}: mean");
-                if kernel == Kernel::MomentCorrected {
-                    let (cxx, cxy) = (w[3] / w[0] - mx * mx, w[4] / w[0] - mx * my);
-                    assert!((got[3] - cxx).abs() < 1e-10 && (got[4] - cxy).abs() < 1e-10, "angle {a}: covariance");
-                }
-            }
+            assert_moments(&m, &want, kernel, 1e-12, 1e-10);
         }
     }
 
@@ -841,16 +848,7 @@ mod tests {
             let want = exact_moments(&chain, &fast.angles);
             let total: f64 = want.iter().map(|w| w[0]).sum();
             assert!((fast.log_factor - total.ln()).abs() < 1e-12);
-            for ((a, got), w) in angle_moments(&fast).iter().zip(&want) {
-                let (mx, my) = (w[1] / w[0], w[2] / w[0]);
-                assert!((got[0] - w[0] / total).abs() < 1e-12, "angle {a}: mass");
-                assert!((got[1] - mx).abs() < 1e-9 && (got[2] - my).abs() < 1e-9, "angle {a}: mean");
-                if kernel == Kernel::MomentCorrected {
-                    let (cxx, cxy) = (w[3] / w[0] - mx * mx, w[4] / w[0] - mx * my);
-                    assert!((got[3] - cxx).abs() < 1e-9, "angle {a}: cxx {} vs {cxx}", got[3]);
-                    assert!((got[4] - cxy).abs() < 1e-9, "angle {a}: cxy {} vs {cxy}", got[4]);
-                }
-            }
+            assert_moments(&fast, &want, kernel, 1e-9, 1e-9);
         }
     }
 

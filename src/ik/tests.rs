@@ -402,15 +402,18 @@ fn path_twin(plan: &Plan, targets: &[Pose], opts: &SolveOptions, tolerance: f64)
     out
 }
 
+/// The plan of the path and beam twins: angle weight 0.3, an exact tail of 2 modules.
+fn mixed_plan(chain: &Chain) -> Plan {
+    Plan::build(chain, &PlanOptions { angle_weight: Some(0.3), exact_tail: Some(2), ..PlanOptions::default() }).unwrap()
+}
+
 #[test]
 fn paths_follow_their_rule_against_a_brute_force_twin() {
     // A random walk of small steps (position and angle) through the mixed chain's workspace:
     // the re-solved tail is often the candidate chosen, and the position-only tail (nearest in
     // position) differs from the full one (nearest in the weighted distance).
     let chain = mixed_chain();
-    let plan =
-        Plan::build(&chain, &PlanOptions { angle_weight: Some(0.3), exact_tail: Some(2), ..PlanOptions::default() })
-            .unwrap();
+    let plan = mixed_plan(&chain);
     let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(11);
     let mut at = crate::ik::distance::end_frame(&chain, &[3, 1, 5, 2, 4]);
     let walk: Vec<Pose> = (0..60)
@@ -444,9 +447,7 @@ fn paths_follow_their_rule_against_a_brute_force_twin() {
 #[test]
 fn beam_levels_rank_children_by_the_remaining_tails_cost() {
     let chain = mixed_chain();
-    let plan =
-        Plan::build(&chain, &PlanOptions { angle_weight: Some(0.3), exact_tail: Some(2), ..PlanOptions::default() })
-            .unwrap();
+    let plan = mixed_plan(&chain);
     let (b, h, width) = (chain.len(), 3, 4);
     let settings = beam::Settings { width, completions: 1000, spread: 0.0 };
     for (n, t) in targets(&chain, 12, 21).into_iter().enumerate() {
